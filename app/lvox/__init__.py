@@ -1,0 +1,1 @@
+"""lvox: global-illumination rendering of CT scans."""

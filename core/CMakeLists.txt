@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.18...4.5)
+project(lvox_core LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(LVOX_BUILD_TESTS "Build the GoogleTest suite of the C++ core" OFF)
+
+find_package(Threads REQUIRED)
+
+# The renderer proper: no Python in here (bindings/ is the only place that knows pybind11).
+add_library(lvox_core STATIC
+  src/bvh.cpp
+  src/camera.cpp
+  src/lights.cpp
+  src/majorant_grid.cpp
+  src/medium.cpp
+  src/render.cpp
+  src/scene.cpp
+  src/transfer_function.cpp
+  src/vecmath.cpp
+  src/voxel_grid.cpp
+  src/integrators/direct.cpp
+)
+target_include_directories(lvox_core PUBLIC include)
+target_link_libraries(lvox_core PUBLIC Threads::Threads)
+set_target_properties(lvox_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Portable release flags: -O3 for the baseline x86-64 ISA; no -march=native, so wheels run anywhere.
+target_compile_options(lvox_core PRIVATE
+  $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>
+  $<$<AND:$<CONFIG:Release>,$<CXX_COMPILER_ID:GNU,Clang>>:-O3>)
+
+if(SKBUILD)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core
+    bindings/module.cpp
+    bindings/bind_geometry.cpp
+    bindings/bind_scene.cpp
+    bindings/bind_render.cpp
+  )
+  target_link_libraries(_core PRIVATE lvox_core)
+  target_compile_options(_core PRIVATE $<$<AND:$<CONFIG:Release>,$<CXX_COMPILER_ID:GNU,Clang>>:-O3>)
+  install(TARGETS _core LIBRARY DESTINATION lvox)
+endif()
+
+if(LVOX_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_executable(lvox_core_tests
+    tests/dda_test.cpp
+    tests/geometry_test.cpp
+    tests/rng_test.cpp
+    tests/transfer_function_test.cpp
+  )
+  target_link_libraries(lvox_core_tests PRIVATE lvox_core GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(lvox_core_tests)
+endif()

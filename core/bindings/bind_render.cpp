@@ -1,0 +1,179 @@
+// Bindings for rendering: the integrator registry and the render loop that waits with the
+// interpreter lock released, polling for progress, cancellation and Ctrl-C.
+#include <chrono>
+#include <functional>
+#include <map>
+
+#include "common.h"
+#include "lvox/integrators/direct.h"
+#include "lvox/render.h"
+
+namespace lvox::bindings {
+
+namespace {
+
+// One setting of an integrator: its default and how to store a Python value into the struct.
+template <typename S>
+struct SettingField {
+    // Functions, not py::objects: this table is static and outlives the interpreter.
+    std::function<py::object()> default_value;
+    std::function<void(S &, py::handle)> set;
+    const char *doc;
+};
+
+template <typename S, typename T>
+SettingField<S> field(T S::*member, const char *doc) {
+    return {[member]() { S defaults; return py::cast(defaults.*member); },
+            [member](S &s, py::handle v) { s.*member = v.cast<T>(); }, doc};
+}
+
+const std::map<std::string, SettingField<DirectSettings>> &direct_fields() {
+    static const std::map<std::string, SettingField<DirectSettings>> fields = {
+        {"spp", field(&DirectSettings::spp, "camera samples per pixel")},
+        {"light_samples", field(&DirectSettings::light_samples, "area-light samples per shading point")},
+        {"step_size", field(&DirectSettings::step_size, "camera-ray marching step [voxels]")},
+        {"shadow_step_size", field(&DirectSettings::shadow_step_size, "shadow-ray marching step [voxels]")},
+        {"min_transmittance", field(&DirectSettings::min_transmittance, "Russian roulette threshold of the march")},
+    };
+    return fields;
+}
+
+std::string join_keys(const std::map<std::string, SettingField<DirectSettings>> &fields) {
+    std::string out;
+    for (const auto &kv : fields) out += (out.empty() ? "" : ", ") + kv.first;
+    return out;
+}
+
+std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings) {
+    if (name == "direct") {
+        DirectSettings s;
+        const auto &fields = direct_fields();
+        for (auto item : settings) {
+            std::string key = py::str(item.first);
+            auto it = fields.find(key);
+            if (it == fields.end())
+                throw py::value_error("integrator 'direct' has no setting '" + key + "'; its settings are: " +
+                                      join_keys(fields));
+            try {
+                it->second.set(s, item.second);
+            } catch (const py::cast_error &) {
+                throw py::value_error("setting '" + key + "' of integrator 'direct' got " +
+                                      std::string(py::repr(item.second)) + ", of the wrong type");
+            }
+        }
+        try {
+            return std::make_shared<DirectIntegrator>(s);
+        } catch (const std::invalid_argument &e) {
+            throw py::value_error(std::string("integrator 'direct': ") + e.what());
+        }
+    }
+    throw py::value_error("unknown integrator '" + name + "'; available: direct");
+}
+
+py::dict film_to_dict(Film &film) {
+    py::ssize_t h = film.height, w = film.width;
+    py::dict out;
+    out["image"] = vector_to_array(std::move(film.rgb), {h, w, 3});
+    out["albedo"] = vector_to_array(std::move(film.albedo), {h, w, 3});
+    out["normal"] = vector_to_array(std::move(film.normal), {h, w, 3});
+    out["depth"] = vector_to_array(std::move(film.depth), {h, w});
+    out["alpha"] = vector_to_array(std::move(film.alpha), {h, w});
+    return out;
+}
+
+py::dict stats_to_dict(const RenderStats &st) {
+    py::dict d;
+    py::dict phases;
+    for (const auto &p : st.phase_seconds) phases[py::str(p.first)] = p.second;
+    d["phase_seconds"] = phases;
+    d["camera_rays"] = st.counters.camera_rays;
+    d["shadow_rays"] = st.counters.shadow_rays;
+    d["medium_steps"] = st.counters.medium_steps;
+    d["shadow_medium_steps"] = st.counters.shadow_medium_steps;
+    d["samples"] = st.samples;
+    d["threads"] = st.threads;
+    d["cancelled"] = st.cancelled;
+    return d;
+}
+
+py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrator_name, const py::dict &settings,
+                int width, int height, uint64_t seed, int threads, int tile_size, py::object progress,
+                py::object cancel, double poll_seconds) {
+    if (!scene->built()) throw py::value_error("build() the scene before rendering");
+    auto integrator = make_integrator(integrator_name, settings);
+    RenderOptions options;
+    options.width = width;
+    options.height = height;
+    options.seed = seed;
+    options.threads = threads;
+    options.tile_size = tile_size;
+    std::unique_ptr<RenderJob> job;
+    try {
+        job = std::make_unique<RenderJob>(scene, integrator, options);
+    } catch (const std::invalid_argument &e) {
+        throw py::value_error(e.what());
+    }
+    {
+        py::gil_scoped_release release;
+        job->start();
+    }
+    auto poll = std::chrono::milliseconds(std::max(1, int(poll_seconds * 1000.0)));
+    auto stop_and_join = [&]() {
+        job->cancel();
+        py::gil_scoped_release release;
+        job->join();
+    };
+    while (true) {
+        bool done;
+        {
+            py::gil_scoped_release release;
+            done = job->wait_for(poll);
+        }
+        // Ctrl-C: stop the workers, then let KeyboardInterrupt propagate.
+        if (PyErr_CheckSignals() != 0) {
+            stop_and_join();
+            throw py::error_already_set();
+        }
+        try {
+            if (!cancel.is_none() && cancel.attr("is_set")().cast<bool>()) job->cancel();
+            if (!progress.is_none()) {
+                py::object keep_going = progress(job->progress());
+                if (!keep_going.is_none() && !keep_going.cast<bool>()) job->cancel();
+            }
+        } catch (...) {
+            stop_and_join();
+            throw;
+        }
+        if (done) break;
+    }
+    {
+        py::gil_scoped_release release;
+        job->join();
+    }
+    py::dict out = film_to_dict(job->film());
+    out["stats"] = stats_to_dict(job->stats());
+    return out;
+}
+
+}  // namespace
+
+void bind_render(py::module_ &m) {
+    m.def("available_integrators", []() { return std::vector<std::string>{"direct"}; },
+          "Names of the integrators this build provides.");
+    m.def(
+        "integrator_settings",
+        [](const std::string &name) {
+            if (name != "direct") throw py::value_error("unknown integrator '" + name + "'; available: direct");
+            py::dict d;
+            for (const auto &kv : direct_fields()) d[py::str(kv.first)] = py::make_tuple(kv.second.default_value(), kv.second.doc);
+            return d;
+        },
+        py::arg("name"), "Settings of an integrator: name -> (default, description).");
+    m.def("render", &render, py::arg("scene"), py::arg("integrator"), py::arg("settings"), py::arg("width"),
+          py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,
+          py::arg("progress") = py::none(), py::arg("cancel") = py::none(), py::arg("poll_seconds") = 0.1,
+          "Renders a built scene; returns image, AOVs and stats. Releases the GIL while rendering; "
+          "progress(fraction) returning False, cancel.is_set(), or Ctrl-C stop it promptly.");
+}
+
+}  // namespace lvox::bindings

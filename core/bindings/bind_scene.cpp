@@ -1,0 +1,285 @@
+// Bindings for scene construction: materials, meshes, lights, media, camera.
+#include <stdexcept>
+
+#include "common.h"
+#include "lvox/scene.h"
+
+namespace lvox::bindings {
+
+namespace {
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+TransferFunction make_transfer_function(const FloatArray &opacity, const FloatArray &color, float density_scale,
+                                        int lut_size) {
+    if (opacity.ndim() != 2 || opacity.shape(1) != 2) throw py::value_error("opacity must be an (N, 2) array of (hu, opacity)");
+    if (color.ndim() != 2 || color.shape(1) != 4) throw py::value_error("color must be an (M, 4) array of (hu, r, g, b)");
+    std::vector<OpacityPoint> op;
+    std::vector<ColorPoint> cp;
+    auto o = opacity.unchecked<2>();
+    auto c = color.unchecked<2>();
+    for (py::ssize_t i = 0; i < o.shape(0); ++i) op.push_back({o(i, 0), o(i, 1)});
+    for (py::ssize_t i = 0; i < c.shape(0); ++i) cp.push_back({c(i, 0), {c(i, 1), c(i, 2), c(i, 3)}});
+    try {
+        return TransferFunction(std::move(op), std::move(cp), density_scale, lut_size);
+    } catch (const std::invalid_argument &e) {
+        throw py::value_error(e.what());
+    }
+}
+
+// Keeps a numpy array alive for as long as the core grid points into it (no copy of the scan).
+std::shared_ptr<const void> keep_alive(py::array array) {
+    auto *holder = new py::object(std::move(array));
+    return std::shared_ptr<const void>(holder, [](const void *p) {
+        py::gil_scoped_acquire gil;
+        delete static_cast<const py::object *>(p);
+    });
+}
+
+py::dict scene_stats(const Scene &s) {
+    const SceneStats &st = s.stats();
+    py::dict d;
+    d["triangles"] = st.triangles;
+    d["emissive_triangles"] = st.emissive_triangles;
+    d["degenerate_triangles_skipped"] = st.degenerate_triangles_skipped;
+    d["bvh_nodes"] = st.bvh_nodes;
+    d["bvh_bytes"] = st.bvh_bytes;
+    d["triangle_bytes"] = st.triangle_bytes;
+    d["media"] = st.media;
+    d["voxel_bytes"] = st.voxel_bytes;
+    d["majorant_bytes"] = st.majorant_bytes;
+    d["majorant_blocks"] = st.majorant_blocks;
+    d["majorant_empty_blocks"] = st.majorant_empty_blocks;
+    d["build_seconds"] = st.build_seconds;
+    return d;
+}
+
+template <typename F>
+auto invalid_as_value_error(F &&f) -> decltype(f()) {
+    try {
+        return f();
+    } catch (const std::invalid_argument &e) {
+        throw py::value_error(e.what());
+    }
+}
+
+}  // namespace
+
+void bind_scene(py::module_ &m) {
+    py::class_<TransferFunction, std::shared_ptr<TransferFunction>>(
+        m, "TransferFunction", "HU -> (sigma_t [1/mm], RGB albedo), piecewise linear, baked into a lookup table.")
+        .def(py::init(&make_transfer_function), py::arg("opacity"), py::arg("color"), py::arg("density_scale"),
+             py::arg("lut_size") = 4096)
+        .def(
+            "evaluate",
+            [](const TransferFunction &tf, const FloatArray &hu, bool exact) {
+                size_t n = size_t(hu.size());
+                std::vector<float> sigma(n), albedo(3 * n);
+                const float *h = hu.data();
+                for (size_t i = 0; i < n; ++i) {
+                    MediumSample s = exact ? tf.evaluate_exact(h[i]) : tf.evaluate(h[i]);
+                    sigma[i] = s.sigma_t;
+                    albedo[3 * i] = s.albedo.x;
+                    albedo[3 * i + 1] = s.albedo.y;
+                    albedo[3 * i + 2] = s.albedo.z;
+                }
+                return py::make_tuple(vector_to_array(std::move(sigma), {py::ssize_t(n)}),
+                                      vector_to_array(std::move(albedo), {py::ssize_t(n), 3}));
+            },
+            py::arg("hu"), py::arg("exact") = false,
+            "(sigma_t, albedo) at each HU value; the table by default, the exact curves with exact=True.")
+        .def("max_sigma_t", &TransferFunction::max_sigma_t, py::arg("hu0"), py::arg("hu1"),
+             "Upper bound of sigma_t over [hu0, hu1] (what the majorant grid uses).");
+
+    py::class_<Scene, std::shared_ptr<Scene>>(m, "Scene", "A scene as the core renders it.")
+        .def(py::init<>())
+        .def(
+            "add_material",
+            [](Scene &s, const std::vector<float> &albedo, const std::vector<float> &emission) {
+                return invalid_as_value_error(
+                    [&] { return s.add_material({to_vec3(albedo, "albedo"), to_vec3(emission, "emission")}); });
+            },
+            py::arg("albedo"), py::arg("emission") = std::vector<float>{0, 0, 0})
+        .def(
+            "add_mesh",
+            [](Scene &s, const Points &vertices, py::array_t<int32_t, py::array::c_style | py::array::forcecast> faces,
+               uint32_t material, const py::array_t<double, py::array::c_style | py::array::forcecast> &transform) {
+                check_points(vertices, "vertices");
+                if (faces.ndim() != 2 || faces.shape(1) != 3) throw py::value_error("faces must be an (M, 3) array");
+                Transform t = to_transform(transform, "world_from_object");
+                return invalid_as_value_error([&] {
+                    return s.add_mesh(vertices.data(), size_t(vertices.shape(0)), faces.data(), size_t(faces.shape(0)),
+                                      material, t);
+                });
+            },
+            py::arg("vertices"), py::arg("faces"), py::arg("material"), py::arg("world_from_object"),
+            "Adds triangles; returns how many were kept (degenerate ones are skipped and counted).")
+        .def(
+            "add_quad_light",
+            [](Scene &s, const std::vector<float> &corner, const std::vector<float> &u, const std::vector<float> &v,
+               const std::vector<float> &radiance) {
+                invalid_as_value_error([&] {
+                    s.add_quad_light(to_vec3(corner, "corner"), to_vec3(u, "edge_u"), to_vec3(v, "edge_v"),
+                                     to_vec3(radiance, "radiance"));
+                    return 0;
+                });
+            },
+            py::arg("corner"), py::arg("edge_u"), py::arg("edge_v"), py::arg("radiance"))
+        .def(
+            "add_point_light",
+            [](Scene &s, const std::vector<float> &position, const std::vector<float> &intensity) {
+                DeltaLight l;
+                l.type = DeltaLightType::Point;
+                l.position = to_vec3(position, "position");
+                l.intensity = to_vec3(intensity, "intensity");
+                invalid_as_value_error([&] { s.add_delta_light(l); return 0; });
+            },
+            py::arg("position"), py::arg("intensity"))
+        .def(
+            "add_spot_light",
+            [](Scene &s, const std::vector<float> &position, const std::vector<float> &direction,
+               const std::vector<float> &intensity, float cone_angle_deg, float falloff_start_deg) {
+                if (!(cone_angle_deg > 0 && cone_angle_deg <= 180)) throw py::value_error("cone_angle must be in (0, 180]");
+                if (!(falloff_start_deg >= 0 && falloff_start_deg <= cone_angle_deg))
+                    throw py::value_error("falloff_start must be in [0, cone_angle]");
+                DeltaLight l;
+                l.type = DeltaLightType::Spot;
+                l.position = to_vec3(position, "position");
+                l.direction = to_vec3(direction, "direction");
+                l.intensity = to_vec3(intensity, "intensity");
+                l.cos_cone = std::cos(cone_angle_deg * kPi / 180.0f);
+                l.cos_falloff = std::cos(falloff_start_deg * kPi / 180.0f);
+                invalid_as_value_error([&] { s.add_delta_light(l); return 0; });
+            },
+            py::arg("position"), py::arg("direction"), py::arg("intensity"), py::arg("cone_angle"),
+            py::arg("falloff_start"))
+        .def(
+            "add_directional_light",
+            [](Scene &s, const std::vector<float> &direction, const std::vector<float> &irradiance) {
+                DeltaLight l;
+                l.type = DeltaLightType::Directional;
+                l.direction = to_vec3(direction, "direction");
+                l.intensity = to_vec3(irradiance, "irradiance");
+                invalid_as_value_error([&] { s.add_delta_light(l); return 0; });
+            },
+            py::arg("direction"), py::arg("irradiance"))
+        .def(
+            "add_medium",
+            [](Scene &s, py::array voxels, std::shared_ptr<TransferFunction> tf,
+               const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel, float phase_g,
+               int majorant_block) {
+                if (voxels.ndim() != 3) throw py::value_error("voxels must be a 3D array (nz, ny, nx)");
+                VoxelType type;
+                if (py::isinstance<py::array_t<int16_t>>(voxels)) type = VoxelType::Int16;
+                else if (py::isinstance<py::array_t<float>>(voxels)) type = VoxelType::Float32;
+                else throw py::value_error("voxels must be int16 or float32");
+                if (!(voxels.flags() & py::array::c_style)) throw py::value_error("voxels must be C-contiguous");
+                int nz = int(voxels.shape(0)), ny = int(voxels.shape(1)), nx = int(voxels.shape(2));
+                Transform t = to_transform(world_from_voxel, "world_from_voxel");
+                const void *data = voxels.data();
+                auto owner = keep_alive(voxels);
+                return invalid_as_value_error([&] {
+                    VoxelGrid grid(type, data, nx, ny, nz, owner);
+                    std::shared_ptr<const GridMedium> medium;
+                    {
+                        py::gil_scoped_release release;
+                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block);
+                    }
+                    s.add_medium(medium);
+                    return s.media().size() - 1;
+                });
+            },
+            py::arg("voxels"), py::arg("transfer_function"), py::arg("world_from_voxel"), py::arg("phase_g") = 0.0f,
+            py::arg("majorant_block") = 8,
+            "Adds a CT volume as a medium (the array is referenced, not copied). Returns its index.")
+        .def(
+            "set_camera",
+            [](Scene &s, const std::vector<float> &position, const std::vector<float> &look_at,
+               const std::vector<float> &up, float fov_y) {
+                invalid_as_value_error([&] {
+                    s.set_camera(PinholeCamera(to_vec3(position, "position"), to_vec3(look_at, "look_at"),
+                                               to_vec3(up, "up"), fov_y));
+                    return 0;
+                });
+            },
+            py::arg("position"), py::arg("look_at"), py::arg("up"), py::arg("fov_y"))
+        .def(
+            "set_background",
+            [](Scene &s, const std::vector<float> &rgb) { s.set_background(to_vec3(rgb, "background")); },
+            py::arg("radiance"))
+        .def(
+            "build", [](Scene &s) { py::gil_scoped_release release; s.build(); },
+            "Builds the BVH and the emitter distribution.")
+        .def_property_readonly("stats", &scene_stats)
+        .def(
+            "medium_majorant",
+            [](const Scene &s, size_t index) {
+                if (index >= s.media().size()) throw py::index_error("no medium with that index");
+                const MajorantGrid &g = s.media()[index]->majorant();
+                std::vector<float> values(size_t(g.bx()) * g.by() * g.bz());
+                for (int k = 0; k < g.bz(); ++k)
+                    for (int j = 0; j < g.by(); ++j)
+                        for (int i = 0; i < g.bx(); ++i) values[(size_t(k) * g.by() + j) * g.bx() + i] = g.at(i, j, k);
+                return vector_to_array(std::move(values), {g.bz(), g.by(), g.bx()});
+            },
+            py::arg("index"), "The majorant grid of one medium, shape (bz, by, bx), in 1/mm.")
+        .def(
+            "active_segments",
+            [](const Scene &s, const std::vector<float> &origin, const std::vector<float> &direction, float tmax) {
+                std::vector<MediumRay> rays;
+                std::vector<ActiveSegment> segs;
+                Ray r{to_vec3(origin, "origin"), to_vec3(direction, "direction")};
+                s.medium_rays(r, rays);
+                s.active_segments(rays, 0.0f, tmax, segs);
+                py::list out;
+                for (auto &sg : segs) out.append(py::make_tuple(sg.t0, sg.t1));
+                return out;
+            },
+            py::arg("origin"), py::arg("direction"), py::arg("tmax") = kInfinity,
+            "The (t0, t1) pieces of a ray where some medium may have sigma_t > 0.")
+        .def(
+            "intersect",
+            [](const Scene &s, const Points &origins, const Points &directions) {
+                check_points(origins, "origins");
+                check_points(directions, "directions");
+                size_t n = size_t(origins.shape(0));
+                std::vector<float> t(n);
+                std::vector<int64_t> mat(n);
+                auto o = origins.unchecked<2>();
+                auto d = directions.unchecked<2>();
+                for (size_t i = 0; i < n; ++i) {
+                    SurfaceInteraction si = s.intersect(Ray{{o(i, 0), o(i, 1), o(i, 2)}, {d(i, 0), d(i, 1), d(i, 2)}});
+                    t[i] = si.valid() ? si.t : kInfinity;
+                    mat[i] = si.valid() ? int64_t(si.material) : -1;
+                }
+                return py::make_tuple(vector_to_array(std::move(t), {py::ssize_t(n)}),
+                                      vector_to_array(std::move(mat), {py::ssize_t(n)}));
+            },
+            py::arg("origins"), py::arg("directions"), "Closest surface hits: (t, material index or -1).")
+        .def(
+            "transmittance",
+            [](const Scene &s, const Points &p0, const Points &p1, float step_voxels, py::object jitter) {
+                check_points(p0, "p0");
+                check_points(p1, "p1");
+                if (p0.shape(0) != p1.shape(0)) throw py::value_error("p0 and p1 differ in length");
+                if (!s.built()) throw py::value_error("build() the scene first");
+                size_t n = size_t(p0.shape(0));
+                std::vector<float> tr(n);
+                auto a = p0.unchecked<2>();
+                auto b = p1.unchecked<2>();
+                float j = jitter.is_none() ? 0.5f : jitter.cast<float>();
+                float step = step_voxels * s.min_voxel_size();
+                {
+                    py::gil_scoped_release release;
+                    for (size_t i = 0; i < n; ++i)
+                        tr[i] = s.medium_transmittance({a(i, 0), a(i, 1), a(i, 2)}, {b(i, 0), b(i, 1), b(i, 2)}, step,
+                                                       j, 0.0f);
+                }
+                return vector_to_array(std::move(tr), {py::ssize_t(n)});
+            },
+            py::arg("p0"), py::arg("p1"), py::arg("step") = 1.0f, py::arg("jitter") = py::none(),
+            "Transmittance through the media between point pairs, ray marched as the direct integrator's "
+            "shadow rays are (step in voxels, jitter in [0, 1)).");
+}
+
+}  // namespace lvox::bindings

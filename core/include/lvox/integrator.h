@@ -1,0 +1,48 @@
+// The interface every integrator implements, and what one camera sample returns.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "lvox/rng.h"
+#include "lvox/scene.h"
+
+namespace lvox {
+
+// What one camera ray contributes: radiance and the auxiliary outputs (AOVs).
+struct PixelSample {
+    RGB L{0.0f};        // linear radiance
+    RGB albedo{0.0f};   // expected albedo along the ray (volume samples and surface)
+    Vec3f normal{0.0f}; // surface normal facing the camera (0 when no surface)
+    float depth = 0.0f; // distance to the first surface, or to where transmittance drops below 1/2
+    float alpha = 0.0f; // 1 - transmittance to the background
+};
+
+// Work counters, kept per thread and summed at the end (no atomics in the hot loop).
+struct RayCounters {
+    uint64_t camera_rays = 0;
+    uint64_t shadow_rays = 0;
+    uint64_t medium_steps = 0;
+    uint64_t shadow_medium_steps = 0;
+    void add(const RayCounters &o) {
+        camera_rays += o.camera_rays;
+        shadow_rays += o.shadow_rays;
+        medium_steps += o.medium_steps;
+        shadow_medium_steps += o.shadow_medium_steps;
+    }
+};
+
+class Integrator {
+  public:
+    virtual ~Integrator() = default;
+    virtual std::string name() const = 0;
+    virtual int samples_per_pixel() const = 0;
+    // Work done once before the pixels (point clouds, caches); returns named phase timings.
+    virtual std::vector<std::pair<std::string, double>> preprocess(const Scene &) { return {}; }
+    // Radiance and AOVs along one camera ray.
+    virtual PixelSample sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const = 0;
+};
+
+}  // namespace lvox

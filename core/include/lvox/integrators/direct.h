@@ -1,0 +1,38 @@
+// `direct`: direct light only. Surfaces get light from every emitter with shadow rays; volumes are
+// ray marched with single scattering of direct light, shadow rays marched through the media too.
+#pragma once
+
+#include "lvox/integrator.h"
+
+namespace lvox {
+
+struct DirectSettings {
+    int spp = 16;                 // camera samples per pixel
+    int light_samples = 1;        // area-light samples per shading point and camera sample
+    float step_size = 0.5f;       // camera-ray marching step, in units of the smallest voxel
+    float shadow_step_size = 1.0f;  // shadow-ray marching step, in units of the smallest voxel
+    float min_transmittance = 1e-3f;  // below this, Russian roulette ends the camera march
+
+    // Throws std::invalid_argument naming the setting and its allowed range.
+    void validate() const;
+};
+
+class DirectIntegrator : public Integrator {
+  public:
+    explicit DirectIntegrator(const DirectSettings &settings);
+    std::string name() const override { return "direct"; }
+    int samples_per_pixel() const override { return settings_.spp; }
+    PixelSample sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const override;
+
+    // Direct radiance scattered toward -wo at a point: a surface (albedo/pi, normal n) when
+    // `is_surface`, else a medium point with phase parameter g. Shadow rays include media.
+    RGB direct_light(const Scene &scene, const Vec3f &p, const Vec3f &n, const Vec3f &wo, bool is_surface, float g,
+                     PCG32 &rng, RayCounters &counters) const;
+
+  private:
+    float shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist, PCG32 &rng,
+                               RayCounters &counters) const;
+    DirectSettings settings_;
+};
+
+}  // namespace lvox

@@ -1,0 +1,57 @@
+// A heterogeneous medium from a CT volume: HU voxels placed in the world by world_from_voxel,
+// classified by a transfer function, with a majorant grid for empty-space skipping.
+#pragma once
+
+#include <memory>
+
+#include "lvox/majorant_grid.h"
+#include "lvox/transfer_function.h"
+#include "lvox/voxel_grid.h"
+
+namespace lvox {
+
+class GridMedium {
+  public:
+    // Throws std::invalid_argument when world_from_voxel is not an invertible affine map.
+    GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g = 0.0f,
+               int majorant_block = 8);
+
+    const VoxelGrid &grid() const { return grid_; }
+    const TransferFunction &transfer_function() const { return tf_; }
+    const MajorantGrid &majorant() const { return majorant_; }
+    const Transform &world_from_voxel() const { return world_from_voxel_; }
+    const Transform &voxel_from_world() const { return voxel_from_world_; }
+    float phase_g() const { return g_; }
+    Bounds3f world_bounds() const { return world_bounds_; }
+    // Shortest world-space length of one voxel edge (sets the ray-marching step).
+    float min_voxel_size() const { return min_voxel_size_; }
+
+    Ray to_voxel(const Ray &world_ray) const {
+        return {voxel_from_world_.apply_point(world_ray.o), voxel_from_world_.apply_vector(world_ray.d)};
+    }
+    // sigma_t and albedo at a point given in voxel coordinates (zero outside the grid).
+    MediumSample sample_voxel(const Vec3f &p) const {
+        if (!grid_.voxel_bounds().contains(p)) return {};
+        return tf_.evaluate(grid_.lookup(p));
+    }
+    size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
+
+  private:
+    VoxelGrid grid_;
+    TransferFunction tf_;
+    Transform world_from_voxel_, voxel_from_world_;
+    float g_ = 0.0f;
+    MajorantGrid majorant_;
+    Bounds3f world_bounds_;
+    float min_voxel_size_ = 1.0f;
+};
+
+// Henyey-Greenstein phase function; g = 0 is isotropic. cos_theta is between the propagation
+// directions of incident and scattered light.
+inline float phase_hg(float cos_theta, float g) {
+    if (std::fabs(g) < 1e-4f) return kInv4Pi;
+    float denom = 1.0f + g * g - 2.0f * g * cos_theta;
+    return kInv4Pi * (1.0f - g * g) / (denom * std::sqrt(std::max(denom, 1e-12f)));
+}
+
+}  // namespace lvox

@@ -1,0 +1,84 @@
+// Renders a scene with an integrator on a pool of threads, tile by tile, with progress and cancel.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "lvox/integrator.h"
+
+namespace lvox {
+
+struct RenderOptions {
+    int width = 320;
+    int height = 240;
+    uint64_t seed = 0;
+    int threads = 0;      // 0: all hardware threads
+    int tile_size = 16;
+};
+
+// Linear RGB and AOVs, row-major, top row first.
+struct Film {
+    int width = 0, height = 0;
+    std::vector<float> rgb, albedo, normal, depth, alpha;
+};
+
+struct RenderStats {
+    std::vector<std::pair<std::string, double>> phase_seconds;
+    RayCounters counters;
+    uint64_t samples = 0;
+    int threads = 0;
+    bool cancelled = false;
+};
+
+// A render in progress. start() returns at once; the caller polls wait_for() and progress(), and may
+// cancel() from any thread. Rendering never touches the caller's thread, so a binding can release
+// the interpreter lock while it waits.
+class RenderJob {
+  public:
+    RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integrator> integrator, const RenderOptions &options);
+    ~RenderJob();
+    RenderJob(const RenderJob &) = delete;
+    RenderJob &operator=(const RenderJob &) = delete;
+
+    void start();
+    // True once every worker has finished (done, cancelled, or failed).
+    bool wait_for(std::chrono::milliseconds timeout);
+    void cancel() { cancel_.store(true); }
+    bool cancelled() const { return cancel_.load(); }
+    // Fraction of tiles finished, in [0, 1].
+    double progress() const;
+    // Joins the workers; rethrows the first worker exception.
+    void join();
+
+    Film &film() { return film_; }
+    const RenderStats &stats() const { return stats_; }
+
+  private:
+    void worker(int thread_index);
+    void render_tile(int tile, RayCounters &counters);
+
+    std::shared_ptr<const Scene> scene_;
+    std::shared_ptr<Integrator> integrator_;
+    RenderOptions options_;
+    Film film_;
+    RenderStats stats_;
+    int tiles_x_ = 0, tiles_y_ = 0;
+    std::atomic<int> next_tile_{0};
+    std::atomic<int> tiles_done_{0};
+    std::atomic<int> workers_running_{0};
+    std::atomic<bool> cancel_{false};
+    std::vector<std::thread> threads_;
+    std::vector<RayCounters> thread_counters_;
+    std::mutex mutex_;
+    std::exception_ptr error_;
+    std::chrono::steady_clock::time_point start_time_;
+    bool joined_ = false;
+    bool started_ = false;
+};
+
+}  // namespace lvox

@@ -1,0 +1,112 @@
+// The scene the integrators render: triangles with materials (in one BVH), media, lights, camera.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "lvox/bvh.h"
+#include "lvox/camera.h"
+#include "lvox/lights.h"
+#include "lvox/medium.h"
+
+namespace lvox {
+
+struct SurfaceInteraction {
+    float t = kInfinity;
+    Vec3f p;
+    Vec3f ng;            // unit geometric normal (winding order), not flipped
+    uint32_t prim = UINT32_MAX;
+    uint32_t material = 0;
+    bool valid() const { return prim != UINT32_MAX; }
+};
+
+// One medium's view of a world ray: the same t parameter in its voxel space.
+struct MediumRay {
+    const GridMedium *medium;
+    Ray voxel_ray;
+};
+
+// A piece [t0, t1] of a ray where at least one medium may have sigma_t > 0.
+struct ActiveSegment {
+    float t0, t1;
+};
+
+struct SceneStats {
+    size_t triangles = 0, emissive_triangles = 0, degenerate_triangles_skipped = 0;
+    size_t bvh_nodes = 0, bvh_bytes = 0, triangle_bytes = 0;
+    size_t media = 0, voxel_bytes = 0, majorant_bytes = 0, majorant_blocks = 0, majorant_empty_blocks = 0;
+    double build_seconds = 0.0;
+};
+
+class Scene {
+  public:
+    uint32_t add_material(const Material &m);
+    // Adds an indexed triangle mesh transformed by world_from_object. Indices are checked;
+    // degenerate or non-finite triangles are skipped and counted. Returns the triangles added.
+    size_t add_mesh(const float *positions, size_t vertex_count, const int32_t *indices, size_t triangle_count,
+                    uint32_t material, const Transform &world_from_object);
+    // A one-sided rectangular emitter: corner + s*edge_u + t*edge_v, emitting toward edge_u x edge_v.
+    void add_quad_light(const Vec3f &corner, const Vec3f &edge_u, const Vec3f &edge_v, const RGB &radiance);
+    void add_delta_light(const DeltaLight &light);
+    void add_medium(std::shared_ptr<const GridMedium> medium);
+    void set_camera(const PinholeCamera &camera) { camera_ = camera; }
+    void set_background(const RGB &radiance) { background_ = radiance; }
+
+    // Builds the BVH and the emitter distribution. Must be called before rendering.
+    void build();
+    bool built() const { return built_; }
+
+    SurfaceInteraction intersect(const Ray &ray, float tmax = kInfinity) const;
+    // True when a triangle blocks the open segment (0, tmax) of the ray.
+    bool occluded(const Ray &ray, float tmax) const { return bvh_.occluded(soup_, ray, 0.0f, tmax); }
+
+    // Media: per-ray voxel-space views and the pieces of [tmin, tmax] with non-zero majorant.
+    void medium_rays(const Ray &ray, std::vector<MediumRay> &out) const;
+    void active_segments(const std::vector<MediumRay> &rays, float tmin, float tmax,
+                         std::vector<ActiveSegment> &out) const;
+    // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t.
+    MediumSample sample_media(const std::vector<MediumRay> &rays, float t) const;
+    // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only
+    // (surfaces ignored). `step` is the world-space step; `jitter` in [0,1) offsets the samples.
+    float medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
+                               float min_transmittance, size_t *steps_taken = nullptr) const;
+
+    // Offsets a point along the geometric normal to avoid self-intersection.
+    Vec3f offset_point(const Vec3f &p, const Vec3f &n, const Vec3f &toward) const {
+        float eps = 1e-4f * (1.0f + max_component(max(Vec3f(std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)),
+                                                       Vec3f(scene_radius_ * 1e-3f))));
+        return p + n * (dot(n, toward) >= 0.0f ? eps : -eps);
+    }
+
+    const PinholeCamera &camera() const { return camera_; }
+    const RGB &background() const { return background_; }
+    const std::vector<Material> &materials() const { return materials_; }
+    const std::vector<DeltaLight> &delta_lights() const { return delta_lights_; }
+    const AreaLights &area_lights() const { return area_lights_; }
+    const TriangleSoup &triangles() const { return soup_; }
+    const BVH &bvh() const { return bvh_; }
+    const std::vector<std::shared_ptr<const GridMedium>> &media() const { return media_; }
+    bool has_media() const { return !media_.empty(); }
+    // Smallest voxel edge of all media (world units); 1 when there are none.
+    float min_voxel_size() const { return min_voxel_size_; }
+    float scene_radius() const { return scene_radius_; }
+    Bounds3f bounds() const { return bounds_; }
+    const SceneStats &stats() const { return stats_; }
+
+  private:
+    std::vector<Material> materials_;
+    TriangleSoup soup_;
+    BVH bvh_;
+    AreaLights area_lights_;
+    std::vector<DeltaLight> delta_lights_;
+    std::vector<std::shared_ptr<const GridMedium>> media_;
+    PinholeCamera camera_;
+    RGB background_{0.0f};
+    Bounds3f bounds_;
+    float scene_radius_ = 1.0f;
+    float min_voxel_size_ = 1.0f;
+    bool built_ = false;
+    SceneStats stats_;
+};
+
+}  // namespace lvox

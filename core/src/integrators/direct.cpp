@@ -1,0 +1,152 @@
+#include "lvox/integrators/direct.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace lvox {
+
+void DirectSettings::validate() const {
+    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
+    if (spp < 1 || spp > (1 << 20)) fail("spp must be in [1, 1048576], got " + std::to_string(spp));
+    if (light_samples < 1 || light_samples > 1024)
+        fail("light_samples must be in [1, 1024], got " + std::to_string(light_samples));
+    if (!(step_size >= 0.01f && step_size <= 16.0f)) fail("step_size must be in [0.01, 16] voxels");
+    if (!(shadow_step_size >= 0.01f && shadow_step_size <= 16.0f))
+        fail("shadow_step_size must be in [0.01, 16] voxels");
+    if (!(min_transmittance >= 0.0f && min_transmittance < 1.0f)) fail("min_transmittance must be in [0, 1)");
+}
+
+DirectIntegrator::DirectIntegrator(const DirectSettings &settings) : settings_(settings) { settings_.validate(); }
+
+float DirectIntegrator::shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist,
+                                             PCG32 &rng, RayCounters &counters) const {
+    counters.shadow_rays++;
+    // Surfaces block completely; the emitter itself sits at `dist` and is excluded by the shrink.
+    if (scene.occluded(Ray{p, wi}, dist * (1.0f - 1e-4f))) return 0.0f;
+    if (!scene.has_media()) return 1.0f;
+    size_t steps = 0;
+    float tr = scene.medium_transmittance(p, p + wi * dist, settings_.shadow_step_size * scene.min_voxel_size(),
+                                          rng.next_float(), 1e-4f, &steps);
+    counters.shadow_medium_steps += steps;
+    return tr;
+}
+
+RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec3f &n, const Vec3f &wo,
+                                   bool is_surface, float g, PCG32 &rng, RayCounters &counters) const {
+    RGB L(0.0f);
+    // `wo` points from p back toward the viewer; f is the BSDF or phase value for direction wi.
+    auto scattering = [&](const Vec3f &wi) -> float {
+        if (is_surface) return std::max(0.0f, dot(n, wi)) * kInvPi;
+        return phase_hg(dot(wi, -wo), g);
+    };
+
+    // Delta lights: one deterministic sample each.
+    for (const DeltaLight &light : scene.delta_lights()) {
+        LightSample ls = sample_delta_light(light, p, scene.scene_radius());
+        if (max_component(ls.L) <= 0.0f) continue;
+        float f = scattering(ls.wi);
+        if (f <= 0.0f) continue;
+        float tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+        L += ls.L * (f * tr);
+    }
+
+    // Area emitters: `light_samples` samples chosen by emitted power.
+    const AreaLights &area = scene.area_lights();
+    if (!area.empty()) {
+        RGB acc(0.0f);
+        const int n_samples = settings_.light_samples;
+        for (int s = 0; s < n_samples; ++s) {
+            float u0 = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
+            LightSample ls = area.sample(scene.triangles(), scene.materials(), p, u0, u1, u2);
+            if (!(ls.pdf > 0.0f)) continue;
+            float f = scattering(ls.wi);
+            if (f <= 0.0f) continue;
+            float tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+            acc += ls.L * (f * tr / ls.pdf);
+        }
+        L += acc * (1.0f / float(n_samples));
+    }
+    return L;
+}
+
+PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const {
+    PixelSample out;
+    counters.camera_rays++;
+    SurfaceInteraction si = scene.intersect(ray);
+    RGB T(1.0f);  // transmittance from the camera
+    float depth = si.valid() ? si.t : 0.0f;
+    bool depth_set = false;
+
+    // March the media in front of the first surface (or to where the ray leaves them).
+    if (scene.has_media()) {
+        thread_local std::vector<MediumRay> mrays;
+        thread_local std::vector<ActiveSegment> segments;
+        scene.medium_rays(ray, mrays);
+        if (!mrays.empty()) {
+            scene.active_segments(mrays, 0.0f, si.t, segments);
+            const float step = settings_.step_size * scene.min_voxel_size();
+            const float jitter = rng.next_float();  // one offset per ray: no banding, stays stratified
+            float g = mrays.size() == 1 ? mrays[0].medium->phase_g() : 0.0f;
+            bool alive = true;
+            for (const ActiveSegment &seg : segments) {
+                if (!alive) break;
+                int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
+                float dt = (seg.t1 - seg.t0) / float(n);  // ray.d is unit: t is distance
+                for (int k = 0; k < n && alive; ++k) {
+                    float t = seg.t0 + (float(k) + jitter) * dt;
+                    MediumSample ms = scene.sample_media(mrays, t);
+                    counters.medium_steps++;
+                    if (ms.sigma_t <= 0.0f) continue;
+                    // Exact integral of sigma_s * T over a step of constant sigma_t.
+                    float step_tr = std::exp(-ms.sigma_t * dt);
+                    RGB w = T * (1.0f - step_tr);
+                    // Russian roulette on lighting faint steps keeps the cost down without bias.
+                    float wmax = max_component(w * ms.albedo);
+                    constexpr float kLightThreshold = 0.02f;
+                    float p_light = std::min(1.0f, wmax / kLightThreshold);
+                    if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
+                        Vec3f p = ray.at(t);
+                        RGB Ls = direct_light(scene, p, Vec3f(0.0f), -ray.d, false, g, rng, counters);
+                        out.L += w * ms.albedo * Ls * (1.0f / p_light);
+                    }
+                    out.albedo += w * ms.albedo;
+                    T *= step_tr;
+                    if (!depth_set && max_component(T) < 0.5f) { depth = t; depth_set = true; }
+                    // Russian roulette once the ray is nearly extinct.
+                    if (max_component(T) < settings_.min_transmittance) {
+                        constexpr float kSurvive = 0.5f;
+                        if (rng.next_float() < kSurvive) T *= 1.0f / kSurvive;
+                        else { T = RGB(0.0f); alive = false; }
+                    }
+                }
+            }
+        }
+    }
+
+    // Shade the surface (or the background) seen through the media.
+    if (si.valid()) {
+        const Material &m = scene.materials()[si.material];
+        Vec3f wo = -ray.d;
+        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;  // two-sided shading
+        out.normal = n;
+        out.alpha = 1.0f;
+        if (max_component(T) > 0.0f) {
+            RGB Lo(0.0f);
+            if (dot(si.ng, wo) > 0.0f) Lo += m.emission;  // one-sided emitters
+            if (max_component(m.albedo) > 0.0f) {
+                Vec3f p = scene.offset_point(si.p, si.ng, wo);
+                Lo += m.albedo * direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
+            }
+            out.L += T * Lo;
+            out.albedo += T * m.albedo;
+        }
+    } else {
+        out.L += T * scene.background();
+        out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
+    }
+    out.depth = (si.valid() || depth_set) ? depth : 0.0f;
+    return out;
+}
+
+}  // namespace lvox

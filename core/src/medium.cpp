@@ -1,0 +1,32 @@
+#include "lvox/medium.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace lvox {
+
+GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g,
+                       int majorant_block)
+    : grid_(std::move(grid)), tf_(std::move(tf)), world_from_voxel_(world_from_voxel), g_(phase_g) {
+    if (!world_from_voxel.is_affine())
+        throw std::invalid_argument("world_from_voxel must be affine (last row 0 0 0 1)");
+    for (double v : world_from_voxel.m)
+        if (!std::isfinite(v)) throw std::invalid_argument("world_from_voxel has non-finite entries");
+    if (!(std::fabs(world_from_voxel.determinant3()) > 1e-12))
+        throw std::invalid_argument("world_from_voxel is singular (zero voxel size or collapsed axes)");
+    if (!(phase_g > -1.0f && phase_g < 1.0f))
+        throw std::invalid_argument("phase_g must be in (-1, 1)");
+    voxel_from_world_ = world_from_voxel.inverse_affine();
+    majorant_ = MajorantGrid(grid_, tf_, majorant_block);
+
+    Bounds3f vb = grid_.voxel_bounds();
+    for (int c = 0; c < 8; ++c) {
+        Vec3f corner((c & 1) ? vb.hi.x : vb.lo.x, (c & 2) ? vb.hi.y : vb.lo.y, (c & 4) ? vb.hi.z : vb.lo.z);
+        world_bounds_.expand(world_from_voxel_.apply_point(corner));
+    }
+    min_voxel_size_ = std::min({length(world_from_voxel_.apply_vector({1, 0, 0})),
+                                length(world_from_voxel_.apply_vector({0, 1, 0})),
+                                length(world_from_voxel_.apply_vector({0, 0, 1}))});
+}
+
+}  // namespace lvox

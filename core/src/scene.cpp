@@ -1,0 +1,200 @@
+#include "lvox/scene.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace lvox {
+
+uint32_t Scene::add_material(const Material &m) {
+    if (!is_finite(m.albedo) || !is_finite(m.emission) || min_component(m.albedo) < 0.0f ||
+        max_component(m.albedo) > 1.0f || min_component(m.emission) < 0.0f)
+        throw std::invalid_argument("material albedo must be in [0, 1] and emission finite and >= 0");
+    materials_.push_back(m);
+    built_ = false;
+    return uint32_t(materials_.size() - 1);
+}
+
+size_t Scene::add_mesh(const float *positions, size_t vertex_count, const int32_t *indices, size_t triangle_count,
+                       uint32_t material, const Transform &world_from_object) {
+    if (material >= materials_.size()) throw std::invalid_argument("mesh material index out of range");
+    size_t added = 0;
+    for (size_t t = 0; t < triangle_count; ++t) {
+        Vec3f v[3];
+        for (int c = 0; c < 3; ++c) {
+            int32_t idx = indices[3 * t + c];
+            if (idx < 0 || size_t(idx) >= vertex_count)
+                throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
+                                            std::to_string(idx) + " outside [0, " + std::to_string(vertex_count) + ")");
+            const float *p = positions + 3 * size_t(idx);
+            v[c] = world_from_object.apply_point({p[0], p[1], p[2]});
+        }
+        Vec3f n = cross(v[1] - v[0], v[2] - v[0]);
+        if (!is_finite(v[0]) || !is_finite(v[1]) || !is_finite(v[2]) || !(length(n) > 0.0f) || !is_finite(n)) {
+            stats_.degenerate_triangles_skipped++;
+            continue;
+        }
+        soup_.add(v[0], v[1], v[2], material);
+        ++added;
+    }
+    built_ = false;
+    return added;
+}
+
+void Scene::add_quad_light(const Vec3f &corner, const Vec3f &edge_u, const Vec3f &edge_v, const RGB &radiance) {
+    if (!(length(cross(edge_u, edge_v)) > 0.0f)) throw std::invalid_argument("quad light edges are parallel or zero");
+    if (!is_finite(radiance) || min_component(radiance) < 0.0f)
+        throw std::invalid_argument("quad light radiance must be finite and >= 0");
+    uint32_t mat = add_material(Material{RGB(0.0f), radiance});
+    Vec3f a = corner, b = corner + edge_u, c = corner + edge_u + edge_v, d = corner + edge_v;
+    soup_.add(a, b, c, mat);  // winding keeps the normal along edge_u x edge_v
+    soup_.add(a, c, d, mat);
+    built_ = false;
+}
+
+void Scene::add_delta_light(const DeltaLight &light) {
+    if (!is_finite(light.intensity) || min_component(light.intensity) < 0.0f)
+        throw std::invalid_argument("light intensity must be finite and >= 0");
+    DeltaLight l = light;
+    if (l.type != DeltaLightType::Point) {
+        if (!(length(l.direction) > 0.0f)) throw std::invalid_argument("light direction must be non-zero");
+        l.direction = normalize(l.direction);
+    }
+    delta_lights_.push_back(l);
+}
+
+void Scene::add_medium(std::shared_ptr<const GridMedium> medium) {
+    media_.push_back(std::move(medium));
+    built_ = false;
+}
+
+void Scene::build() {
+    auto start = std::chrono::steady_clock::now();
+    bvh_.build(soup_);
+    area_lights_.build(soup_, materials_);
+    bounds_ = bvh_.bounds();
+    min_voxel_size_ = kInfinity;
+    stats_.voxel_bytes = stats_.majorant_bytes = stats_.majorant_blocks = stats_.majorant_empty_blocks = 0;
+    for (const auto &m : media_) {
+        bounds_.expand(m->world_bounds());
+        min_voxel_size_ = std::min(min_voxel_size_, m->min_voxel_size());
+        stats_.voxel_bytes += m->grid().bytes();
+        stats_.majorant_bytes += m->majorant().bytes();
+        stats_.majorant_blocks += size_t(m->majorant().bx()) * m->majorant().by() * m->majorant().bz();
+        stats_.majorant_empty_blocks += m->majorant().empty_blocks();
+    }
+    if (!std::isfinite(min_voxel_size_)) min_voxel_size_ = 1.0f;
+    Bounds3f with_camera = bounds_;
+    with_camera.expand(camera_.position());
+    scene_radius_ = with_camera.empty() ? 1.0f : std::max(0.5f * length(with_camera.extent()), 1e-3f);
+    for (const auto &l : delta_lights_)
+        if (l.type != DeltaLightType::Directional) {
+            with_camera.expand(l.position);
+            scene_radius_ = std::max(scene_radius_, 0.5f * length(with_camera.extent()));
+        }
+    stats_.triangles = soup_.size();
+    stats_.emissive_triangles = area_lights_.count();
+    stats_.bvh_nodes = bvh_.node_count();
+    stats_.bvh_bytes = bvh_.bytes();
+    stats_.triangle_bytes = soup_.bytes();
+    stats_.media = media_.size();
+    built_ = true;
+    stats_.build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+SurfaceInteraction Scene::intersect(const Ray &ray, float tmax) const {
+    SurfaceInteraction si;
+    TriangleHit h = bvh_.intersect(soup_, ray, 0.0f, tmax);
+    if (!h.valid()) return si;
+    si.t = h.t;
+    si.prim = h.prim;
+    si.p = soup_.v0[h.prim] + soup_.e1[h.prim] * h.b1 + soup_.e2[h.prim] * h.b2;
+    si.ng = soup_.geometric_normal(h.prim);
+    si.material = soup_.material[h.prim];
+    return si;
+}
+
+void Scene::medium_rays(const Ray &ray, std::vector<MediumRay> &out) const {
+    out.clear();
+    for (const auto &m : media_) {
+        Vec3f inv_d = safe_inverse(ray.d);
+        float t0, t1;
+        if (m->world_bounds().intersect(ray.o, inv_d, 0.0f, kInfinity, t0, t1)) out.push_back({m.get(), m->to_voxel(ray)});
+    }
+}
+
+void Scene::active_segments(const std::vector<MediumRay> &rays, float tmin, float tmax,
+                            std::vector<ActiveSegment> &out) const {
+    out.clear();
+    for (const MediumRay &mr : rays) {
+        mr.medium->majorant().traverse(mr.voxel_ray, tmin, tmax, [&](float t0, float t1, float sigma_maj) {
+            if (sigma_maj > 0.0f) {
+                // Merge with the previous piece when contiguous (same medium, consecutive blocks).
+                if (!out.empty() && out.back().t1 >= t0 - 1e-6f * std::fabs(t0) && out.back().t0 <= t0)
+                    out.back().t1 = std::max(out.back().t1, t1);
+                else
+                    out.push_back({t0, t1});
+            }
+            return true;
+        });
+    }
+    if (rays.size() > 1 && out.size() > 1) {
+        std::sort(out.begin(), out.end(), [](const ActiveSegment &a, const ActiveSegment &b) { return a.t0 < b.t0; });
+        size_t w = 0;
+        for (size_t r = 1; r < out.size(); ++r) {
+            if (out[r].t0 <= out[w].t1) out[w].t1 = std::max(out[w].t1, out[r].t1);
+            else out[++w] = out[r];
+        }
+        out.resize(w + 1);
+    }
+}
+
+MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) const {
+    if (rays.size() == 1) return rays[0].medium->sample_voxel(rays[0].voxel_ray.at(t));
+    MediumSample sum;
+    RGB sigma_s(0.0f);
+    for (const MediumRay &mr : rays) {
+        MediumSample s = mr.medium->sample_voxel(mr.voxel_ray.at(t));
+        sum.sigma_t += s.sigma_t;
+        sigma_s += s.albedo * s.sigma_t;
+    }
+    sum.albedo = sum.sigma_t > 0.0f ? sigma_s / sum.sigma_t : RGB(0.0f);
+    return sum;
+}
+
+float Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
+                                  float min_transmittance, size_t *steps_taken) const {
+    if (media_.empty()) return 1.0f;
+    thread_local std::vector<MediumRay> rays;
+    thread_local std::vector<ActiveSegment> segments;
+    Ray ray{p0, p1 - p0};  // t in [0, 1]
+    float length_world = length(ray.d);
+    if (!(length_world > 0.0f)) return 1.0f;
+    medium_rays(ray, rays);
+    if (rays.empty()) return 1.0f;
+    active_segments(rays, 0.0f, 1.0f, segments);
+    float tau = 0.0f;  // optical depth
+    size_t steps = 0;
+    const float tau_max = -std::log(std::max(min_transmittance, 1e-30f));
+    for (const ActiveSegment &seg : segments) {
+        float seg_len = (seg.t1 - seg.t0) * length_world;
+        int n = std::max(1, int(std::ceil(seg_len / step)));
+        float dt = (seg.t1 - seg.t0) / float(n);
+        float dl = seg_len / float(n);
+        for (int k = 0; k < n; ++k) {
+            float t = seg.t0 + (float(k) + jitter) * dt;
+            tau += sample_media(rays, t).sigma_t * dl;
+            ++steps;
+            if (tau > tau_max) {
+                if (steps_taken) *steps_taken += steps;
+                return 0.0f;
+            }
+        }
+    }
+    if (steps_taken) *steps_taken += steps;
+    return std::exp(-tau);
+}
+
+}  // namespace lvox

@@ -1,0 +1,104 @@
+#include "lvox/transfer_function.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace lvox {
+
+namespace {
+
+template <typename P>
+void check_sorted(const std::vector<P> &pts, const char *curve) {
+    if (pts.empty()) throw std::invalid_argument(std::string(curve) + ": needs at least one control point");
+    for (size_t i = 0; i < pts.size(); ++i) {
+        if (!std::isfinite(pts[i].hu))
+            throw std::invalid_argument(std::string(curve) + "[" + std::to_string(i) + "]: HU is not finite");
+        if (i > 0 && !(pts[i].hu > pts[i - 1].hu))
+            throw std::invalid_argument(std::string(curve) + "[" + std::to_string(i) + "]: HU " +
+                                        std::to_string(pts[i].hu) + " is not greater than the previous point's " +
+                                        std::to_string(pts[i - 1].hu) + " (points must be sorted by HU)");
+    }
+}
+
+// Index of the segment [pts[i], pts[i+1]] holding hu, and the blend factor within it.
+template <typename P>
+void locate(const std::vector<P> &pts, float hu, size_t &i, float &f) {
+    if (hu <= pts.front().hu) { i = 0; f = 0.0f; return; }
+    if (hu >= pts.back().hu) { i = pts.size() - 1; f = 0.0f; return; }
+    auto it = std::upper_bound(pts.begin(), pts.end(), hu, [](float h, const P &p) { return h < p.hu; });
+    i = size_t(it - pts.begin()) - 1;
+    f = (hu - pts[i].hu) / (pts[i + 1].hu - pts[i].hu);
+}
+
+}  // namespace
+
+TransferFunction::TransferFunction(std::vector<OpacityPoint> opacity, std::vector<ColorPoint> color,
+                                   float density_scale, int lut_size)
+    : opacity_(std::move(opacity)), color_(std::move(color)), density_scale_(density_scale) {
+    check_sorted(opacity_, "opacity");
+    check_sorted(color_, "color");
+    for (size_t i = 0; i < opacity_.size(); ++i)
+        if (!(opacity_[i].opacity >= 0.0f && opacity_[i].opacity <= 1.0f))
+            throw std::invalid_argument("opacity[" + std::to_string(i) + "]: opacity must be in [0, 1]");
+    for (size_t i = 0; i < color_.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            if (!(color_[i].color[c] >= 0.0f && color_[i].color[c] <= 1.0f))
+                throw std::invalid_argument("color[" + std::to_string(i) + "]: albedo must be in [0, 1]");
+    if (!(density_scale >= 0.0f) || !std::isfinite(density_scale))
+        throw std::invalid_argument("density_scale must be finite and >= 0");
+    if (lut_size < 2) throw std::invalid_argument("lut_size must be >= 2");
+
+    // The table spans every control point; beyond it the curves are constant.
+    hu_lo_ = std::min(opacity_.front().hu, color_.front().hu);
+    float hu_hi = std::max(opacity_.back().hu, color_.back().hu);
+    if (!(hu_hi > hu_lo_)) hu_hi = hu_lo_ + 1.0f;
+    float step = (hu_hi - hu_lo_) / float(lut_size - 1);
+    inv_step_ = 1.0f / step;
+    lut_.resize(lut_size);
+    for (int i = 0; i < lut_size; ++i) lut_[i] = evaluate_exact(hu_lo_ + step * float(i));
+
+    // Sparse table for range maxima of sigma_t over table entries.
+    sparse_max_.clear();
+    std::vector<float> level(lut_size);
+    for (int i = 0; i < lut_size; ++i) level[i] = lut_[i].sigma_t;
+    sparse_max_.push_back(level);
+    for (int width = 2; width <= lut_size; width *= 2) {
+        const auto &prev = sparse_max_.back();
+        std::vector<float> next(lut_size - width + 1);
+        for (size_t i = 0; i < next.size(); ++i) next[i] = std::max(prev[i], prev[i + width / 2]);
+        sparse_max_.push_back(std::move(next));
+    }
+}
+
+MediumSample TransferFunction::evaluate_exact(float hu) const {
+    MediumSample s;
+    if (opacity_.empty()) return s;
+    size_t i;
+    float f;
+    locate(opacity_, hu, i, f);
+    float a = (f == 0.0f) ? opacity_[i].opacity : opacity_[i].opacity + f * (opacity_[i + 1].opacity - opacity_[i].opacity);
+    locate(color_, hu, i, f);
+    RGB c = (f == 0.0f) ? color_[i].color : color_[i].color + (color_[i + 1].color - color_[i].color) * f;
+    s.sigma_t = a * density_scale_;
+    s.albedo = c;
+    return s;
+}
+
+float TransferFunction::max_sigma_t(float hu0, float hu1) const {
+    if (sparse_max_.empty()) return 0.0f;
+    int n = int(lut_.size());
+    // Entries bracketing [hu0, hu1]: linear interpolation never exceeds its two end entries.
+    float x0 = (hu0 - hu_lo_) * inv_step_, x1 = (hu1 - hu_lo_) * inv_step_;
+    int i0 = std::clamp(int(std::floor(x0)), 0, n - 1);
+    int i1 = std::clamp(int(std::ceil(x1)), 0, n - 1);
+    if (i1 < i0) std::swap(i0, i1);
+    int len = i1 - i0 + 1;
+    int lvl = 0;
+    while ((2 << lvl) <= len) ++lvl;
+    const auto &row = sparse_max_[lvl];
+    return std::max(row[i0], row[i1 - (1 << lvl) + 1]);
+}
+
+}  // namespace lvox
