@@ -8,10 +8,12 @@ are dicts of named parts with ``vertices``, ``faces``, ``albedo`` and
 
 from .meshes import atrium, cornell_room, ground_plane
 from .phantoms import homogeneous_box, shepp_logan_head, sphere_shell, step_wedge
+from .scenes import demo_scene_dict
 
 __all__ = [
     "atrium",
     "cornell_room",
+    "demo_scene_dict",
     "ground_plane",
     "homogeneous_box",
     "shepp_logan_head",

@@ -217,7 +217,7 @@ def _arcade(part, tess, z_row):
         for x_from in (x_mid + rho, x_mid - half):
             part.add(grid((x_from, y0, z_row - h), (foot, 0, 0), (0, 0, 2 * h), 1, 1))
     # The two ends of the arcade (the top is covered by the gallery).
-    part.add(grid((xs[0] - 0.0, y0, z_row - h), (0, 0, 2 * h), (0, rise, 0), 1, 1))
+    part.add(grid((xs[0], y0, z_row - h), (0, 0, 2 * h), (0, rise, 0), 1, 1))
     part.add(grid((xs[-1], y0, z_row - h), (0, rise, 0), (0, 0, 2 * h), 1, 1))
 
 

@@ -25,12 +25,12 @@ def _is_real(value):
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-def _triple(name, value, expected):
+def _items(name, value, count, expected):
     try:
         items = list(value)
     except TypeError:
         _fail(name, value, expected)
-    if len(items) != 3:
+    if len(items) != count:
         _fail(name, value, expected)
     return items
 
@@ -43,31 +43,34 @@ def positive_int(name, value, maximum=None):
     return int(value)
 
 
+def _is_positive_real(value):
+    return _is_real(value) and 0.0 < float(value) < float("inf")
+
+
 def positive_float(name, value):
     """Return ``value`` as a float, requiring a finite number > 0."""
-    if not _is_real(value) or not (0.0 < float(value) < float("inf")):
+    if not _is_positive_real(value):
         _fail(name, value, "a finite number > 0")
     return float(value)
 
 
-def positive_int_triple(name, value, maximum=None):
-    """Return three positive ints as a tuple."""
+def positive_ints(name, value, count=3, maximum=None):
+    """Return ``count`` positive ints as a tuple."""
     limit = "" if maximum is None else f" (each <= {maximum})"
-    expected = f"a list of 3 positive ints{limit}"
-    items = _triple(name, value, expected)
+    expected = f"a list of {count} positive ints{limit}"
+    items = _items(name, value, count, expected)
     for item in items:
         if not _is_int(item) or item < 1 or (maximum is not None and item > maximum):
             _fail(name, value, expected)
     return tuple(int(item) for item in items)
 
 
-def positive_float_triple(name, value):
-    """Return three finite numbers > 0 as a tuple of floats."""
-    expected = "a list of 3 finite numbers > 0"
-    items = _triple(name, value, expected)
-    for item in items:
-        if not _is_real(item) or not (0.0 < float(item) < float("inf")):
-            _fail(name, value, expected)
+def positive_floats(name, value, count=3):
+    """Return ``count`` finite numbers > 0 as a tuple of floats."""
+    expected = f"a list of {count} finite numbers > 0"
+    items = _items(name, value, count, expected)
+    if not all(_is_positive_real(item) for item in items):
+        _fail(name, value, expected)
     return tuple(float(item) for item in items)
 
 
@@ -79,14 +82,10 @@ def hu(name, value):
     return int(round(float(value)))
 
 
-def colour(name, value, upper=1.0):
-    """Return an (r, g, b) tuple of floats in [0, upper] (upper=None: no cap)."""
-    span = "[0, 1]" if upper == 1.0 else ">= 0" if upper is None else f"[0, {upper}]"
-    expected = f"a list of 3 numbers {span}"
-    items = _triple(name, value, expected)
-    for item in items:
-        if not _is_real(item) or not float(item) >= 0.0:
-            _fail(name, value, expected)
-        if upper is not None and float(item) > upper:
-            _fail(name, value, expected)
+def colour(name, value):
+    """Return an (r, g, b) tuple of floats, each in [0, 1]."""
+    expected = "a list of 3 numbers in [0, 1]"
+    items = _items(name, value, 3, expected)
+    if not all(_is_real(item) and 0.0 <= float(item) <= 1.0 for item in items):
+        _fail(name, value, expected)
     return tuple(float(item) for item in items)

@@ -42,7 +42,8 @@ class Ellipsoid:
 
 def centred_origin(size, spacing):
     """Origin (centre of voxel 0) that puts the grid centre on the world origin."""
-    return tuple(-(n - 1) / 2.0 * s for n, s in zip(size, spacing))
+    # Adding 0.0 turns the -0.0 of a one-voxel axis into 0.0.
+    return tuple(-(n - 1) / 2.0 * s + 0.0 for n, s in zip(size, spacing))
 
 
 def _sample_axis(n, spacing, origin, ss):

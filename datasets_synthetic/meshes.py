@@ -72,16 +72,13 @@ def cornell_room(
     h = _checks.positive_float("height", height)
     d = _checks.positive_float("depth", depth)
     n = _checks.positive_int("subdivisions", subdivisions, maximum=_MAX_SUBDIVISIONS)
-    try:
-        opening = [float(v) for v in light_opening]
-    except (TypeError, ValueError):
-        opening = []
-    if len(opening) != 2 or not (0.0 < opening[0] < w and 0.0 < opening[1] < d):
+    ox, oz = _checks.positive_floats("light_opening", light_opening, count=2)
+    if not (ox < w and oz < d):
         raise ValueError(
-            "light_opening must be 2 numbers (x size, z size), each > 0 and smaller than "
-            f"width ({w!r}) and depth ({d!r}); got {light_opening!r}"
+            f"light_opening must be smaller than the ceiling (x < width = {w!r}, "
+            f"z < depth = {d!r}); got {light_opening!r}"
         )
-    hx, hz = opening[0] / 2.0, opening[1] / 2.0
+    hx, hz = ox / 2.0, oz / 2.0
     x0, x1, z0, z1 = -w / 2.0, w / 2.0, -d / 2.0, d / 2.0
 
     # Edge pairs are ordered so that edge_u x edge_v is the inward normal.

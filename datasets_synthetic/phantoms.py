@@ -21,6 +21,7 @@ AIR_HU = -1000
 
 # Upper bounds that keep a mistyped argument from allocating gigabytes.
 _MAX_VOXELS_PER_AXIS = 2048
+_MAX_VOXELS = 1 << 30
 _MAX_SUPERSAMPLE = 8
 
 # The head is laid out in mm for a 192 mm cube (96 mm half side) and scaled
@@ -60,8 +61,10 @@ def _volume(hu, spacing, origin):
 
 
 def _grid_args(size, spacing):
-    size = _checks.positive_int_triple("size", size, maximum=_MAX_VOXELS_PER_AXIS)
-    spacing = _checks.positive_float_triple("spacing", spacing)
+    size = _checks.positive_ints("size", size, maximum=_MAX_VOXELS_PER_AXIS)
+    if size[0] * size[1] * size[2] > _MAX_VOXELS:
+        raise ValueError(f"size must have at most {_MAX_VOXELS} voxels in all; got {size!r}")
+    spacing = _checks.positive_floats("spacing", spacing)
     return size, spacing
 
 
@@ -233,8 +236,8 @@ def step_wedge(
     if not values:
         raise ValueError(f"steps must be a non-empty list of HU values; got {steps!r}")
     values = [_checks.hu(f"steps[{i}]", v) for i, v in enumerate(values)]
-    step_size = _checks.positive_int_triple("step_size", step_size, maximum=_MAX_VOXELS_PER_AXIS)
-    spacing = _checks.positive_float_triple("spacing", spacing)
+    step_size = _checks.positive_ints("step_size", step_size, maximum=_MAX_VOXELS_PER_AXIS)
+    spacing = _checks.positive_floats("spacing", spacing)
     wx, wy, wz = step_size
     nx = wx * len(values)
     if nx > _MAX_VOXELS_PER_AXIS:

@@ -169,6 +169,10 @@ void bind_render(py::module_ &m) {
             return d;
         },
         py::arg("name"), "Settings of an integrator: name -> (default, description).");
+    m.def(
+        "validate_settings",
+        [](const std::string &name, const py::dict &settings) { make_integrator(name, settings); },
+        py::arg("name"), py::arg("settings"), "Raises ValueError when a setting is unknown, mistyped or out of range.");
     m.def("render", &render, py::arg("scene"), py::arg("integrator"), py::arg("settings"), py::arg("width"),
           py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,
           py::arg("progress") = py::none(), py::arg("cancel") = py::none(), py::arg("poll_seconds") = 0.1,

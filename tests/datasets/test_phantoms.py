@@ -82,6 +82,23 @@ def test_head_values_at_known_points(head, point, low, high, what):
     assert low <= value <= high, f"{what} at {point}: {value} HU"
 
 
+def test_head_ventricles_converge_towards_the_front(head):
+    # Axial slice through the lateral ventricles: their CSF is nearer the midline in
+    # front (+y) than behind, on both sides.
+    origin, s = head["origin"], head["spacing"]
+    k = int(round((7.0 - origin[2]) / s[2]))
+    ys, xs = np.nonzero(head["hu"][k] <= 10)
+    x = origin[0] + xs * s[0]
+    y = origin[1] + ys * s[1]
+    deep = (np.abs(x) < 40.0) & (np.abs(y) < 45.0)  # drop the scalp's air edge
+    x, y = x[deep], y[deep]
+    assert x.size > 50
+    for side in (x < 0, x > 0):
+        front = np.abs(x[side & (y > 12)]).mean()
+        back = np.abs(x[side & (y < -8)]).mean()
+        assert front + 4.0 < back
+
+
 def test_head_proportions(head):
     # Left-right, front-back and bottom-top extents of the head (HU > -500).
     hu, s = head["hu"], 2.0
@@ -141,8 +158,10 @@ def measured_shell_thickness(volume, radius, thickness, inside, shell, outside):
     xs, row = centre_line_x(volume)
     x = np.abs(xs)
     inner = x < radius - thickness / 2.0
-    fraction = np.where(inner, (row - inside) / (shell - inside), (row - outside) / (shell - outside))
-    fraction = np.clip(fraction, 0.0, 1.0)
+    # Edge voxels mix the wall with the cavity (inner edge) or the surroundings (outer).
+    mix_in = (row - inside) / (shell - inside)
+    mix_out = (row - outside) / (shell - outside)
+    fraction = np.clip(np.where(inner, mix_in, mix_out), 0.0, 1.0)
     return fraction[xs > 0].sum() * volume["spacing"][0]
 
 

@@ -51,7 +51,6 @@ from __future__ import annotations
 import math
 import os
 import pathlib
-import secrets
 from collections.abc import Callable, Mapping
 from typing import NoReturn
 
@@ -59,6 +58,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from lvox.errors import ImageWriteError, LoadError
+from lvox.io.atomic import atomic_destination
 
 __all__ = ["srgb_encode", "srgb_decode", "to_display", "write_image", "read_image"]
 
@@ -272,14 +272,6 @@ def _prepare_aovs(aovs, height: int, width: int, fail: Callable[[str], NoReturn]
     return names, planes
 
 
-def _temp_path(dest: pathlib.Path) -> pathlib.Path:
-    for _ in range(100):
-        tmp = dest.with_name(f".{dest.stem}.tmp-{secrets.token_hex(6)}{dest.suffix}")
-        if not os.path.lexists(tmp):
-            return tmp
-    raise ImageWriteError("could not choose a temporary file name", path=dest)  # pragma: no cover
-
-
 def _oiio_write(tmp: pathlib.Path, spec: "oiio.ImageSpec", pixels: np.ndarray) -> None:
     """Write ``pixels`` (H x W x C, matching ``spec``) to ``tmp``; raise on failure."""
     out = oiio.ImageOutput.create(str(tmp))
@@ -422,25 +414,13 @@ def write_image(
     if dest.is_dir():
         fail("is a directory")
 
-    tmp = _temp_path(dest)
-    done = False
     try:
-        try:
+        with atomic_destination(dest) as tmp:
             _oiio_write(tmp, spec, pixels)
-            os.replace(tmp, dest)
-        except ImageWriteError:
-            raise
-        except Exception as exc:
-            raise ImageWriteError(f"could not write the image: {exc}", path=dest) from exc
-        done = True
-    finally:
-        if not done:
-            try:
-                os.remove(tmp)
-            except FileNotFoundError:
-                pass
-            except OSError:  # pragma: no cover - nothing more we can do
-                pass
+    except ImageWriteError:
+        raise
+    except Exception as exc:
+        raise ImageWriteError(f"could not write the image: {exc}", path=dest) from exc
     return dest
 
 

@@ -1,0 +1,124 @@
+"""Builds the C++ scene (``lvox._core.Scene``) from a validated :class:`lvox.scene.Scene`:
+generates or loads meshes and volumes, classifies volumes by their transfer functions, and places
+everything in the world."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lvox import _core
+from lvox.errors import LoadError, SceneError
+from lvox.generators import generate
+from lvox.io.formats import load_volume_file
+from lvox.io.mesh import load_mesh
+from lvox.io.raw import load_raw
+from lvox.mesh import Mesh
+from lvox.scene import FileSource, GeneratorSource, MeshEntry, RawSource, Scene, VolumeEntry
+from lvox.volume import Volume
+
+
+@dataclass
+class Assembled:
+    """The core scene and what went into it."""
+
+    core: "_core.Scene"
+    volumes: list[Volume] = field(default_factory=list)
+    meshes: list[Mesh] = field(default_factory=list)
+    load_seconds: float = 0.0
+
+
+def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
+    """The meshes of one entry, in world space, with the entry's material overrides applied."""
+    where = f"meshes[{index}] ({entry.name!r})"
+    src = entry.source
+    try:
+        if isinstance(src, GeneratorSource):
+            parts = generate(src.name, src.params)
+            if not isinstance(parts, list):
+                raise SceneError(f"{where}: generator {src.name!r} makes a volume, not a mesh")
+        else:
+            parts = [load_mesh(scene.resolve(src.path))]
+    except SceneError as e:
+        raise SceneError(e.message if e.message.startswith("meshes[") else f"{where}: {e.message}",
+                         path=e.path) from None
+    world_from_object = entry.transform.to_matrix()
+    out = []
+    for part in parts:
+        m = part.transformed(world_from_object)
+        m.albedo = entry.albedo if entry.albedo is not None else m.albedo
+        m.emission = entry.emission if entry.emission is not None else m.emission
+        m.name = f"{entry.name}/{part.name}" if len(parts) > 1 else entry.name
+        out.append(m)
+    return out
+
+
+def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
+    """The volume of one entry with its final world_from_voxel."""
+    where = f"volumes[{index}] ({entry.name!r})"
+    src = entry.source
+    try:
+        if isinstance(src, GeneratorSource):
+            vol = generate(src.name, src.params)
+            if not isinstance(vol, Volume):
+                raise SceneError(f"{where}: generator {src.name!r} makes a mesh, not a volume")
+        elif isinstance(src, RawSource):
+            vol = load_raw(scene.resolve(src.path), dims=src.dims, dtype=src.dtype, endian=src.endian,
+                           offset=src.offset, spacing=src.spacing, origin=src.origin, slope=src.slope,
+                           intercept=src.intercept)
+        else:
+            assert isinstance(src, FileSource)
+            vol = load_volume_file(scene.resolve(src.path))
+    except SceneError as e:
+        raise SceneError(e.message if e.message.startswith("volumes[") else f"{where}: {e.message}",
+                         path=e.path) from None
+    native = np.asarray(entry.world_from_voxel, float) if entry.world_from_voxel is not None else vol.world_from_voxel
+    vol.world_from_voxel = entry.transform.to_matrix() @ native
+    return vol
+
+
+def assemble(scene: Scene) -> Assembled:
+    """Loads every input of ``scene`` and builds the core scene (BVH, majorant grids).
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]},
+    ...                      "meshes": [{"source": {"kind": "generator", "name": "box"}}]})
+    >>> assemble(s).core.stats["triangles"]
+    12
+    """
+    start = time.perf_counter()
+    core = _core.Scene()
+    out = Assembled(core)
+    for i, entry in enumerate(scene.meshes):
+        for mesh in load_meshes(scene, entry, i):
+            mat = core.add_material(list(mesh.albedo), list(mesh.emission))
+            core.add_mesh(mesh.vertices, mesh.faces, mat, np.eye(4))
+            out.meshes.append(mesh)
+    for i, entry in enumerate(scene.volumes):
+        vol = load_volume(scene, entry, i)
+        try:
+            tf = scene.transfer_function(entry)
+        except LoadError as e:
+            raise SceneError(f"volumes[{i}].transfer_function: {e}") from None
+        core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g))
+        out.volumes.append(vol)
+    for light in scene.lights:
+        rgb = list(light.power_rgb)
+        if light.type == "point":
+            core.add_point_light(list(light.position), rgb)
+        elif light.type == "spot":
+            core.add_spot_light(list(light.position), list(light.direction), rgb, light.cone_angle, light.falloff_start)
+        elif light.type == "directional":
+            core.add_directional_light(list(light.direction), rgb)
+        else:
+            core.add_quad_light(list(light.corner), list(light.edge_u), list(light.edge_v), rgb)
+    cam = scene.camera
+    core.set_camera(list(cam.position), list(cam.look_at), list(cam.up), cam.fov_y)
+    core.set_background(list(scene.background))
+    out.load_seconds = time.perf_counter() - start
+    core.build()
+    return out

@@ -1,0 +1,21 @@
+"""The demo: lvox's embedded default scene (a CT head phantom in a Cornell room under a quad
+light), built from ``datasets_synthetic``. This and ``lvox.bench`` are the only modules of lvox
+that import that package; the library proper never does."""
+
+from __future__ import annotations
+
+from lvox.scene import Scene
+
+
+def demo_scene() -> Scene:
+    """The demo scene as an lvox Scene (editable; save it with ``.save(path)``).
+
+    Examples
+    --------
+    >>> s = demo_scene()
+    >>> s.film.width, s.film.height, s.volumes[0].source.name
+    (320, 240, 'shepp_logan_head')
+    """
+    from datasets_synthetic.scenes import demo_scene_dict
+
+    return Scene.from_dict(demo_scene_dict())

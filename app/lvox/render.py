@@ -1,0 +1,277 @@
+"""render(): the typed front door to the C++ integrators, and RenderResult.
+
+Examples
+--------
+>>> from lvox.scene import Scene
+>>> s = Scene.from_dict({
+...     "lvox_scene": 1, "film": {"width": 8, "height": 6},
+...     "camera": {"position": [0, 300, 400], "look_at": [0, 0, 0]},
+...     "lights": [{"type": "point", "position": [0, 500, 0], "intensity": 250000}],
+...     "meshes": [{"source": {"kind": "generator", "name": "quad"}}]})
+>>> r = render(s, spp=1)
+>>> r.image.shape, r.image.dtype.name, sorted(r.aovs)
+((6, 8, 3), 'float32', ['albedo', 'alpha', 'depth', 'normal'])
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from lvox import _core
+from lvox.errors import RenderCancelled, SettingsError
+
+#: Every integrator lvox defines, built or not.
+KNOWN_INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
+
+
+def available_integrators() -> list[str]:
+    """The integrators this build can run.
+
+    Examples
+    --------
+    >>> "direct" in available_integrators()
+    True
+    """
+    return list(_core.available_integrators())
+
+
+def check_integrator(name: str) -> None:
+    """Raises SettingsError for unknown or not-yet-built integrators, naming the available ones.
+
+    Examples
+    --------
+    >>> check_integrator("nope")
+    Traceback (most recent call last):
+    ...
+    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct
+    """
+    available = available_integrators()
+    if name in available:
+        return
+    if name in KNOWN_INTEGRATORS:
+        raise SettingsError(f"integrator {name!r} is not built in this version of lvox yet; available: "
+                            f"{', '.join(available)}")
+    raise SettingsError(f"unknown integrator {name!r}; available: {', '.join(available)}")
+
+
+def integrator_settings(name: str) -> dict[str, tuple[Any, str]]:
+    """The settings of an integrator: name -> (default, description).
+
+    Examples
+    --------
+    >>> integrator_settings("direct")["spp"][0]
+    16
+    """
+    check_integrator(name)
+    return {k: (round(v, 7) if isinstance(v, float) else v, doc) for k, (v, doc) in _core.integrator_settings(name).items()}
+
+
+def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: str = "raise") -> dict[str, Any]:
+    """Checks setting names, types and ranges against the integrator; returns them normalised.
+
+    Whole floats become ints for integer settings (JSON writes ``4.0`` as readily as ``4``).
+    With ``when_unavailable="ignore"``, settings of a known integrator that is not built yet are
+    passed through unchecked (a scene file may name one that a later lvox provides).
+
+    Examples
+    --------
+    >>> validate_settings("direct", {"spp": 4.0})
+    {'spp': 4}
+    >>> validate_settings("direct", {"spp": 0})
+    Traceback (most recent call last):
+    ...
+    lvox.errors.SettingsError: integrator 'direct': spp must be in [1, 1048576], got 0
+    """
+    if name not in available_integrators() and when_unavailable == "ignore" and name in KNOWN_INTEGRATORS:
+        return dict(settings)
+    check_integrator(name)
+    defaults = _core.integrator_settings(name)
+    out: dict[str, Any] = {}
+    for key, value in settings.items():
+        if key in defaults and isinstance(defaults[key][0], int) and not isinstance(defaults[key][0], bool):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a number")
+        out[key] = value
+    try:
+        _core.validate_settings(name, out)
+    except ValueError as e:
+        raise SettingsError(str(e)) from None
+    return out
+
+
+@dataclass
+class RenderResult:
+    """A finished render: linear RGB, AOVs and statistics.
+
+    ``image`` is H x W x 3 float32 linear Rec.709; ``aovs`` holds ``albedo`` (H x W x 3), ``normal``
+    (H x W x 3, world space, facing the camera), ``depth`` (H x W, distance along the ray) and
+    ``alpha`` (H x W). ``stats`` has ``phase_seconds`` (load, build, render), counts and bytes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = RenderResult(np.zeros((2, 2, 3), np.float32), {}, {"phase_seconds": {"render": 0.5}}, "direct", {})
+    >>> r.total_seconds
+    0.5
+    """
+
+    image: np.ndarray
+    aovs: dict[str, np.ndarray]
+    stats: dict[str, Any]
+    integrator: str
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def total_seconds(self) -> float:
+        """Sum of the phase times.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> RenderResult(np.zeros((1, 1, 3), np.float32), {}, {"phase_seconds": {"a": 1, "b": 2}}, "direct").total_seconds
+        3
+        """
+        return sum(self.stats.get("phase_seconds", {}).values())
+
+    def save(self, path: str | os.PathLike, *, exposure: float = 0.0, bits: int | None = None) -> Path:
+        """Writes the image (EXR: linear float with the AOVs as extra channels; PNG/TIFF: exposure-scaled sRGB).
+
+        Examples
+        --------
+        >>> import numpy as np, tempfile, pathlib
+        >>> r = RenderResult(np.ones((2, 2, 3), np.float32), {"alpha": np.ones((2, 2), np.float32)}, {}, "direct")
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     r.save(pathlib.Path(d, "x.png")).suffix
+        '.png'
+        """
+        from lvox.io.image import write_image
+
+        path = Path(path)
+        aovs = self.aovs if path.suffix.lower() == ".exr" else None
+        return write_image(path, self.image, aovs=aovs, exposure=exposure, bits=bits)
+
+    def summary(self) -> str:
+        """Human-readable lines: time per phase, counts and memory.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> r = RenderResult(np.zeros((1, 1, 3), np.float32), {}, {"phase_seconds": {"render": 0.25}}, "direct")
+        >>> print(r.summary().splitlines()[0])
+        integrator direct, 1x1 pixels
+        """
+        st = self.stats
+        h, w = self.image.shape[:2]
+        lines = [f"integrator {self.integrator}, {w}x{h} pixels"]
+        phases = st.get("phase_seconds", {})
+        if phases:
+            lines.append("time: " + ", ".join(f"{k} {v:.3f} s" for k, v in phases.items()) + f" (total {self.total_seconds:.3f} s)")
+        counts = [(k, st[k]) for k in ("triangles", "emissive_triangles", "media", "voxels", "lights", "bvh_nodes",
+                                       "camera_rays", "shadow_rays", "medium_steps", "shadow_medium_steps") if k in st]
+        if counts:
+            lines.append("counts: " + ", ".join(f"{k} {v:,}" for k, v in counts))
+        mem = st.get("bytes", {})
+        if mem:
+            lines.append("memory: " + ", ".join(f"{k} {_fmt_bytes(v)}" for k, v in mem.items()))
+        return "\n".join(lines)
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
+
+
+def render(scene, integrator: str | None = None, *, width: int | None = None, height: int | None = None,
+           seed: int | None = None, threads: int | None = None,
+           progress: Callable[[float], bool | None] | None = None, cancel=None, **settings) -> RenderResult:
+    """Renders a scene and returns a RenderResult.
+
+    Parameters
+    ----------
+    scene : lvox.Scene or path
+        The scene (a path is loaded with ``Scene.load``).
+    integrator : str, optional
+        ``direct`` (more as they are built); the scene's own by default.
+    width, height, seed : int, optional
+        Override the scene's film size and seed.
+    threads : int, optional
+        Worker threads (default: all cores). The image does not depend on it.
+    progress : callable, optional
+        Called about ten times a second with the finished fraction; returning False cancels.
+    cancel : object with ``is_set()``, optional
+        For example a ``threading.Event``; setting it cancels the render from another thread.
+    **settings
+        Integrator settings (``lvox.render.integrator_settings(name)`` lists them); they override
+        the scene's when it names the same integrator.
+
+    Raises
+    ------
+    RenderCancelled
+        When cancelled by ``progress`` or ``cancel``; KeyboardInterrupt on Ctrl-C. Nothing is written.
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "film": {"width": 4, "height": 4},
+    ...                      "camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]}})
+    >>> float(render(s, spp=1).image.max())
+    0.0
+    """
+    from lvox._assemble import assemble
+    from lvox.scene import Scene
+
+    if not isinstance(scene, Scene):
+        scene = Scene.load(scene)
+    name = integrator or scene.integrator.name
+    merged = dict(scene.integrator.settings) if name == scene.integrator.name else {}
+    merged.update(settings)
+    merged = validate_settings(name, merged)
+    width = scene.film.width if width is None else int(width)
+    height = scene.film.height if height is None else int(height)
+    seed = scene.seed if seed is None else int(seed)
+    if not (1 <= width <= 16384 and 1 <= height <= 16384):
+        raise SettingsError(f"width and height must be in [1, 16384], got {width}x{height}")
+    if threads is not None and threads < 0:
+        raise SettingsError(f"threads must be >= 0 (0: all cores), got {threads}")
+    if seed < 0:
+        raise SettingsError(f"seed must be >= 0, got {seed}")
+
+    start = time.perf_counter()
+    assembled = assemble(scene)
+    build_seconds = time.perf_counter() - start - assembled.load_seconds
+    out = _core.render(assembled.core, name, merged, width, height, seed=seed, threads=threads or 0,
+                       progress=progress, cancel=cancel)
+    core_stats = out.pop("stats")
+    if core_stats["cancelled"]:
+        raise RenderCancelled(f"render cancelled ({name}, {width}x{height})")
+    scene_stats = assembled.core.stats
+    phases = {"load": assembled.load_seconds, "build": build_seconds}
+    phases.update(core_stats.pop("phase_seconds"))
+    stats: dict[str, Any] = {
+        "phase_seconds": phases,
+        "triangles": scene_stats["triangles"],
+        "emissive_triangles": scene_stats["emissive_triangles"],
+        "degenerate_triangles_skipped": scene_stats["degenerate_triangles_skipped"],
+        "media": scene_stats["media"],
+        "voxels": int(sum(v.hu.size for v in assembled.volumes)),
+        "lights": len(scene.lights),
+        "bvh_nodes": scene_stats["bvh_nodes"],
+        "majorant_blocks": scene_stats["majorant_blocks"],
+        "majorant_empty_blocks": scene_stats["majorant_empty_blocks"],
+        **core_stats,
+        "bytes": {"bvh": scene_stats["bvh_bytes"], "triangles": scene_stats["triangle_bytes"],
+                  "voxels": scene_stats["voxel_bytes"], "majorant": scene_stats["majorant_bytes"]},
+    }
+    image = out.pop("image")
+    return RenderResult(image, out, stats, name, merged)

@@ -1,0 +1,579 @@
+"""The scene model and its file format (JSON, versioned, validated).
+
+A scene file is a JSON object with ``"lvox_scene": 1`` and the fields of :class:`Scene`. Paths in
+it are relative to the file. Every mistake is reported with the field path, the bad value and what
+was expected; unknown fields are errors (they are usually typos).
+
+Examples
+--------
+>>> s = Scene.model_validate({
+...     "lvox_scene": 1,
+...     "camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]},
+...     "lights": [{"type": "point", "position": [0, 5, 0], "intensity": 100}],
+...     "meshes": [{"source": {"kind": "generator", "name": "box"}}],
+... })
+>>> s.film.width, s.lights[0].type, s.integrator.name
+(320, 'point', 'direct')
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+
+from lvox._validation import describe, read_json
+from lvox.errors import SceneError
+from lvox.io.atomic import write_text
+from lvox.transfer import preset, preset_names, TransferFunction
+
+#: Format tag and version of scene files.
+FORMAT_KEY, FORMAT_VERSION = "lvox_scene", 1
+#: Integrators lvox knows of (not all may be built; see ``lvox.available_integrators()``).
+INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+RGBUnit = tuple[Unit, Unit, Unit]
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+RGBNonNeg = tuple[NonNeg, NonNeg, NonNeg]
+Matrix4 = tuple[tuple[Finite, Finite, Finite, Finite], ...]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+def _nonzero(v: Vec3, what: str) -> Vec3:
+    if not any(v):
+        raise ValueError(f"{what} must not be the zero vector")
+    return v
+
+
+def _check_affine(m: Matrix4) -> Matrix4:
+    a = np.asarray(m, dtype=float)
+    if a.shape != (4, 4):
+        raise ValueError(f"expected a 4x4 matrix (4 rows of 4 numbers), got {len(m)} rows")
+    if not np.allclose(a[3], [0, 0, 0, 1]):
+        raise ValueError("the last row must be [0, 0, 0, 1] (an affine transform)")
+    if abs(np.linalg.det(a[:3, :3])) < 1e-12:
+        raise ValueError("the matrix is singular (zero scale or collapsed axes)")
+    return m
+
+
+class Film(_Model):
+    """Image size in pixels.
+
+    Examples
+    --------
+    >>> Film(width=64, height=48).width
+    64
+    """
+
+    width: Annotated[int, Field(ge=1, le=16384)] = 320
+    height: Annotated[int, Field(ge=1, le=16384)] = 240
+
+
+class Camera(_Model):
+    """A pinhole camera: position, the point it looks at, the up direction, vertical fov in degrees.
+
+    Examples
+    --------
+    >>> Camera(position=(0, 0, 1), look_at=(0, 0, 0)).fov_y
+    40.0
+    """
+
+    position: Vec3
+    look_at: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
+    fov_y: Annotated[float, Field(gt=0.0, lt=180.0)] = 40.0
+
+    @model_validator(mode="after")
+    def _geometry(self):
+        view = np.subtract(self.look_at, self.position)
+        if not np.linalg.norm(view) > 0:
+            raise ValueError(f"look_at {list(self.look_at)} equals position; the camera needs a view direction")
+        if np.linalg.norm(np.cross(view / np.linalg.norm(view), self.up)) < 1e-6 * (np.linalg.norm(self.up) or 1):
+            raise ValueError(f"up {list(self.up)} is zero or parallel to the view direction")
+        return self
+
+
+class _Light(_Model):
+    color: RGBNonNeg = (1.0, 1.0, 1.0)
+    intensity: NonNeg = 1.0
+
+    @property
+    def power_rgb(self) -> tuple[float, float, float]:
+        return tuple(c * self.intensity for c in self.color)
+
+
+class PointLight(_Light):
+    """Isotropic point light; color x intensity is the radiant intensity [W/sr].
+
+    Examples
+    --------
+    >>> PointLight(position=(0, 1, 0), intensity=2).power_rgb
+    (2.0, 2.0, 2.0)
+    """
+
+    type: Literal["point"] = "point"
+    position: Vec3
+
+
+class SpotLight(_Light):
+    """Spot light: a point light limited to a cone around ``direction``, smoothly fading from
+    ``falloff_start`` to ``cone_angle`` (half-angles in degrees).
+
+    Examples
+    --------
+    >>> SpotLight(position=(0, 1, 0), direction=(0, -1, 0), cone_angle=30).falloff_start
+    22.5
+    """
+
+    type: Literal["spot"] = "spot"
+    position: Vec3
+    direction: Vec3
+    cone_angle: Annotated[float, Field(gt=0.0, le=180.0)] = 30.0
+    falloff_start: Annotated[float, Field(ge=0.0, le=180.0)] | None = None
+
+    @field_validator("direction")
+    @classmethod
+    def _dir(cls, v):
+        return _nonzero(v, "direction")
+
+    @model_validator(mode="after")
+    def _falloff(self):
+        if self.falloff_start is None:
+            object.__setattr__(self, "falloff_start", 0.75 * self.cone_angle)
+        elif self.falloff_start > self.cone_angle:
+            raise ValueError(f"falloff_start {self.falloff_start} must not exceed cone_angle {self.cone_angle}")
+        return self
+
+
+class DirectionalLight(_Light):
+    """A distant light; ``direction`` is where the light travels, color x intensity the irradiance.
+
+    Examples
+    --------
+    >>> DirectionalLight(direction=(0, -1, 0)).type
+    'directional'
+    """
+
+    type: Literal["directional"] = "directional"
+    direction: Vec3
+
+    @field_validator("direction")
+    @classmethod
+    def _dir(cls, v):
+        return _nonzero(v, "direction")
+
+
+class QuadLight(_Light):
+    """A one-sided rectangular area light: ``corner + s*edge_u + t*edge_v`` for s, t in [0, 1],
+    emitting radiance color x intensity toward ``edge_u x edge_v``.
+
+    Examples
+    --------
+    >>> QuadLight(corner=(0, 1, 0), edge_u=(1, 0, 0), edge_v=(0, 0, 1)).normal
+    (0.0, -1.0, 0.0)
+    """
+
+    type: Literal["quad"] = "quad"
+    corner: Vec3
+    edge_u: Vec3
+    edge_v: Vec3
+
+    @model_validator(mode="after")
+    def _edges(self):
+        if not np.linalg.norm(np.cross(self.edge_u, self.edge_v)) > 0:
+            raise ValueError(f"edge_u {list(self.edge_u)} and edge_v {list(self.edge_v)} are zero or parallel")
+        return self
+
+    @property
+    def normal(self) -> tuple[float, float, float]:
+        n = np.cross(self.edge_u, self.edge_v)
+        return tuple(float(x) + 0.0 for x in n / np.linalg.norm(n))
+
+
+Light = Annotated[Union[PointLight, SpotLight, DirectionalLight, QuadLight], Field(discriminator="type")]
+
+
+class Transform(_Model):
+    """``world_from_object``: a 4x4 ``matrix``, or scale, then rotate (degrees about x, then y,
+    then z), then translate.
+
+    Examples
+    --------
+    >>> Transform(translate=(1, 2, 3), scale=2).to_matrix() @ [1, 0, 0, 1]
+    array([3., 2., 3., 1.])
+    """
+
+    matrix: Matrix4 | None = None
+    translate: Vec3 = (0.0, 0.0, 0.0)
+    rotate: Vec3 = (0.0, 0.0, 0.0)
+    scale: Annotated[float, Field(gt=0, allow_inf_nan=False)] | tuple[Finite, Finite, Finite] = 1.0
+
+    @field_validator("matrix")
+    @classmethod
+    def _matrix(cls, m):
+        return None if m is None else _check_affine(m)
+
+    @field_validator("scale")
+    @classmethod
+    def _scale(cls, s):
+        if isinstance(s, tuple) and not all(abs(c) > 0 for c in s):
+            raise ValueError("each scale factor must be non-zero")
+        return s
+
+    @model_validator(mode="after")
+    def _exclusive(self):
+        trs_given = self.translate != (0, 0, 0) or self.rotate != (0, 0, 0) or self.scale != 1.0
+        if self.matrix is not None and trs_given:
+            raise ValueError("give either 'matrix' or translate/rotate/scale, not both")
+        return self
+
+    def to_matrix(self) -> np.ndarray:
+        """The 4x4 matrix this transform stands for.
+
+        Examples
+        --------
+        >>> Transform(rotate=(0, 0, 90)).to_matrix()[:3, 0].round(6).tolist()
+        [0.0, 1.0, 0.0]
+        """
+        if self.matrix is not None:
+            return np.asarray(self.matrix, dtype=float)
+        s = np.diag(list(np.broadcast_to(np.asarray(self.scale, float), (3,))) + [1.0])
+        ax, ay, az = (math.radians(a) for a in self.rotate)
+        rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+        ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+        rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
+        r = np.eye(4)
+        r[:3, :3] = rz @ ry @ rx
+        t = np.eye(4)
+        t[:3, 3] = self.translate
+        return t @ r @ s
+
+
+class GeneratorSource(_Model):
+    """Procedural data from a named generator (see :mod:`lvox.generators`).
+
+    Examples
+    --------
+    >>> GeneratorSource(name="box", params={"size": [1, 1, 1]}).kind
+    'generator'
+    """
+
+    kind: Literal["generator"] = "generator"
+    name: str
+    params: dict[str, Any] = {}
+
+    @field_validator("name")
+    @classmethod
+    def _known(cls, name):
+        from lvox.generators import generator_names
+
+        names = generator_names()
+        if name not in names:
+            raise ValueError(f"no generator named {name!r}; available: {', '.join(names)}")
+        return name
+
+
+class FileSource(_Model):
+    """Data from a file, by path relative to the scene file.
+
+    Examples
+    --------
+    >>> FileSource(path="head.npz").kind
+    'file'
+    """
+
+    kind: Literal["file"] = "file"
+    path: str
+
+
+class RawSource(_Model):
+    """A headerless raw volume: ``stored * slope + intercept`` is HU; x is the fastest axis.
+
+    Examples
+    --------
+    >>> RawSource(path="bunny.raw", dims=(256, 256, 180), dtype="int16", endian="big").offset
+    0
+    """
+
+    kind: Literal["raw"] = "raw"
+    path: str
+    dims: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
+    dtype: Literal["uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"] = "int16"
+    endian: Literal["little", "big"] = "little"
+    offset: Annotated[int, Field(ge=0)] = 0
+    spacing: tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)]] = (
+        1.0, 1.0, 1.0)
+    origin: Vec3 = (0.0, 0.0, 0.0)
+    slope: Finite = 1.0
+    intercept: Finite = 0.0
+
+
+MeshSource = Annotated[Union[GeneratorSource, FileSource], Field(discriminator="kind")]
+VolumeSource = Annotated[Union[GeneratorSource, FileSource, RawSource], Field(discriminator="kind")]
+
+
+class MeshEntry(_Model):
+    """A mesh in the scene: its source, placement and material (overriding the source's own).
+
+    Examples
+    --------
+    >>> MeshEntry(source={"kind": "file", "path": "bunny.obj"}, albedo=(0.5, 0.5, 0.5)).name
+    'mesh'
+    """
+
+    name: str = "mesh"
+    source: MeshSource
+    transform: Transform = Transform()
+    albedo: RGBUnit | None = None
+    emission: RGBNonNeg | None = None
+
+
+class TransferFunctionFile(_Model):
+    """A transfer function stored in its own JSON file.
+
+    Examples
+    --------
+    >>> TransferFunctionFile(file="bone.json").file
+    'bone.json'
+    """
+
+    file: str
+
+
+class VolumeEntry(_Model):
+    """A CT volume in the scene. Placement: ``world_from_voxel`` when given, else the source's own
+    (spacing and origin); ``transform`` then moves it (world_from_scan).
+
+    Examples
+    --------
+    >>> v = VolumeEntry(source={"kind": "generator", "name": "box"}, transfer_function="bone")
+    >>> v.transfer_function
+    'bone'
+    """
+
+    name: str = "volume"
+    source: VolumeSource
+    world_from_voxel: Matrix4 | None = None
+    transform: Transform = Transform()
+    transfer_function: Union[str, TransferFunctionFile, TransferFunction] = "skin_and_bone"
+    phase_g: Annotated[float, Field(gt=-1.0, lt=1.0)] = 0.0
+
+    @field_validator("world_from_voxel")
+    @classmethod
+    def _affine(cls, m):
+        return None if m is None else _check_affine(m)
+
+    @field_validator("transfer_function")
+    @classmethod
+    def _preset_known(cls, tf):
+        if isinstance(tf, str) and tf not in preset_names():
+            raise ValueError(f"no transfer-function preset {tf!r}; presets: {', '.join(preset_names())}")
+        return tf
+
+
+class IntegratorSpec(_Model):
+    """Which integrator renders the scene, and its settings (checked against the integrator).
+
+    Examples
+    --------
+    >>> IntegratorSpec(name="direct", settings={"spp": 4}).settings
+    {'spp': 4}
+    """
+
+    name: Literal["direct", "pcb", "pcbex", "mc"] = "direct"
+    settings: dict[str, Any] = {}
+
+    @model_validator(mode="after")
+    def _settings(self):
+        from lvox.render import validate_settings
+
+        validate_settings(self.name, self.settings, when_unavailable="ignore")
+        return self
+
+
+class Scene(_Model):
+    """Everything a render needs. Load with :meth:`load`, save with :meth:`save`.
+
+    Examples
+    --------
+    >>> s = Scene(camera=Camera(position=(0, 0, 5), look_at=(0, 0, 0)))
+    >>> len(s.meshes), s.seed
+    (0, 0)
+    """
+
+    lvox_scene: Literal[1] = FORMAT_VERSION
+    film: Film = Film()
+    camera: Camera
+    background: RGBNonNeg = (0.0, 0.0, 0.0)
+    lights: list[Light] = []
+    meshes: list[MeshEntry] = []
+    volumes: list[VolumeEntry] = []
+    integrator: IntegratorSpec = IntegratorSpec()
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+
+    _base_dir: Path | None = PrivateAttr(default=None)
+
+    def __eq__(self, other: object) -> bool:
+        # Same content is the same scene, wherever it was loaded from.
+        return isinstance(other, Scene) and self.model_dump() == other.model_dump()
+
+    __hash__ = None  # mutable model
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder that relative paths in the scene are resolved against (the scene file's folder).
+
+        Examples
+        --------
+        >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))).base_dir == Path.cwd()
+        True
+        """
+        return self._base_dir if self._base_dir is not None else Path.cwd()
+
+    def resolve(self, path: str) -> Path:
+        """A scene-relative path made absolute.
+
+        Examples
+        --------
+        >>> s = Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)))
+        >>> s.resolve("/data/x.npz")
+        PosixPath('/data/x.npz')
+        """
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else (self.base_dir / p)
+
+    def input_paths(self) -> list[Path]:
+        """Every file the scene reads (so outputs can refuse to overwrite them).
+
+        Examples
+        --------
+        >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))).input_paths()
+        []
+        """
+        paths = [self.resolve(m.source.path) for m in self.meshes if not isinstance(m.source, GeneratorSource)]
+        for v in self.volumes:
+            if not isinstance(v.source, GeneratorSource):
+                paths.append(self.resolve(v.source.path))
+            if isinstance(v.transfer_function, TransferFunctionFile):
+                paths.append(self.resolve(v.transfer_function.file))
+        return paths
+
+    def transfer_function(self, volume: VolumeEntry) -> TransferFunction:
+        """The transfer function of a volume entry, loading its preset or file.
+
+        Examples
+        --------
+        >>> s = Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)))
+        >>> s.transfer_function(VolumeEntry(source={"kind": "generator", "name": "box"}, transfer_function="lung")).name
+        'lung'
+        """
+        tf = volume.transfer_function
+        if isinstance(tf, str):
+            return preset(tf)
+        if isinstance(tf, TransferFunctionFile):
+            return TransferFunction.load(self.resolve(tf.file))
+        return tf
+
+    # ----------------------------------------------------------------------------- files
+
+    @classmethod
+    def from_dict(cls, data: Any, *, path: str | os.PathLike | None = None) -> "Scene":
+        """Validates a scene given as plain data; errors name ``path`` and the field.
+
+        Examples
+        --------
+        >>> Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 1], "look_at": [0, 0, 0]}}).film.height
+        240
+        """
+        if not isinstance(data, dict):
+            raise SceneError(f"expected a JSON object with {FORMAT_KEY!r}, got {type(data).__name__}", path=path)
+        if FORMAT_KEY not in data:
+            raise SceneError(f"{FORMAT_KEY}: required field is missing (is this an lvox scene file?)", path=path)
+        version = data[FORMAT_KEY]
+        if isinstance(version, int) and not isinstance(version, bool) and version > FORMAT_VERSION:
+            raise SceneError(
+                f"{FORMAT_KEY}: version {version} was written by a newer lvox; this one reads version {FORMAT_VERSION}",
+                path=path,
+            )
+        try:
+            scene = cls.model_validate(data)
+        except pydantic.ValidationError as e:
+            raise SceneError(describe(e), path=path) from None
+        if path is not None:
+            scene._base_dir = Path(path).resolve().parent
+        return scene
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Scene":
+        """Reads and validates a scene file.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     p = Path(d, "s.json")
+        ...     _ = p.write_text('{"lvox_scene": 1, "camera": {"position": [0, 0, 1], "look_at": [0, 0, 0]}}')
+        ...     Scene.load(p).camera.fov_y
+        40.0
+        """
+        return cls.from_dict(read_json(path, SceneError, "scene"), path=path)
+
+    def to_dict(self, *, relative_to: str | os.PathLike | None = None) -> dict:
+        """Plain data for JSON; file paths rewritten relative to ``relative_to`` when given.
+
+        Examples
+        --------
+        >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))).to_dict()["lvox_scene"]
+        1
+        """
+        data = self.model_dump(mode="json", exclude_none=True)
+        if relative_to is not None:
+            target = Path(relative_to).resolve()
+
+            def rel(p: str) -> str:
+                absolute = self.resolve(p).resolve()
+                try:
+                    return os.path.relpath(absolute, target)
+                except ValueError:  # another drive on Windows
+                    return str(absolute)
+
+            for m in data["meshes"]:
+                if "path" in m["source"]:
+                    m["source"]["path"] = rel(m["source"]["path"])
+            for v in data["volumes"]:
+                if "path" in v["source"]:
+                    v["source"]["path"] = rel(v["source"]["path"])
+                if isinstance(v["transfer_function"], dict) and "file" in v["transfer_function"]:
+                    v["transfer_function"]["file"] = rel(v["transfer_function"]["file"])
+        return data
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Writes the scene as JSON (atomically); relative paths are rebased onto the new folder.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> s = Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)))
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     Scene.load(s.save(Path(d, "s.json"))) == s
+        True
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise SceneError("is a directory; give a file name such as scene.json", path=path)
+        if not path.parent.is_dir():
+            raise SceneError(f"folder {str(path.parent)!r} does not exist", path=path)
+        text = json.dumps(self.to_dict(relative_to=path.parent), indent=2) + "\n"
+        return write_text(path, text)
