@@ -15,7 +15,9 @@ class ProgressBar:
     >>> import io
     >>> out = io.StringIO()
     >>> bar = ProgressBar(stream=out, delay=0.0, force=True)
-    >>> bar(0.5); bar.close()
+    >>> bar(0.5)
+    True
+    >>> bar.close()
     >>> "50%" in out.getvalue()
     True
     """

@@ -198,6 +198,13 @@ class QuadLight(_Light):
 
     @property
     def normal(self) -> tuple[float, float, float]:
+        """Unit normal of the emitting side, ``edge_u x edge_v`` normalised.
+
+        Examples
+        --------
+        >>> QuadLight(corner=(0, 0, 0), edge_u=(0, 2, 0), edge_v=(0, 0, 3)).normal
+        (1.0, 0.0, 0.0)
+        """
         n = np.cross(self.edge_u, self.edge_v)
         return tuple(float(x) + 0.0 for x in n / np.linalg.norm(n))
 

@@ -136,7 +136,7 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
         }
         try {
             if (!cancel.is_none() && cancel.attr("is_set")().cast<bool>()) job->cancel();
-            if (!progress.is_none()) {
+            if (!progress.is_none() && !job->cancelled()) {
                 py::object keep_going = progress(job->progress());
                 if (!keep_going.is_none() && !keep_going.cast<bool>()) job->cancel();
             }
@@ -144,7 +144,8 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
             stop_and_join();
             throw;
         }
-        if (done) break;
+        // Once cancelled, stop polling and wait for the workers to finish their current rows.
+        if (done || job->cancelled()) break;
     }
     {
         py::gil_scoped_release release;

@@ -20,6 +20,9 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     majorant_ = MajorantGrid(grid_, tf_, majorant_block);
 
     Bounds3f vb = grid_.voxel_bounds();
+    sample_bounds_ = vb;
+    sample_bounds_.lo = vb.lo - Vec3f(1e-3f);
+    sample_bounds_.hi = vb.hi + Vec3f(1e-3f);
     for (int c = 0; c < 8; ++c) {
         Vec3f corner((c & 1) ? vb.hi.x : vb.lo.x, (c & 2) ? vb.hi.y : vb.lo.y, (c & 4) ? vb.hi.z : vb.lo.z);
         world_bounds_.expand(world_from_voxel_.apply_point(corner));

@@ -29,9 +29,10 @@ class GridMedium {
     Ray to_voxel(const Ray &world_ray) const {
         return {voxel_from_world_.apply_point(world_ray.o), voxel_from_world_.apply_vector(world_ray.d)};
     }
-    // sigma_t and albedo at a point given in voxel coordinates (zero outside the grid).
+    // sigma_t and albedo at a point given in voxel coordinates (zero outside the grid). The box is
+    // widened by a hair so that samples placed exactly on its faces by the marchers count as inside.
     MediumSample sample_voxel(const Vec3f &p) const {
-        if (!grid_.voxel_bounds().contains(p)) return {};
+        if (!sample_bounds_.contains(p)) return {};
         return tf_.evaluate(grid_.lookup(p));
     }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
@@ -43,6 +44,7 @@ class GridMedium {
     float g_ = 0.0f;
     MajorantGrid majorant_;
     Bounds3f world_bounds_;
+    Bounds3f sample_bounds_;
     float min_voxel_size_ = 1.0f;
 };
 
