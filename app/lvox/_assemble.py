@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lvox import _core
-from lvox.errors import LoadError, SceneError
+from lvox.errors import SceneError, TransferFunctionError
 from lvox.generators import generate
 from lvox.io.formats import load_volume_file
 from lvox.io.mesh import load_mesh
@@ -102,7 +102,7 @@ def assemble(scene: Scene) -> Assembled:
         vol = load_volume(scene, entry, i)
         try:
             tf = scene.transfer_function(entry)
-        except LoadError as e:
+        except TransferFunctionError as e:
             raise SceneError(f"volumes[{i}].transfer_function: {e}") from None
         core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g))
         out.volumes.append(vol)

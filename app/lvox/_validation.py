@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import pydantic
 
@@ -32,8 +32,36 @@ def _short_repr(value: Any, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def describe(error: pydantic.ValidationError) -> str:
+def _input_path(loc: tuple[Any, ...], data: Any) -> tuple[Any, ...]:
+    """The location with union branch labels removed.
+
+    pydantic puts the chosen member of a union into the location (``lights.0.point.intensity``,
+    ``...transfer_function.inline.opacity``); those labels are not fields of the file. Walking the
+    input alongside the location tells them apart: a label is a string that is not a key there.
+    """
+    if data is None:
+        return loc
+    out = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and isinstance(part, str):
+            if part in node:
+                out.append(part)
+                node = node[part]
+            continue  # a union label, not a field
+        if isinstance(node, (list, tuple)) and isinstance(part, int):
+            out.append(part)
+            node = node[part] if 0 <= part < len(node) else None
+            continue
+        out.append(part)
+        node = None
+    return tuple(out)
+
+
+def describe(error: pydantic.ValidationError, data: Any = None) -> str:
     """One line per problem: ``field: what is wrong (got VALUE)``.
+
+    Pass the validated ``data`` so union labels are dropped from the field paths.
 
     Examples
     --------
@@ -48,8 +76,9 @@ def describe(error: pydantic.ValidationError) -> str:
     """
     lines = []
     for item in error.errors(include_url=False):
-        # Tagged-union members add the tag to the location; drop function-validator noise.
-        loc = tuple(p for p in item["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+        loc = tuple(item["loc"])
+        # A missing field is not in the input; keep its name after walking its parents.
+        loc = _input_path(loc[:-1], data) + loc[-1:] if item["type"] == "missing" else _input_path(loc, data)
         msg = item["msg"]
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
@@ -59,7 +88,47 @@ def describe(error: pydantic.ValidationError) -> str:
             lines.append(f"{field_path(loc)}: unknown field (check the spelling; got {_short_repr(item['input'])})")
         else:
             lines.append(f"{field_path(loc)}: {msg} (got {_short_repr(item.get('input'))})")
-    return "; ".join(lines) if len(lines) == 1 else "\n  " + "\n  ".join(lines)
+    unique = list(dict.fromkeys(lines))
+    return unique[0] if len(unique) == 1 else "\n  " + "\n  ".join(unique)
+
+
+class ValidatedModelMeta(type(pydantic.BaseModel)):
+    """Metaclass that turns validation errors of direct construction (``Model(...)``) into the
+    model's lvox error type. Nested validation does not pass through here, so field paths of a
+    whole document stay intact."""
+
+    def __call__(cls, *args, **kwargs):
+        try:
+            return super().__call__(*args, **kwargs)
+        except pydantic.ValidationError as e:
+            raise cls._error_type(f"invalid {cls.__name__}: {describe(e, kwargs)}") from None
+
+
+class ValidatedModel(pydantic.BaseModel, metaclass=ValidatedModelMeta):
+    """Base of lvox's data models: unknown fields are errors, assignments are validated, and
+    both raise ``_error_type`` (an lvox error) rather than pydantic's own exception.
+
+    Examples
+    --------
+    >>> from lvox.errors import SceneError
+    >>> class Film(ValidatedModel):
+    ...     _error_type = SceneError
+    ...     width: int = 1
+    >>> try:
+    ...     Film().width = "wide"
+    ... except SceneError as e:
+    ...     print(e)
+    invalid Film: width: Input should be a valid integer, unable to parse string as an integer (got 'wide')
+    """
+
+    model_config = pydantic.ConfigDict(extra="forbid", validate_assignment=True)
+    _error_type: ClassVar[type[Exception]] = ValueError
+
+    def __setattr__(self, name, value):
+        try:
+            super().__setattr__(name, value)
+        except pydantic.ValidationError as e:
+            raise self._error_type(f"invalid {type(self).__name__}: {describe(e, {name: value})}") from None
 
 
 def read_json(path: str | os.PathLike, error_type: type[Exception], what: str) -> Any:

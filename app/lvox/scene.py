@@ -26,9 +26,9 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+from pydantic import Discriminator, Field, PrivateAttr, Tag, field_validator, model_validator
 
-from lvox._validation import describe, read_json
+from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import SceneError
 from lvox.io.atomic import write_text
 from lvox.transfer import preset, preset_names, TransferFunction
@@ -47,8 +47,8 @@ RGBNonNeg = tuple[NonNeg, NonNeg, NonNeg]
 Matrix4 = tuple[tuple[Finite, Finite, Finite, Finite], ...]
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+class _Model(ValidatedModel):
+    _error_type = SceneError
 
 
 def _nonzero(v: Vec3, what: str) -> Vec3:
@@ -359,6 +359,15 @@ class TransferFunctionFile(_Model):
     file: str
 
 
+def _transfer_function_kind(value: Any) -> str:
+    # A preset name, a {"file": ...} reference, or the curves themselves.
+    if isinstance(value, str):
+        return "preset"
+    if isinstance(value, TransferFunctionFile) or (isinstance(value, dict) and "file" in value):
+        return "file"
+    return "inline"
+
+
 class VolumeEntry(_Model):
     """A CT volume in the scene. Placement: ``world_from_voxel`` when given, else the source's own
     (spacing and origin); ``transform`` then moves it (world_from_scan).
@@ -374,7 +383,11 @@ class VolumeEntry(_Model):
     source: VolumeSource
     world_from_voxel: Matrix4 | None = None
     transform: Transform = Transform()
-    transfer_function: Union[str, TransferFunctionFile, TransferFunction] = "skin_and_bone"
+    transfer_function: Annotated[
+        Union[Annotated[str, Tag("preset")], Annotated[TransferFunctionFile, Tag("file")],
+              Annotated[TransferFunction, Tag("inline")]],
+        Discriminator(_transfer_function_kind),
+    ] = "skin_and_bone"
     phase_g: Annotated[float, Field(gt=-1.0, lt=1.0)] = 0.0
 
     @field_validator("world_from_voxel")
@@ -432,9 +445,33 @@ class Scene(_Model):
 
     _base_dir: Path | None = PrivateAttr(default=None)
 
+    @field_validator("lvox_scene", mode="before")
+    @classmethod
+    def _version_is_an_integer(cls, v):
+        if isinstance(v, bool):
+            raise ValueError(f"expected the format version {FORMAT_VERSION}, an integer")
+        return v
+
     def __eq__(self, other: object) -> bool:
-        # Same content is the same scene, wherever it was loaded from.
-        return isinstance(other, Scene) and self.model_dump() == other.model_dump()
+        # Same content is the same scene, wherever it was loaded from: file paths compare as the
+        # files they name.
+        return isinstance(other, Scene) and self._with_paths(self._absolute) == other._with_paths(other._absolute)
+
+    def _absolute(self, p: str) -> str:
+        return str(self.resolve(p).resolve())
+
+    def _with_paths(self, rewrite) -> dict:
+        """The scene as plain data with every file path passed through ``rewrite``."""
+        data = self.model_dump(mode="json", exclude_none=True)
+        for m in data["meshes"]:
+            if "path" in m["source"]:
+                m["source"]["path"] = rewrite(m["source"]["path"])
+        for v in data["volumes"]:
+            if "path" in v["source"]:
+                v["source"]["path"] = rewrite(v["source"]["path"])
+            if isinstance(v["transfer_function"], dict) and "file" in v["transfer_function"]:
+                v["transfer_function"]["file"] = rewrite(v["transfer_function"]["file"])
+        return data
 
     __hash__ = None  # mutable model
 
@@ -517,7 +554,7 @@ class Scene(_Model):
         try:
             scene = cls.model_validate(data)
         except pydantic.ValidationError as e:
-            raise SceneError(describe(e), path=path) from None
+            raise SceneError(describe(e, data), path=path) from None
         if path is not None:
             scene._base_dir = Path(path).resolve().parent
         return scene
@@ -545,26 +582,18 @@ class Scene(_Model):
         >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))).to_dict()["lvox_scene"]
         1
         """
-        data = self.model_dump(mode="json", exclude_none=True)
-        if relative_to is not None:
-            target = Path(relative_to).resolve()
+        if relative_to is None:
+            return self.model_dump(mode="json", exclude_none=True)
+        target = Path(relative_to).resolve()
 
-            def rel(p: str) -> str:
-                absolute = self.resolve(p).resolve()
-                try:
-                    return os.path.relpath(absolute, target)
-                except ValueError:  # another drive on Windows
-                    return str(absolute)
+        def rel(p: str) -> str:
+            absolute = self.resolve(p).resolve()
+            try:
+                return os.path.relpath(absolute, target)
+            except ValueError:  # another drive on Windows
+                return str(absolute)
 
-            for m in data["meshes"]:
-                if "path" in m["source"]:
-                    m["source"]["path"] = rel(m["source"]["path"])
-            for v in data["volumes"]:
-                if "path" in v["source"]:
-                    v["source"]["path"] = rel(v["source"]["path"])
-                if isinstance(v["transfer_function"], dict) and "file" in v["transfer_function"]:
-                    v["transfer_function"]["file"] = rel(v["transfer_function"]["file"])
-        return data
+        return self._with_paths(rel)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Writes the scene as JSON (atomically); relative paths are rebased onto the new folder.

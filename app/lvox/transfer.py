@@ -26,9 +26,9 @@ from typing import Annotated
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
-from lvox._validation import describe, read_json
+from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import TransferFunctionError
 from lvox.io.atomic import write_text
 
@@ -53,7 +53,7 @@ def _check_sorted(points: list, curve: str) -> list:
     return points
 
 
-class TransferFunction(BaseModel):
+class TransferFunction(ValidatedModel):
     """HU -> (sigma_t, albedo), validated when it is built.
 
     Parameters
@@ -72,7 +72,7 @@ class TransferFunction(BaseModel):
     1.0
     """
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    _error_type = TransferFunctionError
 
     name: str = "custom"
     description: str = ""
@@ -89,12 +89,6 @@ class TransferFunction(BaseModel):
     @classmethod
     def _color_sorted(cls, v):
         return _check_sorted(v, "color")
-
-    def __init__(self, **data):
-        try:
-            super().__init__(**data)
-        except pydantic.ValidationError as e:
-            raise TransferFunctionError(f"invalid transfer function {data.get('name', '')!r}: {describe(e)}") from None
 
     # ----------------------------------------------------------------------------- evaluation
 
@@ -195,7 +189,7 @@ class TransferFunction(BaseModel):
         try:
             return cls.model_validate(data)
         except pydantic.ValidationError as e:
-            raise TransferFunctionError(describe(e), path=path) from None
+            raise TransferFunctionError(describe(e, data), path=path) from None
 
 
 def _preset_files() -> dict[str, resources.abc.Traversable]:

@@ -59,14 +59,6 @@ def _write(tmp_path: Path, mutate=None, text: str | None = None) -> Path:
     return path
 
 
-def _bug(reason):
-    return pytest.mark.xfail(strict=True, reason=reason)
-
-
-TAG_IN_PATH = ("lvox._validation.describe keeps the tag of a tagged union in the field path "
-               "(e.g. 'lights[0].point.intensity' instead of 'lights[0].intensity'); that path does not "
-               "exist in the file")
-
 # (id, mutation or raw text, field path that must appear as 'FIELD: ', substrings naming the bad
 # value or the expectation, marks)
 CASES = [
@@ -89,32 +81,28 @@ CASES = [
     ("unknown-light-type", _set(["lights", 0, "type"], "laser"), "lights[0]",
      ["'laser'", "'point'", "'spot'", "'directional'", "'quad'"], ()),
     ("negative-light-intensity", _set(["lights", 0, "intensity"], -1), "lights[0].intensity",
-     ["greater than or equal to 0", "-1"], (_bug(TAG_IN_PATH),)),
+     ["greater than or equal to 0", "-1"], ()),
     ("quad-light-parallel-edges",
      _set(["lights", 0], {"type": "quad", "corner": [0, 1, 0], "edge_u": [1, 0, 0], "edge_v": [2, 0, 0]}),
-     "lights[0]", ["parallel", "[1.0, 0.0, 0.0]", "[2.0, 0.0, 0.0]"], (_bug(TAG_IN_PATH),)),
+     "lights[0]", ["parallel", "[1.0, 0.0, 0.0]", "[2.0, 0.0, 0.0]"], ()),
     ("mesh-albedo-above-1", _set(["meshes", 0, "albedo"], [0.5, 1.5, 0.5]), "meshes[0].albedo[1]",
      ["less than or equal to 1", "1.5"], ()),
     ("unknown-generator", _set(["meshes", 0, "source", "name"], "teapot"), "meshes[0].source.name",
-     ["'teapot'", "available", "box", "quad"], (_bug(TAG_IN_PATH),)),
+     ["'teapot'", "available", "box", "quad"], ()),
     ("mesh-source-missing-kind", _del(["meshes", 0, "source", "kind"]), "meshes[0].source", ["'kind'"], ()),
     ("mesh-source-bad-kind", _set(["meshes", 0, "source", "kind"], "raw"), "meshes[0].source",
      ["'raw'", "'generator'", "'file'"], ()),
     ("raw-dtype-int12", _set(["volumes", 0, "source", "dtype"], "int12"), "volumes[0].source.dtype",
-     ["'int12'", "'int16'", "'float32'"], (_bug(TAG_IN_PATH),)),
+     ["'int12'", "'int16'", "'float32'"], ()),
     ("raw-dims-zero", _set(["volumes", 0, "source", "dims"], [2, 0, 2]), "volumes[0].source.dims[1]",
-     ["greater than or equal to 1", "got 0"], (_bug(TAG_IN_PATH),)),
+     ["greater than or equal to 1", "got 0"], ()),
     ("unknown-tf-preset", _set(["volumes", 0, "transfer_function"], "bones"), "volumes[0].transfer_function",
      ["'bones'", "bone", "soft_tissue", "lung", "skin"], ()),
     ("inline-tf-unsorted-hu",
      _set(["volumes", 0, "transfer_function"],
           {"opacity": [[100, 0], [0, 1]], "color": [[0, 1, 1, 1]], "density_scale": 1}),
      "volumes[0].transfer_function.opacity", ["sorted"],
-     (_bug("VolumeEntry.transfer_function is an undiscriminated Union[str, TransferFunctionFile, "
-           "TransferFunction] (scene.py): the error lists every alternative ('Input should be a valid "
-           "string', 'TransferFunctionFile.file: required field is missing', ...) and the real problem "
-           "is reported under 'volumes[0].transfer_function.TransferFunction' instead of "
-           "'volumes[0].transfer_function.opacity'"),)),
+     ()),
     ("transform-matrix-and-translate",
      _set(["meshes", 0, "transform"], {"matrix": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
                                        "translate": [1, 0, 0]}),
@@ -132,9 +120,7 @@ CASES = [
      ["'spp'", "'many'", "expected a number"], ()),
     ("negative-seed", _set(["seed"], -1), "seed", ["greater than or equal to 0", "-1"], ()),
     ("format-tag-true", _set(["lvox_scene"], True), "lvox_scene", ["True"],
-     (_bug("Scene.lvox_scene is Literal[1] and pydantic accepts True for it (True == 1), so "
-           "'\"lvox_scene\": true' loads as a version-1 scene; from_dict already excludes bool from "
-           "its newer-version check, so a bool is clearly not meant to be a version"),)),
+     ()),
 ]
 
 
@@ -160,8 +146,8 @@ def test_distinct_mistakes_are_many():
     assert len(set(ids)) == len(ids) >= 14
 
 
-# The tagged-union cases above fail only on the exact field path; these check the rest of the
-# message so that a regression there is still caught.
+# Fields inside tagged unions (lights, sources): the path prefix, the leaf and the value each
+# appear, whichever member of the union reported the problem.
 @pytest.mark.parametrize("mistake, prefix, leaf, expected", [
     pytest.param(_set(["lights", 0, "intensity"], -1), "lights[0]", "intensity", ["-1"], id="light-intensity"),
     pytest.param(_set(["lights", 0], {"type": "quad", "corner": [0, 1, 0], "edge_u": [1, 0, 0],
@@ -191,6 +177,14 @@ def test_union_member_errors_name_file_field_and_value(tmp_path, mistake, prefix
 def test_base_scene_is_valid(tmp_path):
     scene = lvox.Scene.load(_write(tmp_path, lambda d: None))
     assert scene.camera.fov_y == 40 and scene.lights[0].intensity == 100 and scene.seed == 7
+
+
+def test_invalid_assignment_raises_scene_error(tmp_path):
+    scene = lvox.Scene.load(_write(tmp_path, lambda d: None))
+    with pytest.raises(lvox.SceneError) as info:
+        scene.seed = -1
+    assert "seed" in str(info.value)
+    assert scene.seed == 7
 
 
 def test_several_mistakes_are_all_reported(tmp_path):
@@ -326,10 +320,6 @@ def test_relative_paths_unchanged_when_saved_beside(scene_with_files):
     assert again.meshes[0].source.path == "data/tri.obj"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Scene.__eq__ (scene.py) compares model_dump(), i.e. the path strings, so a scene with relative "
-    "file paths saved to another folder and loaded back is != the original although every path "
-    "resolves to the same file ('data/tri.obj' vs '../../a/data/tri.obj')"))
 def test_scene_with_files_saved_elsewhere_is_equal(tmp_path, scene_with_files):
     original = lvox.Scene.load(scene_with_files)
     (tmp_path / "b").mkdir()
@@ -406,7 +396,7 @@ def test_raw_of_the_right_size_assembles(tmp_path):
     pytest.param(24, (2, 2, 2), "int16", 0, (2, 2, 3), id="int16-one-slice-more"),
     pytest.param(40, (2, 2, 2), "int16", 0, (2, 2, 5), id="int16-three-slices-more"),
     pytest.param(4 + 24, (2, 2, 2), "int16", 4, (2, 2, 3), id="with-header"),
-    pytest.param(3 * 4 * 4, (3, 4, 5), "float32", 0, (3, 4, 4), id="float32-one-slice-less"),
+    pytest.param(3 * 4 * 4 * 4, (3, 4, 5), "float32", 0, (3, 4, 4), id="float32-one-slice-less"),
 ])
 def test_raw_size_mismatch_names_file_bytes_and_fitting_dims(tmp_path, size, dims, dtype, offset, fit):
     scene = lvox.Scene.load(_raw_scene(tmp_path, size, dims, dtype, offset))
@@ -425,12 +415,8 @@ def test_raw_size_mismatch_names_file_bytes_and_fitting_dims(tmp_path, size, dim
 
 @pytest.mark.parametrize("size", [
     pytest.param(10, id="no-whole-slice-count"),
-    pytest.param(25, id="odd-byte-count", marks=_bug(
-        "io/raw.py _fitting_dims floors (size - offset) // itemsize: a 25-byte file for int16 dims "
-        "(2, 2, 2) gets the suggestion 'dims (2, 2, 3) would fit', which needs 24 bytes, not 25")),
-    pytest.param(1, id="less-than-one-voxel", marks=_bug(
-        "io/raw.py _fitting_dims: a 1-byte file for int16 dims (2, 2, 2) gives 0 values and "
-        "0 % (nx*ny) == 0, so it suggests 'dims (2, 2, 0) would fit', an invalid zero dimension")),
+    pytest.param(25, id="odd-byte-count"),
+    pytest.param(1, id="less-than-one-voxel"),
 ])
 def test_raw_size_mismatch_never_suggests_dims_that_do_not_fit(tmp_path, size):
     scene = lvox.Scene.load(_raw_scene(tmp_path, size))

@@ -26,11 +26,12 @@ RAW_DTYPES = {"uint8": "u1", "int8": "i1", "uint16": "u2", "int16": "i2", "uint3
               "float32": "f4", "float64": "f8"}
 
 
-def _fitting_dims(n_values: int, dims: tuple[int, int, int]) -> str:
-    """Suggestions of dims that would match the file (same x and y, another z)."""
+def _fitting_dims(data_bytes: int, itemsize: int, dims: tuple[int, int, int]) -> str:
+    """A suggestion of dims that fit the file exactly (same x and y, another z), or ''."""
     nx, ny, _ = dims
-    if n_values % (nx * ny) == 0:
-        return f"; dims ({nx}, {ny}, {n_values // (nx * ny)}) would fit"
+    slice_bytes = nx * ny * itemsize
+    if data_bytes > 0 and data_bytes % slice_bytes == 0:
+        return f"; dims ({nx}, {ny}, {data_bytes // slice_bytes}) would fit"
     return ""
 
 
@@ -66,7 +67,7 @@ def load_raw(path: str | os.PathLike, *, dims, dtype: str = "int16", endian: str
     nx, ny, nz = dims
     expected = offset + nx * ny * nz * np_dtype.itemsize
     if size != expected:
-        fit = _fitting_dims((size - offset) // np_dtype.itemsize, dims) if size > offset else ""
+        fit = _fitting_dims(size - offset, np_dtype.itemsize, dims)
         raise LoadError(
             f"file has {size} bytes but dims {dims} of {dtype} with a {offset}-byte header need {expected}{fit}",
             path=path,
