@@ -28,6 +28,7 @@ class Assembled:
     volumes: list[Volume] = field(default_factory=list)
     meshes: list[Mesh] = field(default_factory=list)
     load_seconds: float = 0.0
+    build_seconds: float = 0.0
 
 
 def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
@@ -43,7 +44,7 @@ def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
             parts = [load_mesh(scene.resolve(src.path))]
     except SceneError as e:
         raise SceneError(e.message if e.message.startswith("meshes[") else f"{where}: {e.message}",
-                         path=e.path) from None
+                         path=e.path or scene.source_path) from None
     world_from_object = entry.transform.to_matrix()
     out = []
     for part in parts:
@@ -73,7 +74,7 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
             vol = load_volume_file(scene.resolve(src.path))
     except SceneError as e:
         raise SceneError(e.message if e.message.startswith("volumes[") else f"{where}: {e.message}",
-                         path=e.path) from None
+                         path=e.path or scene.source_path) from None
     native = np.asarray(entry.world_from_voxel, float) if entry.world_from_voxel is not None else vol.world_from_voxel
     vol.world_from_voxel = entry.transform.to_matrix() @ native
     return vol
@@ -103,8 +104,11 @@ def assemble(scene: Scene) -> Assembled:
         try:
             tf = scene.transfer_function(entry)
         except TransferFunctionError as e:
-            raise SceneError(f"volumes[{i}].transfer_function: {e}") from None
+            raise SceneError(f"volumes[{i}].transfer_function: {e}", path=scene.source_path) from None
+        # Classification (the transfer function's table and the majorant grid) is build work.
+        classify_start = time.perf_counter()
         core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g))
+        out.build_seconds += time.perf_counter() - classify_start
         out.volumes.append(vol)
     for light in scene.lights:
         rgb = list(light.power_rgb)
@@ -119,6 +123,9 @@ def assemble(scene: Scene) -> Assembled:
     cam = scene.camera
     core.set_camera(list(cam.position), list(cam.look_at), list(cam.up), cam.fov_y)
     core.set_background(list(scene.background))
-    out.load_seconds = time.perf_counter() - start
+    build_start = time.perf_counter()
     core.build()
+    end = time.perf_counter()
+    out.build_seconds += end - build_start
+    out.load_seconds = end - start - out.build_seconds
     return out

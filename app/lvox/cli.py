@@ -7,12 +7,14 @@ Exit codes: 0 done, 1 an lvox error (the message says which file and field), 2 b
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
 from lvox.errors import LvoxError, SettingsError
+from lvox.io.atomic import temporary_sibling
 
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff")
 
@@ -76,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _check_output(path: Path, inputs: Sequence[Path]) -> None:
     if path.suffix.lower() not in IMAGE_EXTENSIONS:
         raise LvoxError(f"output must end in one of {', '.join(IMAGE_EXTENSIONS)}", path=path)
+    if path.is_dir():
+        raise LvoxError("output is an existing folder; give a file name", path=path)
     resolved = path.resolve()
     for p in inputs:
         if p.resolve() == resolved:
@@ -84,16 +88,42 @@ def _check_output(path: Path, inputs: Sequence[Path]) -> None:
         raise LvoxError(f"output folder {str(path.parent)!r} does not exist", path=path)
 
 
-def _render(scene, args, outputs: Sequence[Path]) -> int:
+def _save_all(result, outputs: Sequence[Path], exposure: float) -> None:
+    """Writes every output, or none: each goes to a temporary name first, and only when all are
+    complete are they renamed into place."""
+    done: list[tuple[Path, Path]] = []
+    try:
+        for out in outputs:
+            tmp = temporary_sibling(out)
+            done.append((tmp, out))
+            result.save(tmp, exposure=exposure)
+        for tmp, out in done:
+            os.replace(tmp, out)
+    except BaseException:
+        for tmp, _ in done:
+            with contextlib.suppress(OSError):
+                os.remove(tmp)
+        raise
+
+
+def _render(scene, args, outputs: Sequence[Path], save_scene: str | None = None) -> int:
+    from lvox.io.image import MAX_EXPOSURE_STOPS
     from lvox.progress import ProgressBar
     from lvox.render import render
 
     settings = _parse_set(args.set)
     if args.spp is not None:
         settings["spp"] = args.spp
+    if not abs(args.exposure) <= MAX_EXPOSURE_STOPS:
+        raise SettingsError(f"--exposure must be in [-{MAX_EXPOSURE_STOPS}, {MAX_EXPOSURE_STOPS}] stops, "
+                            f"got {args.exposure}")
     inputs = scene.input_paths()
     for out in outputs:
         _check_output(out, inputs)
+    if save_scene:
+        scene.save(save_scene)
+        if not args.quiet:
+            print(f"wrote {save_scene}")
     bar = ProgressBar(stream=sys.stderr) if not args.quiet else None
     try:
         result = render(scene, args.integrator, width=args.width, height=args.height, seed=args.seed,
@@ -101,8 +131,7 @@ def _render(scene, args, outputs: Sequence[Path]) -> int:
     finally:
         if bar is not None:
             bar.close()
-    for out in outputs:
-        result.save(out, exposure=args.exposure)
+    _save_all(result, outputs, args.exposure)
     if not args.quiet:
         print(result.summary())
         for out in outputs:
@@ -137,7 +166,7 @@ def _info(path: str) -> int:
         nx, ny, nz = vol.dims
         lo, hi = vol.world_bounds()
         sp = ", ".join(f"{s:.3g}" for s in vol.spacing)
-        tf = entry.transfer_function if isinstance(entry.transfer_function, str) else "custom"
+        tf = scene.transfer_function(entry).name  # loads a TF file, so a missing one is an error here
         print(f"volume {entry.name!r}: {nx}x{ny}x{nz} {vol.hu.dtype} voxels, spacing ({sp}) mm, "
               f"HU {float(vol.hu.min()):g}..{float(vol.hu.max()):g}, world box {lo.round(1).tolist()} .. "
               f"{hi.round(1).tolist()}, transfer function {tf}, {vol.nbytes / 2**20:.1f} MiB")
@@ -153,8 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Examples
     --------
-    >>> main(["info", "/nonexistent/scene.json"])
-    lvox: error: /nonexistent/scene.json: no such scene file
+    >>> main(["info", "/nonexistent/scene.json"])  # the message goes to stderr
     1
     """
     args = build_parser().parse_args(argv)
@@ -166,18 +194,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "demo":
             from lvox.demo import demo_scene
 
-            scene = demo_scene()
-            if args.save_scene:
-                scene.save(args.save_scene)
-                if not args.quiet:
-                    print(f"wrote {args.save_scene}")
-            return _render(scene, args, [Path(args.out + ".png"), Path(args.out + ".exr")])
+            return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
+                           save_scene=args.save_scene)
         if args.command == "info":
             return _info(args.scene)
     except KeyboardInterrupt:
         print("lvox: interrupted; nothing was written", file=sys.stderr)
         return 130
     except LvoxError as e:
-        print(f"lvox: error: {e}", file=sys.stdout if "doctest" in sys.modules else sys.stderr)
+        print(f"lvox: error: {e}", file=sys.stderr)
         return 1
     return 2

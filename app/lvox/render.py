@@ -16,7 +16,6 @@ Examples
 from __future__ import annotations
 
 import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -247,16 +246,14 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     if seed < 0:
         raise SettingsError(f"seed must be >= 0, got {seed}")
 
-    start = time.perf_counter()
     assembled = assemble(scene)
-    build_seconds = time.perf_counter() - start - assembled.load_seconds
     out = _core.render(assembled.core, name, merged, width, height, seed=seed, threads=threads or 0,
                        progress=progress, cancel=cancel)
     core_stats = out.pop("stats")
     if core_stats["cancelled"]:
         raise RenderCancelled(f"render cancelled ({name}, {width}x{height})")
     scene_stats = assembled.core.stats
-    phases = {"load": assembled.load_seconds, "build": build_seconds}
+    phases = {"load": assembled.load_seconds, "build": assembled.build_seconds}
     phases.update(core_stats.pop("phase_seconds"))
     stats: dict[str, Any] = {
         "phase_seconds": phases,

@@ -444,6 +444,7 @@ class Scene(_Model):
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
 
     _base_dir: Path | None = PrivateAttr(default=None)
+    _source_path: Path | None = PrivateAttr(default=None)
 
     @field_validator("lvox_scene", mode="before")
     @classmethod
@@ -556,8 +557,20 @@ class Scene(_Model):
         except pydantic.ValidationError as e:
             raise SceneError(describe(e, data), path=path) from None
         if path is not None:
+            scene._source_path = Path(path)
             scene._base_dir = Path(path).resolve().parent
         return scene
+
+    @property
+    def source_path(self) -> Path | None:
+        """The file this scene was loaded from (None when built in code).
+
+        Examples
+        --------
+        >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))).source_path is None
+        True
+        """
+        return self._source_path
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Scene":

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lvox.cli
 import lvox.io.image
 import lvox.progress
 from lvox.cli import main
@@ -128,13 +127,6 @@ def assert_same_render(a: Path, b: Path) -> None:
     assert sorted(aa) == sorted(ab)
     for k in aa:
         assert np.array_equal(aa[k], ab[k], equal_nan=True), k
-
-
-@pytest.fixture
-def no_doctest(monkeypatch):
-    """lvox.cli.main prints errors to stdout when ``doctest`` is imported (see the xfail test
-    below); keep it out of sys.modules so the in-process error tests see the real behaviour."""
-    monkeypatch.delitem(sys.modules, "doctest", raising=False)
 
 
 # ----------------------------------------------------------------------------------- render
@@ -272,8 +264,6 @@ def test_exposure_scales_png_but_not_exr(tmp_path):
     assert (bright >= dark).all() and bright.mean() > dark.mean()
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: a large --exposure overflows 2.0**stops in lvox.io.image.to_display "
-                                       "(OverflowError, uncaught) and the CLI dies with a traceback")
 def test_huge_exposure_is_handled_without_traceback(tmp_path):
     write_scene(tmp_path)
     res = run_lvox(tmp_path, "render", "scene.json", "-o", "e.png", "--exposure", "2000")
@@ -282,7 +272,7 @@ def test_huge_exposure_is_handled_without_traceback(tmp_path):
     assert leftovers(tmp_path) == []
 
 
-def test_scene_naming_an_unbuilt_integrator_renders_with_integrator_override(tmp_path, capsys, no_doctest):
+def test_scene_naming_an_unbuilt_integrator_renders_with_integrator_override(tmp_path, capsys):
     data = tiny_scene_dict()
     data["integrator"] = {"name": "mc", "settings": {"max_depth": 5}}
     scene = write_scene(tmp_path, data=data)
@@ -321,7 +311,7 @@ def test_unknown_setting_is_refused_listing_the_settings(tmp_path):
     ("step_size=nan", "step_size"),
     ("step_size=100", "step_size"),
 ])
-def test_bad_set_values_are_refused(tmp_path, capsys, no_doctest, item, needle):
+def test_bad_set_values_are_refused(tmp_path, capsys, item, needle):
     scene = write_scene(tmp_path)
     assert main(["render", str(scene), "-o", str(tmp_path / "out.exr"), "--set", item]) == 1
     out, err = capsys.readouterr()
@@ -332,7 +322,7 @@ def test_bad_set_values_are_refused(tmp_path, capsys, no_doctest, item, needle):
 
 @pytest.mark.parametrize("flag, value", [("--width", "0"), ("--height", "20000"), ("--seed", "-1"),
                                          ("--threads", "-2"), ("--spp", "0")])
-def test_bad_render_options_are_refused(tmp_path, capsys, no_doctest, flag, value):
+def test_bad_render_options_are_refused(tmp_path, capsys, flag, value):
     scene = write_scene(tmp_path)
     assert main(["render", str(scene), "-o", str(tmp_path / "out.exr"), flag, value]) == 1
     assert capsys.readouterr().err.startswith("lvox: error:")
@@ -360,7 +350,7 @@ def test_output_equal_to_the_scenes_obj_mesh_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("spelling", ["ct.tif", "./ct.tif", "sub/../ct.tif", "ABS", "link.tif"])
-def test_output_equal_to_an_input_volume_is_refused(tmp_path, monkeypatch, capsys, no_doctest, spelling):
+def test_output_equal_to_an_input_volume_is_refused(tmp_path, monkeypatch, capsys, spelling):
     # A raw volume may carry any extension, even an image one: the input check must catch it.
     raw = write_raw_cube(tmp_path / "ct.tif")
     before = raw.read_bytes()
@@ -386,6 +376,25 @@ def test_raw_volume_scene_renders_to_another_name(tmp_path):
     assert read_image(tmp_path / "render.tif")[0].shape == (TINY_H, TINY_W, 3)
 
 
+@pytest.mark.parametrize("command, output", [
+    ("render", "out.bmp"), ("render", "nosuch/out.exr"), ("render", "ct.tif"), ("render", "out"),
+    ("demo", "nosuch/prefix"),
+])
+def test_bad_outputs_are_refused_before_rendering(tmp_path, monkeypatch, capsys, command, output):
+    write_raw_cube(tmp_path / "ct.tif")
+    write_scene(tmp_path, raw="ct.tif")
+    monkeypatch.chdir(tmp_path)
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered before checking the output")
+
+    monkeypatch.setattr(sys.modules["lvox.render"], "render", no_render)
+    argv = ["render", "scene.json", "-o", output] if command == "render" else ["demo", "--out", output]
+    assert main(argv) == 1
+    assert capsys.readouterr().err.startswith("lvox: error:")
+    assert listing(tmp_path) == ["ct.tif", "scene.json"]
+
+
 def test_output_in_a_missing_folder_is_refused(tmp_path):
     write_scene(tmp_path)
     res = run_lvox(tmp_path, "render", "scene.json", "-o", "nosuch/out.exr")
@@ -400,9 +409,6 @@ def _mutated(change) -> str:
     return json.dumps(data)
 
 
-_NO_SCENE_PATH = pytest.mark.xfail(
-    strict=True, reason="BUG: errors raised while generating/loading meshes and volumes "
-                        "(lvox/_assemble.py load_meshes/load_volume) do not name the scene file")
 
 
 @pytest.mark.parametrize("text, needle", [
@@ -417,11 +423,11 @@ _NO_SCENE_PATH = pytest.mark.xfail(
     pytest.param(_mutated(lambda d: d["volumes"][0].update(transfer_function="bones")), "bones", id="unknown-preset"),
     pytest.param(_mutated(lambda d: d["integrator"]["settings"].update(spp2=3)), "spp2", id="unknown-setting"),
     pytest.param(_mutated(lambda d: d["volumes"][0]["source"]["params"].update(size=[8, 8])), "size",
-                 id="volume-generator-params", marks=_NO_SCENE_PATH),
+                 id="volume-generator-params"),
     pytest.param(_mutated(lambda d: d["meshes"][0]["source"]["params"].update(size=[1, 2])), "size",
-                 id="mesh-generator-params", marks=_NO_SCENE_PATH),
+                 id="mesh-generator-params"),
     pytest.param(_mutated(lambda d: d["meshes"][0].update(source={"kind": "generator", "name": "homogeneous_box"})),
-                 "volume, not a mesh", id="volume-generator-as-mesh", marks=_NO_SCENE_PATH),
+                 "volume, not a mesh", id="volume-generator-as-mesh"),
 ])
 def test_broken_scene_file_is_reported_without_traceback(tmp_path, text, needle):
     (tmp_path / "broken.json").write_bytes(text if isinstance(text, bytes) else text.encode())
@@ -450,8 +456,6 @@ def test_bad_usage_exits_2(tmp_path, args):
     assert listing(tmp_path) == ["scene.json"]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: lvox/cli.py main() prints errors to stdout instead of stderr "
-                                       "whenever a module named 'doctest' is imported in the process")
 def test_errors_go_to_stderr_even_when_doctest_is_imported(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "doctest", types.ModuleType("doctest"))  # e.g. pytest --doctest-modules
     assert main(["info", str(tmp_path / "missing.json")]) == 1
@@ -471,25 +475,30 @@ def _interrupting_write(real, fail_suffix: str):
     return write
 
 
+def main_interruptible(argv: list[str]) -> int:
+    """``main(argv)``, turning an escaped KeyboardInterrupt into a test failure (not a pytest abort)."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("KeyboardInterrupt escaped lvox.cli.main")
+
+
 def test_ctrl_c_while_writing_keeps_the_old_output(tmp_path, monkeypatch, capsys):
     scene = write_scene(tmp_path)
     out = tmp_path / "out.exr"
     write_image(out, np.full((6, 8, 3), 0.5, np.float32))
     before = out.read_bytes()
     monkeypatch.setattr(lvox.io.image, "_oiio_write", _interrupting_write(lvox.io.image._oiio_write, ".exr"))
-    assert main(["render", str(scene), "-o", str(out)]) == 130
+    assert main_interruptible(["render", str(scene), "-o", str(out)]) == 130
     assert "nothing was written" in capsys.readouterr().err
     assert out.read_bytes() == before
     assert listing(tmp_path) == ["out.exr", "scene.json"]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: lvox demo writes PREFIX.png before PREFIX.exr; a Ctrl-C (or error) "
-                                       "during the EXR write exits 130 saying 'nothing was written' but leaves "
-                                       "PREFIX.png (lvox/cli.py _render saves outputs one by one)")
 def test_ctrl_c_while_writing_demo_leaves_no_partial_output(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(lvox.io.image, "_oiio_write", _interrupting_write(lvox.io.image._oiio_write, ".exr"))
     prefix = tmp_path / "d"
-    assert main(["demo", "--out", str(prefix), "--width", "16", "--height", "12", "--spp", "1"]) == 130
+    assert main_interruptible(["demo", "--out", str(prefix), "--width", "16", "--height", "12", "--spp", "1"]) == 130
     assert "nothing was written" in capsys.readouterr().err
     assert leftovers(tmp_path) == []
     assert listing(tmp_path) == []

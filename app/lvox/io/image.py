@@ -168,14 +168,19 @@ def srgb_decode(encoded: np.ndarray) -> np.ndarray:
     return y.astype(out_dtype, copy=False)
 
 
+#: Exposures beyond this many stops map every pixel to black or white (and 2**x overflows near 1024).
+MAX_EXPOSURE_STOPS = 64
+
+
 def _check_exposure(exposure) -> float:
     if isinstance(exposure, (bool, np.bool_)) or not isinstance(
         exposure, (int, float, np.integer, np.floating)
     ):
         raise ValueError(f"exposure: got {exposure!r}, expected a finite number of stops")
     value = float(exposure)
-    if not math.isfinite(value):
-        raise ValueError(f"exposure: got {exposure!r}, expected a finite number of stops")
+    if not math.isfinite(value) or abs(value) > MAX_EXPOSURE_STOPS:
+        raise ValueError(f"exposure: got {exposure!r}, expected a number of stops in "
+                         f"[-{MAX_EXPOSURE_STOPS}, {MAX_EXPOSURE_STOPS}]")
     return value
 
 
