@@ -4,6 +4,7 @@ everything in the world."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 
@@ -31,20 +32,28 @@ class Assembled:
     build_seconds: float = 0.0
 
 
+@contextlib.contextmanager
+def _naming_the_entry(scene: Scene, where: str):
+    """Prefixes scene errors with the entry (``meshes[0] ('room')``) and names the scene file
+    when the error has no file of its own (generators)."""
+    try:
+        yield
+    except SceneError as e:
+        message = e.message if e.message.startswith(where) else f"{where}: {e.message}"
+        raise SceneError(message, path=e.path or scene.source_path) from None
+
+
 def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
     """The meshes of one entry, in world space, with the entry's material overrides applied."""
     where = f"meshes[{index}] ({entry.name!r})"
     src = entry.source
-    try:
+    with _naming_the_entry(scene, where):
         if isinstance(src, GeneratorSource):
             parts = generate(src.name, src.params)
             if not isinstance(parts, list):
-                raise SceneError(f"{where}: generator {src.name!r} makes a volume, not a mesh")
+                raise SceneError(f"generator {src.name!r} makes a volume, not a mesh")
         else:
             parts = [load_mesh(scene.resolve(src.path))]
-    except SceneError as e:
-        raise SceneError(e.message if e.message.startswith("meshes[") else f"{where}: {e.message}",
-                         path=e.path or scene.source_path) from None
     world_from_object = entry.transform.to_matrix()
     out = []
     for part in parts:
@@ -60,11 +69,11 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
     """The volume of one entry with its final world_from_voxel."""
     where = f"volumes[{index}] ({entry.name!r})"
     src = entry.source
-    try:
+    with _naming_the_entry(scene, where):
         if isinstance(src, GeneratorSource):
             vol = generate(src.name, src.params)
             if not isinstance(vol, Volume):
-                raise SceneError(f"{where}: generator {src.name!r} makes a mesh, not a volume")
+                raise SceneError(f"generator {src.name!r} makes a mesh, not a volume")
         elif isinstance(src, RawSource):
             vol = load_raw(scene.resolve(src.path), dims=src.dims, dtype=src.dtype, endian=src.endian,
                            offset=src.offset, spacing=src.spacing, origin=src.origin, slope=src.slope,
@@ -72,9 +81,6 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
         else:
             assert isinstance(src, FileSource)
             vol = load_volume_file(scene.resolve(src.path))
-    except SceneError as e:
-        raise SceneError(e.message if e.message.startswith("volumes[") else f"{where}: {e.message}",
-                         path=e.path or scene.source_path) from None
     native = np.asarray(entry.world_from_voxel, float) if entry.world_from_voxel is not None else vol.world_from_voxel
     vol.world_from_voxel = entry.transform.to_matrix() @ native
     return vol
