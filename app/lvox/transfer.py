@@ -2,8 +2,9 @@
 
 A transfer function is two piecewise-linear curves over HU, constant beyond their end points:
 ``opacity`` (0..1) and ``color`` (the RGB albedo, 0..1). The extinction is
-``sigma_t = opacity * density_scale``, so ``density_scale`` is the extinction [1/mm] of fully
-opaque material; ``sigma_s = albedo * sigma_t`` and ``sigma_a = sigma_t - sigma_s``.
+``sigma_t = opacity * density_scale * extinction_color`` (the colour, white by default, makes it vary
+per RGB channel), so ``density_scale`` is the extinction [1/mm] of fully opaque material;
+``sigma_s = albedo * sigma_t`` and ``sigma_a = sigma_t - sigma_s``.
 
 Presets are lvox's own, defined in HU for a global-illumination renderer (Phong-era presets of
 other tools are too dark once shadows are real). They are JSON files shipped with lvox.
@@ -64,6 +65,9 @@ class TransferFunction(ValidatedModel):
         Sorted by strictly increasing HU; the single-scattering albedo, each channel in [0, 1].
     density_scale : float
         Extinction [1/mm] where opacity is 1 (>= 0).
+    extinction_color : (r, g, b), optional
+        Per-channel factor on the extinction (spectrally varying sigma_t), each in [0, 1]; white by
+        default. ``evaluate`` returns the gray extinction, before this factor.
 
     Examples
     --------
@@ -79,6 +83,14 @@ class TransferFunction(ValidatedModel):
     opacity: list[tuple[HU, Unit]]
     color: list[tuple[HU, Unit, Unit, Unit]]
     density_scale: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+    extinction_color: tuple[Unit, Unit, Unit] = (1.0, 1.0, 1.0)
+
+    @field_validator("extinction_color")
+    @classmethod
+    def _some_extinction(cls, v):
+        if max(v) <= 0:
+            raise ValueError("extinction_color must have a channel > 0")
+        return v
 
     @field_validator("opacity")
     @classmethod
@@ -125,6 +137,7 @@ class TransferFunction(ValidatedModel):
             np.asarray(self.color, dtype=np.float32),
             float(self.density_scale),
             lut_size,
+            list(self.extinction_color),
         )
 
     # ----------------------------------------------------------------------------- files

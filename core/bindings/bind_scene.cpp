@@ -11,7 +11,7 @@ namespace {
 using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
 
 TransferFunction make_transfer_function(const FloatArray &opacity, const FloatArray &color, float density_scale,
-                                        int lut_size) {
+                                        int lut_size, const std::vector<float> &extinction_color) {
     if (opacity.ndim() != 2 || opacity.shape(1) != 2) throw py::value_error("opacity must be an (N, 2) array of (hu, opacity)");
     if (color.ndim() != 2 || color.shape(1) != 4) throw py::value_error("color must be an (M, 4) array of (hu, r, g, b)");
     std::vector<OpacityPoint> op;
@@ -21,7 +21,8 @@ TransferFunction make_transfer_function(const FloatArray &opacity, const FloatAr
     for (py::ssize_t i = 0; i < o.shape(0); ++i) op.push_back({o(i, 0), o(i, 1)});
     for (py::ssize_t i = 0; i < c.shape(0); ++i) cp.push_back({c(i, 0), {c(i, 1), c(i, 2), c(i, 3)}});
     try {
-        return TransferFunction(std::move(op), std::move(cp), density_scale, lut_size);
+        return TransferFunction(std::move(op), std::move(cp), density_scale, lut_size,
+                                to_vec3(extinction_color, "extinction_color"));
     } catch (const std::invalid_argument &e) {
         throw py::value_error(e.what());
     }
@@ -69,7 +70,7 @@ void bind_scene(py::module_ &m) {
     py::class_<TransferFunction, std::shared_ptr<TransferFunction>>(
         m, "TransferFunction", "HU -> (sigma_t [1/mm], RGB albedo), piecewise linear, baked into a lookup table.")
         .def(py::init(&make_transfer_function), py::arg("opacity"), py::arg("color"), py::arg("density_scale"),
-             py::arg("lut_size") = 4096)
+             py::arg("lut_size") = 4096, py::arg("extinction_color") = std::vector<float>{1, 1, 1})
         .def(
             "evaluate",
             [](const TransferFunction &tf, const FloatArray &hu, bool exact) {
@@ -77,7 +78,7 @@ void bind_scene(py::module_ &m) {
                 std::vector<float> sigma(n), albedo(3 * n);
                 const float *h = hu.data();
                 for (size_t i = 0; i < n; ++i) {
-                    MediumSample s = exact ? tf.evaluate_exact(h[i]) : tf.evaluate(h[i]);
+                    TFSample s = exact ? tf.evaluate_exact(h[i]) : tf.evaluate(h[i]);
                     sigma[i] = s.sigma_t;
                     albedo[3 * i] = s.albedo.x;
                     albedo[3 * i + 1] = s.albedo.y;
@@ -87,7 +88,12 @@ void bind_scene(py::module_ &m) {
                                       vector_to_array(std::move(albedo), {py::ssize_t(n), 3}));
             },
             py::arg("hu"), py::arg("exact") = false,
-            "(sigma_t, albedo) at each HU value; the table by default, the exact curves with exact=True.")
+            "(gray sigma_t, albedo) at each HU value; the table by default, the exact curves with exact=True. "
+            "A medium's extinction per channel is this times extinction_color.")
+        .def_property_readonly("extinction_color", [](const TransferFunction &tf) {
+            const RGB &c = tf.extinction_color();
+            return std::vector<float>{c.x, c.y, c.z};
+        })
         .def("max_sigma_t", &TransferFunction::max_sigma_t, py::arg("hu0"), py::arg("hu1"),
              "Upper bound of sigma_t over [hu0, hu1] (what the majorant grid uses).");
 
@@ -264,21 +270,25 @@ void bind_scene(py::module_ &m) {
                 if (p0.shape(0) != p1.shape(0)) throw py::value_error("p0 and p1 differ in length");
                 if (!s.built()) throw py::value_error("build() the scene first");
                 size_t n = size_t(p0.shape(0));
-                std::vector<float> tr(n);
+                std::vector<float> tr(3 * n);
                 auto a = p0.unchecked<2>();
                 auto b = p1.unchecked<2>();
                 float j = jitter.is_none() ? 0.5f : jitter.cast<float>();
                 float step = step_voxels * s.min_voxel_size();
                 {
                     py::gil_scoped_release release;
-                    for (size_t i = 0; i < n; ++i)
-                        tr[i] = s.medium_transmittance({a(i, 0), a(i, 1), a(i, 2)}, {b(i, 0), b(i, 1), b(i, 2)}, step,
-                                                       j, 0.0f);
+                    for (size_t i = 0; i < n; ++i) {
+                        RGB t = s.medium_transmittance({a(i, 0), a(i, 1), a(i, 2)}, {b(i, 0), b(i, 1), b(i, 2)},
+                                                       step, j, 0.0f);
+                        tr[3 * i] = t.x;
+                        tr[3 * i + 1] = t.y;
+                        tr[3 * i + 2] = t.z;
+                    }
                 }
-                return vector_to_array(std::move(tr), {py::ssize_t(n)});
+                return vector_to_array(std::move(tr), {py::ssize_t(n), 3});
             },
             py::arg("p0"), py::arg("p1"), py::arg("step") = 1.0f, py::arg("jitter") = py::none(),
-            "Transmittance through the media between point pairs, ray marched as the direct integrator's "
+            "RGB transmittance (N, 3) through the media between point pairs, ray marched as the direct integrator's "
             "shadow rays are (step in voxels, jitter in [0, 1)).");
 }
 

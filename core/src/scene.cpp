@@ -160,22 +160,22 @@ MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) co
         sum.sigma_t += s.sigma_t;
         sigma_s += s.albedo * s.sigma_t;
     }
-    sum.albedo = sum.sigma_t > 0.0f ? sigma_s / sum.sigma_t : RGB(0.0f);
+    for (int c = 0; c < 3; ++c) sum.albedo[c] = sum.sigma_t[c] > 0.0f ? sigma_s[c] / sum.sigma_t[c] : 0.0f;
     return sum;
 }
 
-float Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
-                                  float min_transmittance, size_t *steps_taken) const {
-    if (media_.empty()) return 1.0f;
+RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
+                                float min_transmittance, size_t *steps_taken) const {
+    if (media_.empty()) return RGB(1.0f);
     thread_local std::vector<MediumRay> rays;
     thread_local std::vector<ActiveSegment> segments;
     Ray ray{p0, p1 - p0};  // t in [0, 1]
     float length_world = length(ray.d);
-    if (!(length_world > 0.0f)) return 1.0f;
+    if (!(length_world > 0.0f)) return RGB(1.0f);
     medium_rays(ray, rays);
-    if (rays.empty()) return 1.0f;
+    if (rays.empty()) return RGB(1.0f);
     active_segments(rays, 0.0f, 1.0f, segments);
-    float tau = 0.0f;  // optical depth
+    RGB tau(0.0f);  // optical depth per channel
     size_t steps = 0;
     const float tau_max = -std::log(std::max(min_transmittance, 1e-30f));
     for (const ActiveSegment &seg : segments) {
@@ -187,14 +187,14 @@ float Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, 
             float t = seg.t0 + (float(k) + jitter) * dt;
             tau += sample_media(rays, t).sigma_t * dl;
             ++steps;
-            if (tau > tau_max) {
+            if (min_component(tau) > tau_max) {
                 if (steps_taken) *steps_taken += steps;
-                return 0.0f;
+                return RGB(0.0f);
             }
         }
     }
     if (steps_taken) *steps_taken += steps;
-    return std::exp(-tau);
+    return exp(-tau);
 }
 
 }  // namespace lvox

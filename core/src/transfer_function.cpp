@@ -35,8 +35,9 @@ void locate(const std::vector<P> &pts, float hu, size_t &i, float &f) {
 }  // namespace
 
 TransferFunction::TransferFunction(std::vector<OpacityPoint> opacity, std::vector<ColorPoint> color,
-                                   float density_scale, int lut_size)
-    : opacity_(std::move(opacity)), color_(std::move(color)), density_scale_(density_scale) {
+                                   float density_scale, int lut_size, RGB extinction_color)
+    : opacity_(std::move(opacity)), color_(std::move(color)), density_scale_(density_scale),
+      extinction_color_(extinction_color) {
     check_sorted(opacity_, "opacity");
     check_sorted(color_, "color");
     for (size_t i = 0; i < opacity_.size(); ++i)
@@ -48,6 +49,9 @@ TransferFunction::TransferFunction(std::vector<OpacityPoint> opacity, std::vecto
                 throw std::invalid_argument("color[" + std::to_string(i) + "]: albedo must be in [0, 1]");
     if (!(density_scale >= 0.0f) || !std::isfinite(density_scale))
         throw std::invalid_argument("density_scale must be finite and >= 0");
+    if (!(min_component(extinction_color) >= 0.0f && max_component(extinction_color) <= 1.0f &&
+          max_component(extinction_color) > 0.0f))
+        throw std::invalid_argument("extinction_color must be in [0, 1] per channel, not all zero");
     if (lut_size < 2) throw std::invalid_argument("lut_size must be >= 2");
 
     // The table spans every control point; beyond it the curves are constant.
@@ -72,8 +76,8 @@ TransferFunction::TransferFunction(std::vector<OpacityPoint> opacity, std::vecto
     }
 }
 
-MediumSample TransferFunction::evaluate_exact(float hu) const {
-    MediumSample s;
+TFSample TransferFunction::evaluate_exact(float hu) const {
+    TFSample s;
     if (opacity_.empty()) return s;
     size_t i;
     float f;

@@ -19,7 +19,7 @@ TransferFunction bone_like() {
 TEST(TransferFunction, TableMatchesExact) {
     TransferFunction tf = bone_like();
     for (float hu = -1200.0f; hu <= 1800.0f; hu += 3.7f) {
-        MediumSample a = tf.evaluate(hu), b = tf.evaluate_exact(hu);
+        TFSample a = tf.evaluate(hu), b = tf.evaluate_exact(hu);
         EXPECT_NEAR(a.sigma_t, b.sigma_t, 2e-3f) << "hu " << hu;
         EXPECT_NEAR(a.albedo.x, b.albedo.x, 2e-3f) << "hu " << hu;
     }

@@ -34,7 +34,20 @@ def test_homogeneous_box_transmittance_is_exp_minus_sigma_t_d(rng, jitter):
     tr = scene.transmittance(p0, p1, step=1.0, jitter=jitter)
     d = _chord(lo, hi, p0.astype(float), p1.astype(float))
     assert (d > 0).sum() > 500 and (d == 0).sum() > 100
-    np.testing.assert_allclose(tr, np.exp(-sigma_t * d), rtol=2e-4, atol=2e-6)
+    assert tr.shape == (3000, 3)
+    np.testing.assert_allclose(tr, np.exp(-sigma_t * d)[:, None].repeat(3, axis=1), rtol=2e-4, atol=2e-6)
+
+
+def test_extinction_color_gives_per_channel_transmittance(rng):
+    sigma_t, tint = 0.05, (1.0, 0.5, 0.1)
+    scene, m = homogeneous_medium_scene(sigma_t=sigma_t, size=(16, 16, 16), spacing=(2.0, 2.0, 2.0),
+                                        extinction_color=tint)
+    scene.build()
+    p0 = np.array([[-40.0, 0.0, 0.0]], np.float32)
+    p1 = np.array([[40.0, 0.0, 0.0]], np.float32)
+    tr = scene.transmittance(p0, p1)
+    np.testing.assert_allclose(tr[0], np.exp(-sigma_t * np.array(tint) * 32.0), rtol=2e-4)
+    assert scene.medium_majorant(0).max() == pytest.approx(sigma_t)  # the bound covers the densest channel
 
 
 def test_transmittance_in_a_rotated_anisotropic_volume(rng):
@@ -50,7 +63,7 @@ def test_transmittance_in_a_rotated_anisotropic_volume(rng):
     voxel_from_world = np.linalg.inv(m)
     p0 = rng.uniform(-40, 40, size=(2000, 3))
     p1 = rng.uniform(-40, 40, size=(2000, 3))
-    tr = scene.transmittance(p0.astype(np.float32), p1.astype(np.float32), step=1.0)
+    tr = scene.transmittance(p0.astype(np.float32), p1.astype(np.float32), step=1.0)[:, 0]
     # Chord in voxel space, scaled back to world length (the map is linear along a segment).
     v0 = p0 @ voxel_from_world[:3, :3].T + voxel_from_world[:3, 3]
     v1 = p1 @ voxel_from_world[:3, :3].T + voxel_from_world[:3, 3]
@@ -86,7 +99,7 @@ def test_heterogeneous_transmittance_matches_numpy_quadrature(rng):
     scene.build()
     p0 = rng.uniform(-5, 36, size=(300, 3))
     p1 = rng.uniform(-5, 36, size=(300, 3))
-    tr = scene.transmittance(p0.astype(np.float32), p1.astype(np.float32), step=0.05, jitter=0.5)
+    tr = scene.transmittance(p0.astype(np.float32), p1.astype(np.float32), step=0.05, jitter=0.5)[:, 1]
     # Reference: fine midpoint quadrature of sigma_t(trilinear HU) along each segment, in numpy.
     n = 4000
     ts = (np.arange(n) + 0.5) / n

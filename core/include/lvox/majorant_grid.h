@@ -1,4 +1,4 @@
-// A coarse grid of upper bounds of sigma_t over blocks of voxels, for empty-space skipping
+// A coarse grid of upper bounds of sigma_t (over all RGB channels) over blocks of voxels, for empty-space skipping
 // (ray marching, delta and ratio tracking). Traversed with a 3D DDA (Amanatides & Woo 1987).
 #pragma once
 

@@ -33,7 +33,8 @@ class GridMedium {
     // widened by a hair so that samples placed exactly on its faces by the marchers count as inside.
     MediumSample sample_voxel(const Vec3f &p) const {
         if (!sample_bounds_.contains(p)) return {};
-        return tf_.evaluate(grid_.lookup(p));
+        TFSample s = tf_.evaluate(grid_.lookup(p));
+        return {tf_.extinction_color() * s.sigma_t, s.albedo};
     }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
 

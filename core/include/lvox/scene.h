@@ -64,11 +64,11 @@ class Scene {
     void medium_rays(const Ray &ray, std::vector<MediumRay> &out) const;
     void active_segments(const std::vector<MediumRay> &rays, float tmin, float tmax,
                          std::vector<ActiveSegment> &out) const;
-    // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t.
+    // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t (per channel).
     MediumSample sample_media(const std::vector<MediumRay> &rays, float t) const;
     // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only
     // (surfaces ignored). `step` is the world-space step; `jitter` in [0,1) offsets the samples.
-    float medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
+    RGB medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
                                float min_transmittance, size_t *steps_taken = nullptr) const;
 
     // Offsets a point along the geometric normal to avoid self-intersection.

@@ -1,7 +1,8 @@
 // Transfer function: Hounsfield units -> RGB single-scattering albedo and extinction sigma_t [1/mm].
 //
 // Piecewise-linear opacity and colour curves (constant beyond the end points), baked into a lookup
-// table with uniform HU steps; sigma_t = opacity * density_scale.
+// table with uniform HU steps; sigma_t = opacity * density_scale * extinction_color (per RGB channel;
+// the colour is constant over HU and white by default).
 #pragma once
 
 #include <vector>
@@ -13,9 +14,16 @@ namespace lvox {
 struct OpacityPoint { float hu; float opacity; };
 struct ColorPoint { float hu; RGB color; };
 
-struct MediumSample {
-    float sigma_t = 0.0f;  // extinction [1/mm]
+// What the table stores: gray extinction and the albedo at one HU value.
+struct TFSample {
+    float sigma_t = 0.0f;  // extinction [1/mm] before the extinction colour
     RGB albedo{0.0f};      // sigma_s / sigma_t
+};
+
+// Optical properties at a point of a medium: extinction per RGB channel and the albedo.
+struct MediumSample {
+    RGB sigma_t{0.0f};  // extinction [1/mm]
+    RGB albedo{0.0f};   // sigma_s / sigma_t, per channel
 };
 
 class TransferFunction {
@@ -24,32 +32,35 @@ class TransferFunction {
     // Throws std::invalid_argument (message names the curve and the point) on unsorted or
     // out-of-range control points.
     TransferFunction(std::vector<OpacityPoint> opacity, std::vector<ColorPoint> color, float density_scale,
-                     int lut_size = 4096);
+                     int lut_size = 4096, RGB extinction_color = RGB(1.0f));
 
     // Exact piecewise-linear evaluation (reference for the table).
-    MediumSample evaluate_exact(float hu) const;
+    TFSample evaluate_exact(float hu) const;
     // Table lookup with linear interpolation between entries: what the renderer uses.
-    MediumSample evaluate(float hu) const {
+    TFSample evaluate(float hu) const {
         float x = (hu - hu_lo_) * inv_step_;
         if (!(x > 0.0f)) return lut_.front();  // also maps NaN to the first entry
         if (x >= float(lut_.size() - 1)) return lut_.back();
         int i = int(x);
         float f = x - float(i);
-        const MediumSample &a = lut_[i], &b = lut_[i + 1];
+        const TFSample &a = lut_[i], &b = lut_[i + 1];
         return {a.sigma_t + f * (b.sigma_t - a.sigma_t), a.albedo + (b.albedo - a.albedo) * f};
     }
-    // Upper bound of sigma_t over all HU in [hu0, hu1]: what the majorant grid stores.
+    // Upper bound of the gray sigma_t over all HU in [hu0, hu1] (times max(extinction_color) for
+    // the bound over channels): what the majorant grid stores.
     float max_sigma_t(float hu0, float hu1) const;
 
     float density_scale() const { return density_scale_; }
-    size_t bytes() const { return lut_.capacity() * sizeof(MediumSample) + range_max_.size() * sizeof(float); }
+    const RGB &extinction_color() const { return extinction_color_; }
+    size_t bytes() const { return lut_.capacity() * sizeof(TFSample) + range_max_.size() * sizeof(float); }
 
   private:
     std::vector<OpacityPoint> opacity_;
     std::vector<ColorPoint> color_;
     float density_scale_ = 0.0f;
+    RGB extinction_color_{1.0f};
     float hu_lo_ = 0.0f, inv_step_ = 1.0f;
-    std::vector<MediumSample> lut_{MediumSample{}};
+    std::vector<TFSample> lut_{TFSample{}};
     // Sparse table of maxima over runs of 2^level table entries, for O(1) range maxima.
     std::vector<std::vector<float>> sparse_max_;
     std::vector<float> range_max_;

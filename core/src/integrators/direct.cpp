@@ -19,14 +19,14 @@ void DirectSettings::validate() const {
 
 DirectIntegrator::DirectIntegrator(const DirectSettings &settings) : settings_(settings) { settings_.validate(); }
 
-float DirectIntegrator::shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist,
+RGB DirectIntegrator::shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist,
                                              PCG32 &rng, RayCounters &counters) const {
     counters.shadow_rays++;
     // Surfaces block completely; the emitter itself sits at `dist` and is excluded by the shrink.
-    if (scene.occluded(Ray{p, wi}, dist * (1.0f - 1e-4f))) return 0.0f;
-    if (!scene.has_media()) return 1.0f;
+    if (scene.occluded(Ray{p, wi}, dist * (1.0f - 1e-4f))) return RGB(0.0f);
+    if (!scene.has_media()) return RGB(1.0f);
     size_t steps = 0;
-    float tr = scene.medium_transmittance(p, p + wi * dist, settings_.shadow_step_size * scene.min_voxel_size(),
+    RGB tr = scene.medium_transmittance(p, p + wi * dist, settings_.shadow_step_size * scene.min_voxel_size(),
                                           rng.next_float(), 1e-4f, &steps);
     counters.shadow_medium_steps += steps;
     return tr;
@@ -47,8 +47,8 @@ RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec
         if (max_component(ls.L) <= 0.0f) continue;
         float f = scattering(ls.wi);
         if (f <= 0.0f) continue;
-        float tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
-        L += ls.L * (f * tr);
+        RGB tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+        L += ls.L * tr * f;
     }
 
     // Area emitters: `light_samples` samples chosen by emitted power.
@@ -62,8 +62,8 @@ RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec
             if (!(ls.pdf > 0.0f)) continue;
             float f = scattering(ls.wi);
             if (f <= 0.0f) continue;
-            float tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
-            acc += ls.L * (f * tr / ls.pdf);
+            RGB tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+            acc += ls.L * tr * (f / ls.pdf);
         }
         L += acc * (1.0f / float(n_samples));
     }
@@ -97,10 +97,10 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
                     float t = seg.t0 + (float(k) + jitter) * dt;
                     MediumSample ms = scene.sample_media(mrays, t);
                     counters.medium_steps++;
-                    if (ms.sigma_t <= 0.0f) continue;
-                    // Exact integral of sigma_s * T over a step of constant sigma_t.
-                    float step_tr = std::exp(-ms.sigma_t * dt);
-                    RGB w = T * (1.0f - step_tr);
+                    if (max_component(ms.sigma_t) <= 0.0f) continue;
+                    // Exact integral of sigma_s * T over a step of constant sigma_t (per channel).
+                    RGB step_tr = exp(-ms.sigma_t * dt);
+                    RGB w = T * (RGB(1.0f) - step_tr);
                     // Russian roulette on lighting faint steps keeps the cost down without bias.
                     float wmax = max_component(w * ms.albedo);
                     constexpr float kLightThreshold = 0.02f;

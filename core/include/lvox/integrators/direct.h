@@ -30,7 +30,7 @@ class DirectIntegrator : public Integrator {
                      PCG32 &rng, RayCounters &counters) const;
 
   private:
-    float shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist, PCG32 &rng,
+    RGB shadow_transmittance(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist, PCG32 &rng,
                                RayCounters &counters) const;
     DirectSettings settings_;
 };
