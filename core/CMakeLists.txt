@@ -25,6 +25,8 @@ add_library(lvox_core STATIC
   src/vecmath.cpp
   src/voxel_grid.cpp
   src/integrators/direct.cpp
+  src/integrators/path.cpp
+  src/volume_tracking.cpp
 )
 target_include_directories(lvox_core PUBLIC include)
 target_link_libraries(lvox_core PUBLIC Threads::Threads)

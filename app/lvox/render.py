@@ -48,7 +48,7 @@ def check_integrator(name: str) -> None:
     >>> check_integrator("nope")
     Traceback (most recent call last):
     ...
-    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct
+    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct, mc
     """
     available = available_integrators()
     if name in available:

@@ -6,6 +6,7 @@
 
 #include "common.h"
 #include "lvox/integrators/direct.h"
+#include "lvox/integrators/path.h"
 #include "lvox/render.h"
 
 namespace lvox::bindings {
@@ -27,8 +28,11 @@ SettingField<S> field(T S::*member, const char *doc) {
             [member](S &s, py::handle v) { s.*member = v.cast<T>(); }, doc};
 }
 
-const std::map<std::string, SettingField<DirectSettings>> &direct_fields() {
-    static const std::map<std::string, SettingField<DirectSettings>> fields = {
+template <typename S>
+using FieldTable = std::map<std::string, SettingField<S>>;
+
+const FieldTable<DirectSettings> &direct_fields() {
+    static const FieldTable<DirectSettings> fields = {
         {"spp", field(&DirectSettings::spp, "camera samples per pixel")},
         {"light_samples", field(&DirectSettings::light_samples, "area-light samples per shading point")},
         {"step_size", field(&DirectSettings::step_size, "camera-ray marching step [voxels]")},
@@ -38,36 +42,63 @@ const std::map<std::string, SettingField<DirectSettings>> &direct_fields() {
     return fields;
 }
 
-std::string join_keys(const std::map<std::string, SettingField<DirectSettings>> &fields) {
+const FieldTable<PathSettings> &path_fields() {
+    static const FieldTable<PathSettings> fields = {
+        {"spp", field(&PathSettings::spp, "total samples per pixel")},
+        {"pass_spp", field(&PathSettings::pass_spp, "samples per pixel in each progressive pass")},
+        {"time_budget", field(&PathSettings::time_budget, "seconds after which no new pass starts (0: none)")},
+        {"max_depth", field(&PathSettings::max_depth,
+                            "scattering events per path: 1 direct light, 2 direct + one bounce (PCB), -1 unlimited")},
+        {"rr_depth", field(&PathSettings::rr_depth, "scattering events before Russian roulette starts")},
+        {"light_samples", field(&PathSettings::light_samples, "area-light samples per scattering vertex")},
+    };
+    return fields;
+}
+
+template <typename S>
+std::string join_keys(const FieldTable<S> &fields) {
     std::string out;
     for (const auto &kv : fields) out += (out.empty() ? "" : ", ") + kv.first;
     return out;
 }
 
-std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings) {
-    if (name == "direct") {
-        DirectSettings s;
-        const auto &fields = direct_fields();
-        for (auto item : settings) {
-            std::string key = py::str(item.first);
-            auto it = fields.find(key);
-            if (it == fields.end())
-                throw py::value_error("integrator 'direct' has no setting '" + key + "'; its settings are: " +
-                                      join_keys(fields));
-            try {
-                it->second.set(s, item.second);
-            } catch (const py::cast_error &) {
-                throw py::value_error("setting '" + key + "' of integrator 'direct' got " +
-                                      std::string(py::repr(item.second)) + ", of the wrong type");
-            }
-        }
+// Fills a settings struct from a dict, naming the integrator and setting in every error.
+template <typename S>
+S parse_settings(const std::string &name, const FieldTable<S> &fields, const py::dict &settings) {
+    S s;
+    for (auto item : settings) {
+        std::string key = py::str(item.first);
+        auto it = fields.find(key);
+        if (it == fields.end())
+            throw py::value_error("integrator '" + name + "' has no setting '" + key + "'; its settings are: " +
+                                  join_keys(fields));
         try {
-            return std::make_shared<DirectIntegrator>(s);
-        } catch (const std::invalid_argument &e) {
-            throw py::value_error(std::string("integrator 'direct': ") + e.what());
+            it->second.set(s, item.second);
+        } catch (const py::cast_error &) {
+            throw py::value_error("setting '" + key + "' of integrator '" + name + "' got " +
+                                  std::string(py::repr(item.second)) + ", of the wrong type");
         }
     }
-    throw py::value_error("unknown integrator '" + name + "'; available: direct");
+    return s;
+}
+
+const char *kAvailable = "direct, mc";
+
+std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings) {
+    try {
+        if (name == "direct") return std::make_shared<DirectIntegrator>(parse_settings(name, direct_fields(), settings));
+        if (name == "mc") return std::make_shared<PathIntegrator>(parse_settings(name, path_fields(), settings));
+    } catch (const std::invalid_argument &e) {
+        throw py::value_error("integrator '" + name + "': " + e.what());
+    }
+    throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
+}
+
+template <typename S>
+py::dict describe_fields(const FieldTable<S> &fields) {
+    py::dict d;
+    for (const auto &kv : fields) d[py::str(kv.first)] = py::make_tuple(kv.second.default_value(), kv.second.doc);
+    return d;
 }
 
 py::dict film_to_dict(Film &film) {
@@ -78,6 +109,7 @@ py::dict film_to_dict(Film &film) {
     out["normal"] = vector_to_array(std::move(film.normal), {h, w, 3});
     out["depth"] = vector_to_array(std::move(film.depth), {h, w});
     out["alpha"] = vector_to_array(std::move(film.alpha), {h, w});
+    out["variance"] = vector_to_array(std::move(film.variance), {h, w, 3});
     return out;
 }
 
@@ -87,6 +119,9 @@ py::dict stats_to_dict(const RenderStats &st) {
     for (const auto &p : st.phase_seconds) phases[py::str(p.first)] = p.second;
     d["phase_seconds"] = phases;
     d["camera_rays"] = st.counters.camera_rays;
+    d["bounce_rays"] = st.counters.bounce_rays;
+    d["passes"] = st.passes;
+    d["spp"] = st.spp;
     d["shadow_rays"] = st.counters.shadow_rays;
     d["medium_steps"] = st.counters.medium_steps;
     d["shadow_medium_steps"] = st.counters.shadow_medium_steps;
@@ -159,15 +194,14 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
 }  // namespace
 
 void bind_render(py::module_ &m) {
-    m.def("available_integrators", []() { return std::vector<std::string>{"direct"}; },
+    m.def("available_integrators", []() { return std::vector<std::string>{"direct", "mc"}; },
           "Names of the integrators this build provides.");
     m.def(
         "integrator_settings",
         [](const std::string &name) {
-            if (name != "direct") throw py::value_error("unknown integrator '" + name + "'; available: direct");
-            py::dict d;
-            for (const auto &kv : direct_fields()) d[py::str(kv.first)] = py::make_tuple(kv.second.default_value(), kv.second.doc);
-            return d;
+            if (name == "direct") return describe_fields(direct_fields());
+            if (name == "mc") return describe_fields(path_fields());
+            throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
         },
         py::arg("name"), "Settings of an integrator: name -> (default, description).");
     m.def(

@@ -1,6 +1,7 @@
 #include "lvox/render.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace lvox {
@@ -16,17 +17,27 @@ RenderJob::RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integra
     size_t n = size_t(options_.width) * options_.height;
     film_.width = options_.width;
     film_.height = options_.height;
-    film_.rgb.assign(3 * n, 0.0f);
-    film_.albedo.assign(3 * n, 0.0f);
-    film_.normal.assign(3 * n, 0.0f);
-    film_.depth.assign(n, 0.0f);
-    film_.alpha.assign(n, 0.0f);
+    sum_L_.assign(3 * n, 0.0);
+    sum_L2_.assign(3 * n, 0.0);
+    sum_albedo_.assign(3 * n, 0.0f);
+    sum_normal_.assign(3 * n, 0.0f);
+    sum_depth_.assign(n, 0.0f);
+    sum_alpha_.assign(n, 0.0f);
+    samples_.assign(n, 0);
     tiles_x_ = (options_.width + options_.tile_size - 1) / options_.tile_size;
     tiles_y_ = (options_.height + options_.tile_size - 1) / options_.tile_size;
+    spp_ = integrator_->samples_per_pixel();
+    pass_spp_ = std::clamp(integrator_->samples_per_pass(), 1, spp_);
+    total_passes_ = (spp_ + pass_spp_ - 1) / pass_spp_;
+    time_budget_ = integrator_->time_budget();
 }
 
 RenderJob::~RenderJob() {
     cancel();
+    {
+        std::lock_guard<std::mutex> lock(barrier_mutex_);
+        barrier_cv_.notify_all();
+    }
     for (auto &t : threads_)
         if (t.joinable()) t.join();
 }
@@ -34,9 +45,7 @@ RenderJob::~RenderJob() {
 void RenderJob::start() {
     if (started_) throw std::logic_error("render job already started");
     started_ = true;
-    start_time_ = std::chrono::steady_clock::now();
-    auto pre = integrator_->preprocess(*scene_);
-    stats_.phase_seconds = pre;
+    stats_.phase_seconds = integrator_->preprocess(*scene_);
     stats_.threads = options_.threads;
     start_time_ = std::chrono::steady_clock::now();
     thread_counters_.assign(options_.threads, RayCounters{});
@@ -44,35 +53,57 @@ void RenderJob::start() {
     for (int i = 0; i < options_.threads; ++i) threads_.emplace_back(&RenderJob::worker, this, i);
 }
 
+void RenderJob::end_of_pass() {
+    std::unique_lock<std::mutex> lock(barrier_mutex_);
+    uint64_t generation = barrier_generation_;
+    if (++barrier_waiting_ == options_.threads) {
+        // Last worker of this pass: count it and decide whether the next one starts.
+        barrier_waiting_ = 0;
+        if (!cancel_.load()) passes_done_.fetch_add(1);
+        double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
+        if (time_budget_ > 0.0 && elapsed >= time_budget_) stop_after_pass_.store(true);
+        next_tile_.store(0);
+        ++barrier_generation_;
+        barrier_cv_.notify_all();
+    } else {
+        barrier_cv_.wait(lock, [&] { return barrier_generation_ != generation; });
+    }
+}
+
 void RenderJob::worker(int thread_index) {
-    try {
-        const int tiles = tiles_x_ * tiles_y_;
+    const int tiles = tiles_x_ * tiles_y_;
+    for (int pass = 0; pass < total_passes_; ++pass) {
         while (!cancel_.load(std::memory_order_relaxed)) {
             int tile = next_tile_.fetch_add(1);
             if (tile >= tiles) break;
-            render_tile(tile, thread_counters_[thread_index]);
+            try {
+                render_tile(tile, pass, thread_counters_[thread_index]);
+            } catch (...) {
+                std::lock_guard<std::mutex> lock(mutex_);
+                if (!error_) error_ = std::current_exception();
+                cancel_.store(true);
+            }
             tiles_done_.fetch_add(1);
         }
-    } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (!error_) error_ = std::current_exception();
-        cancel_.store(true);
+        end_of_pass();
+        if (cancel_.load() || stop_after_pass_.load()) break;
     }
     workers_running_.fetch_sub(1);
 }
 
-void RenderJob::render_tile(int tile, RayCounters &counters) {
+void RenderJob::render_tile(int tile, int pass, RayCounters &counters) {
     const int ts = options_.tile_size;
     const int x0 = (tile % tiles_x_) * ts, y0 = (tile / tiles_x_) * ts;
     const int x1 = std::min(x0 + ts, options_.width), y1 = std::min(y0 + ts, options_.height);
-    const int spp = integrator_->samples_per_pixel();
-    const float inv_spp = 1.0f / float(spp);
+    const int spp = std::min(pass_spp_, spp_ - pass * pass_spp_);
     const Scene &scene = *scene_;
     for (int y = y0; y < y1; ++y) {
         if (cancel_.load(std::memory_order_relaxed)) return;
         for (int x = x0; x < x1; ++x) {
             size_t pix = size_t(y) * options_.width + x;
-            PCG32 rng = pixel_rng(options_.seed, pix);
+            // One stream per pixel and pass: the image depends on the seed, never on threads.
+            PCG32 rng = pixel_rng(options_.seed, pix, uint64_t(pass));
+            double L[3] = {0, 0, 0}, L2[3] = {0, 0, 0};
             PixelSample acc;
             for (int s = 0; s < spp; ++s) {
                 Ray ray = scene.camera().generate_ray(float(x) + rng.next_float(), float(y) + rng.next_float(),
@@ -80,25 +111,24 @@ void RenderJob::render_tile(int tile, RayCounters &counters) {
                 PixelSample ps = integrator_->sample(scene, ray, rng, counters);
                 // A non-finite sample is a bug upstream; drop it rather than poison the pixel.
                 if (!is_finite(ps.L)) ps.L = RGB(0.0f);
-                acc.L += ps.L;
+                for (int c = 0; c < 3; ++c) {
+                    L[c] += ps.L[c];
+                    L2[c] += double(ps.L[c]) * ps.L[c];
+                }
                 acc.albedo += ps.albedo;
                 acc.normal += ps.normal;
                 acc.depth += ps.depth;
                 acc.alpha += ps.alpha;
             }
-            film_.rgb[3 * pix + 0] = acc.L.x * inv_spp;
-            film_.rgb[3 * pix + 1] = acc.L.y * inv_spp;
-            film_.rgb[3 * pix + 2] = acc.L.z * inv_spp;
-            film_.albedo[3 * pix + 0] = acc.albedo.x * inv_spp;
-            film_.albedo[3 * pix + 1] = acc.albedo.y * inv_spp;
-            film_.albedo[3 * pix + 2] = acc.albedo.z * inv_spp;
-            float nl = length(acc.normal);
-            Vec3f n = nl > 0.0f ? acc.normal / nl : Vec3f(0.0f);
-            film_.normal[3 * pix + 0] = n.x;
-            film_.normal[3 * pix + 1] = n.y;
-            film_.normal[3 * pix + 2] = n.z;
-            film_.depth[pix] = acc.depth * inv_spp;
-            film_.alpha[pix] = acc.alpha * inv_spp;
+            for (int c = 0; c < 3; ++c) {
+                sum_L_[3 * pix + c] += L[c];
+                sum_L2_[3 * pix + c] += L2[c];
+                sum_albedo_[3 * pix + c] += acc.albedo[c];
+                sum_normal_[3 * pix + c] += acc.normal[c];
+            }
+            sum_depth_[pix] += acc.depth;
+            sum_alpha_[pix] += acc.alpha;
+            samples_[pix] += spp;
         }
     }
 }
@@ -113,8 +143,46 @@ bool RenderJob::wait_for(std::chrono::milliseconds timeout) {
 }
 
 double RenderJob::progress() const {
-    int tiles = tiles_x_ * tiles_y_;
-    return tiles > 0 ? double(tiles_done_.load()) / double(tiles) : 1.0;
+    const int tiles = tiles_x_ * tiles_y_;
+    double by_tiles = tiles > 0 ? double(tiles_done_.load()) / double(tiles * total_passes_) : 1.0;
+    if (time_budget_ > 0.0 && started_) {
+        double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
+        by_tiles = std::max(by_tiles, std::min(1.0, elapsed / time_budget_));
+    }
+    if (workers_running_.load() == 0 && started_ && !cancel_.load()) return 1.0;
+    return std::min(by_tiles, 1.0);
+}
+
+void RenderJob::resolve_film() {
+    const size_t n = samples_.size();
+    film_.rgb.assign(3 * n, 0.0f);
+    film_.albedo.assign(3 * n, 0.0f);
+    film_.normal.assign(3 * n, 0.0f);
+    film_.variance.assign(3 * n, 0.0f);
+    film_.depth.assign(n, 0.0f);
+    film_.alpha.assign(n, 0.0f);
+    for (size_t pix = 0; pix < n; ++pix) {
+        int ns = samples_[pix];
+        if (ns == 0) continue;
+        double inv = 1.0 / ns;
+        for (int c = 0; c < 3; ++c) {
+            double mean = sum_L_[3 * pix + c] * inv;
+            film_.rgb[3 * pix + c] = float(mean);
+            // Unbiased sample variance, divided by the count: the variance of the pixel's estimate.
+            double var = ns > 1 ? std::max(0.0, (sum_L2_[3 * pix + c] - mean * sum_L_[3 * pix + c]) / (ns - 1)) * inv
+                                : 0.0;
+            film_.variance[3 * pix + c] = float(var);
+            film_.albedo[3 * pix + c] = float(sum_albedo_[3 * pix + c] * inv);
+        }
+        Vec3f nrm(sum_normal_[3 * pix], sum_normal_[3 * pix + 1], sum_normal_[3 * pix + 2]);
+        float nl = length(nrm);
+        if (nl > 0.0f) nrm = nrm / nl;
+        film_.normal[3 * pix + 0] = nrm.x;
+        film_.normal[3 * pix + 1] = nrm.y;
+        film_.normal[3 * pix + 2] = nrm.z;
+        film_.depth[pix] = float(sum_depth_[pix] * inv);
+        film_.alpha[pix] = float(sum_alpha_[pix] * inv);
+    }
 }
 
 void RenderJob::join() {
@@ -126,7 +194,10 @@ void RenderJob::join() {
         stats_.phase_seconds.emplace_back("render", seconds);
         for (const auto &c : thread_counters_) stats_.counters.add(c);
         stats_.samples = stats_.counters.camera_rays;
-        stats_.cancelled = cancel_.load() && tiles_done_.load() < tiles_x_ * tiles_y_;
+        stats_.passes = passes_done_.load();
+        stats_.spp = samples_.empty() ? 0 : *std::min_element(samples_.begin(), samples_.end());
+        stats_.cancelled = cancel_.load() && !error_ && stats_.passes < total_passes_ && !stop_after_pass_.load();
+        resolve_film();
     }
     if (error_) std::rethrow_exception(error_);
 }

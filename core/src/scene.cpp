@@ -151,6 +151,42 @@ void Scene::active_segments(const std::vector<MediumRay> &rays, float tmin, floa
     }
 }
 
+void Scene::majorant_pieces(const std::vector<MediumRay> &rays, float tmin, float tmax,
+                            std::vector<MajorantPiece> &out) const {
+    out.clear();
+    if (rays.size() == 1) {
+        rays[0].medium->majorant().traverse(rays[0].voxel_ray, tmin, tmax, [&](float t0, float t1, float s) {
+            if (s > 0.0f) out.push_back({t0, t1, s});
+            return true;
+        });
+        return;
+    }
+    // Several media: cut the ray at every piece border of every medium and sum the bounds.
+    thread_local std::vector<MajorantPiece> all;
+    thread_local std::vector<float> cuts;
+    all.clear();
+    cuts.clear();
+    for (const MediumRay &mr : rays)
+        mr.medium->majorant().traverse(mr.voxel_ray, tmin, tmax, [&](float t0, float t1, float s) {
+            if (s > 0.0f) {
+                all.push_back({t0, t1, s});
+                cuts.push_back(t0);
+                cuts.push_back(t1);
+            }
+            return true;
+        });
+    std::sort(cuts.begin(), cuts.end());
+    cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
+    for (size_t i = 0; i + 1 < cuts.size(); ++i) {
+        float a = cuts[i], b = cuts[i + 1], mid = 0.5f * (a + b), sum = 0.0f;
+        for (const MajorantPiece &p : all)
+            if (p.t0 <= mid && mid < p.t1) sum += p.sigma_maj;
+        if (sum <= 0.0f) continue;
+        if (!out.empty() && out.back().t1 == a && out.back().sigma_maj == sum) out.back().t1 = b;
+        else out.push_back({a, b, sum});
+    }
+}
+
 MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) const {
     if (rays.size() == 1) return rays[0].medium->sample_voxel(rays[0].voxel_ray.at(t));
     MediumSample sum;

@@ -274,11 +274,11 @@ def test_huge_exposure_is_handled_without_traceback(tmp_path):
 
 def test_scene_naming_an_unbuilt_integrator_renders_with_integrator_override(tmp_path, capsys):
     data = tiny_scene_dict()
-    data["integrator"] = {"name": "mc", "settings": {"max_depth": 5}}
+    data["integrator"] = {"name": "pcbex", "settings": {"gather_samples": 128}}
     scene = write_scene(tmp_path, data=data)
     assert main(["render", str(scene), "-o", str(tmp_path / "a.exr")]) == 1
     err = capsys.readouterr().err
-    assert "'mc'" in err and "direct" in err
+    assert "'pcbex'" in err and "direct" in err and "mc" in err
     assert not (tmp_path / "a.exr").exists()
     assert main(["render", str(scene), "-o", str(tmp_path / "a.exr"), "--integrator", "direct", "--spp", "1"]) == 0
     assert (tmp_path / "a.exr").is_file()
@@ -287,11 +287,11 @@ def test_scene_naming_an_unbuilt_integrator_renders_with_integrator_override(tmp
 # ------------------------------------------------------------------------- refused renders
 
 
-@pytest.mark.parametrize("name, what", [("mc", "not built"), ("nope", "unknown integrator")])
+@pytest.mark.parametrize("name, what", [("pcbex", "not built"), ("nope", "unknown integrator")])
 def test_unavailable_integrator_is_refused_naming_the_available_ones(tmp_path, name, what):
     write_scene(tmp_path)
     res = run_lvox(tmp_path, "render", "scene.json", "-o", "out.exr", "--integrator", name)
-    assert_clean_error(res, f"'{name}'", what, "available: direct")
+    assert_clean_error(res, f"'{name}'", what, "available: direct, mc")
     assert listing(tmp_path) == ["scene.json"]
 
 

@@ -22,12 +22,14 @@ struct PixelSample {
 
 // Work counters, kept per thread and summed at the end (no atomics in the hot loop).
 struct RayCounters {
-    uint64_t camera_rays = 0;
+    uint64_t camera_rays = 0;  // one per path
+    uint64_t bounce_rays = 0;  // rays after the first scattering (path tracing)
     uint64_t shadow_rays = 0;
     uint64_t medium_steps = 0;
     uint64_t shadow_medium_steps = 0;
     void add(const RayCounters &o) {
         camera_rays += o.camera_rays;
+        bounce_rays += o.bounce_rays;
         shadow_rays += o.shadow_rays;
         medium_steps += o.medium_steps;
         shadow_medium_steps += o.shadow_medium_steps;
@@ -39,6 +41,10 @@ class Integrator {
     virtual ~Integrator() = default;
     virtual std::string name() const = 0;
     virtual int samples_per_pixel() const = 0;
+    // Progressive rendering: samples per pixel in each pass over the image, and an optional time
+    // budget in seconds (0: none) after which no new pass starts. One pass by default.
+    virtual int samples_per_pass() const { return samples_per_pixel(); }
+    virtual double time_budget() const { return 0.0; }
     // Work done once before the pixels (point clouds, caches); returns named phase timings.
     virtual std::vector<std::pair<std::string, double>> preprocess(const Scene &) { return {}; }
     // Radiance and AOVs along one camera ray.

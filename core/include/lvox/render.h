@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -21,16 +22,19 @@ struct RenderOptions {
     int tile_size = 16;
 };
 
-// Linear RGB and AOVs, row-major, top row first.
+// Linear RGB and AOVs, row-major, top row first. `variance` is the per-channel variance of each
+// pixel's mean (sample variance / samples), from the per-sample radiance.
 struct Film {
     int width = 0, height = 0;
-    std::vector<float> rgb, albedo, normal, depth, alpha;
+    std::vector<float> rgb, albedo, normal, depth, alpha, variance;
 };
 
 struct RenderStats {
     std::vector<std::pair<std::string, double>> phase_seconds;
     RayCounters counters;
-    uint64_t samples = 0;
+    uint64_t samples = 0;     // camera samples traced
+    int passes = 0;           // progressive passes completed
+    int spp = 0;              // samples per pixel in the result
     int threads = 0;
     bool cancelled = false;
 };
@@ -60,7 +64,10 @@ class RenderJob {
 
   private:
     void worker(int thread_index);
-    void render_tile(int tile, RayCounters &counters);
+    void render_tile(int tile, int pass, RayCounters &counters);
+    // Waits for every worker to finish the pass; the last to arrive decides whether another starts.
+    void end_of_pass();
+    void resolve_film();
 
     std::shared_ptr<const Scene> scene_;
     std::shared_ptr<Integrator> integrator_;
@@ -68,6 +75,19 @@ class RenderJob {
     Film film_;
     RenderStats stats_;
     int tiles_x_ = 0, tiles_y_ = 0;
+    int total_passes_ = 1, pass_spp_ = 1, spp_ = 1;
+    double time_budget_ = 0.0;
+    // Accumulated sums per pixel over all passes.
+    std::vector<double> sum_L_, sum_L2_;
+    std::vector<float> sum_albedo_, sum_normal_, sum_depth_, sum_alpha_;
+    std::vector<int> samples_;
+    // Pass barrier.
+    std::mutex barrier_mutex_;
+    std::condition_variable barrier_cv_;
+    int barrier_waiting_ = 0;
+    uint64_t barrier_generation_ = 0;
+    std::atomic<int> passes_done_{0};
+    std::atomic<bool> stop_after_pass_{false};
     std::atomic<int> next_tile_{0};
     std::atomic<int> tiles_done_{0};
     std::atomic<int> workers_running_{0};

@@ -31,6 +31,12 @@ struct ActiveSegment {
     float t0, t1;
 };
 
+// A piece of a ray with a constant majorant: the sum of the bounds of every medium there.
+struct MajorantPiece {
+    float t0, t1;
+    float sigma_maj;
+};
+
 struct SceneStats {
     size_t triangles = 0, emissive_triangles = 0, degenerate_triangles_skipped = 0;
     size_t bvh_nodes = 0, bvh_bytes = 0, triangle_bytes = 0;
@@ -64,6 +70,9 @@ class Scene {
     void medium_rays(const Ray &ray, std::vector<MediumRay> &out) const;
     void active_segments(const std::vector<MediumRay> &rays, float tmin, float tmax,
                          std::vector<ActiveSegment> &out) const;
+    // The pieces of [tmin, tmax] with their combined majorant (> 0), sorted and disjoint.
+    void majorant_pieces(const std::vector<MediumRay> &rays, float tmin, float tmax,
+                         std::vector<MajorantPiece> &out) const;
     // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t (per channel).
     MediumSample sample_media(const std::vector<MediumRay> &rays, float t) const;
     // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only

@@ -1,0 +1,108 @@
+#include "lvox/volume_tracking.h"
+
+#include <cmath>
+
+namespace lvox {
+
+namespace {
+
+inline float average(const RGB &c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
+
+// Exponential free-flight distance for a majorant; u in [0, 1).
+inline float free_flight(float sigma_maj, float u) { return -std::log1p(-u) / sigma_maj; }
+
+}  // namespace
+
+MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
+                                            RGB &beta, RayCounters &counters) {
+    MediumInteraction mi;
+    if (!scene.has_media()) return mi;
+    thread_local std::vector<MediumRay> rays;
+    thread_local std::vector<MajorantPiece> pieces;
+    scene.medium_rays(ray, rays);
+    if (rays.empty()) return mi;
+    scene.majorant_pieces(rays, 0.0f, tmax, pieces);
+    for (const MajorantPiece &piece : pieces) {
+        const float sigma_maj = piece.sigma_maj;
+        float t = piece.t0;
+        while (true) {
+            // Tentative collision (memoryless: a flight past the piece restarts in the next one).
+            t += free_flight(sigma_maj, rng.next_float());
+            if (!(t < piece.t1)) break;
+            counters.medium_steps++;
+            MediumSample ms = scene.sample_media(rays, t);
+            RGB sigma_s = ms.sigma_t * ms.albedo;
+            RGB sigma_a = ms.sigma_t - sigma_s;
+            RGB sigma_n = max(RGB(sigma_maj) - ms.sigma_t, RGB(0.0f));
+            float p_absorb = average(sigma_a) / sigma_maj;
+            float p_scatter = average(sigma_s) / sigma_maj;
+            float p_null = std::max(0.0f, 1.0f - p_absorb - p_scatter);
+            float u = rng.next_float() * (p_absorb + p_scatter + p_null);
+            if (u < p_absorb) {
+                // Absorption: no volume emission in lvox scenes, so the path ends with nothing.
+                mi.event = MediumEvent::Absorbed;
+                mi.t = t;
+                beta = RGB(0.0f);
+                return mi;
+            }
+            if (u < p_absorb + p_scatter) {
+                beta *= sigma_s * (1.0f / (sigma_maj * p_scatter));
+                mi.event = MediumEvent::Scattered;
+                mi.t = t;
+                mi.sample = ms;
+                // The scattering medium: with several media, pick one by its share of sigma_s.
+                mi.medium = rays[0].medium;
+                if (rays.size() > 1) {
+                    float total = average(sigma_s), pick = rng.next_float() * total, acc = 0.0f;
+                    for (const MediumRay &mr : rays) {
+                        MediumSample s = mr.medium->sample_voxel(mr.voxel_ray.at(t));
+                        acc += average(s.sigma_t * s.albedo);
+                        if (pick < acc) { mi.medium = mr.medium; break; }
+                    }
+                }
+                return mi;
+            }
+            beta *= sigma_n * (1.0f / (sigma_maj * p_null));
+        }
+    }
+    return mi;
+}
+
+RGB ratio_tracking_transmittance(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
+                                 RayCounters &counters) {
+    RGB T(1.0f);
+    if (!scene.has_media()) return T;
+    thread_local std::vector<MediumRay> rays;
+    thread_local std::vector<MajorantPiece> pieces;
+    scene.medium_rays(ray, rays);
+    if (rays.empty()) return T;
+    scene.majorant_pieces(rays, 0.0f, tmax, pieces);
+    for (const MajorantPiece &piece : pieces) {
+        const float sigma_maj = piece.sigma_maj;
+        float t = piece.t0;
+        while (true) {
+            t += free_flight(sigma_maj, rng.next_float());
+            if (!(t < piece.t1)) break;
+            counters.shadow_medium_steps++;
+            MediumSample ms = scene.sample_media(rays, t);
+            T *= max(RGB(1.0f) - ms.sigma_t * (1.0f / sigma_maj), RGB(0.0f));
+            // Russian roulette once the estimate is small: unbiased, and ends dense paths early.
+            float m = max_component(T);
+            if (m < 0.1f) {
+                if (m <= 0.0f || rng.next_float() >= m) return RGB(0.0f);
+                T = T / m;
+            }
+        }
+    }
+    return T;
+}
+
+RGB delta_tracking_transmittance(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
+                                 RayCounters &counters) {
+    RGB beta(1.0f);
+    MediumInteraction mi = sample_medium_interaction(scene, ray, tmax, rng, beta, counters);
+    // Escaping carries the transmittance; any real collision (absorb or scatter) ends the estimate.
+    return mi.event == MediumEvent::Escaped ? beta : RGB(0.0f);
+}
+
+}  // namespace lvox
