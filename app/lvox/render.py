@@ -10,7 +10,7 @@ Examples
 ...     "meshes": [{"source": {"kind": "generator", "name": "quad"}}]})
 >>> r = render(s, spp=1)
 >>> r.image.shape, r.image.dtype.name, sorted(r.aovs)
-((6, 8, 3), 'float32', ['albedo', 'alpha', 'depth', 'normal'])
+((6, 8, 3), 'float32', ['albedo', 'alpha', 'depth', 'normal', 'variance'])
 """
 
 from __future__ import annotations
@@ -111,8 +111,9 @@ class RenderResult:
     """A finished render: linear RGB, AOVs and statistics.
 
     ``image`` is H x W x 3 float32 linear Rec.709; ``aovs`` holds ``albedo`` (H x W x 3), ``normal``
-    (H x W x 3, world space, facing the camera), ``depth`` (H x W, distance along the ray) and
-    ``alpha`` (H x W). ``stats`` has ``phase_seconds`` (load, build, render), counts and bytes.
+    (H x W x 3, world space, facing the camera), ``depth`` (H x W, distance along the ray),
+    ``alpha`` (H x W) and ``variance`` (H x W x 3: the variance of each pixel's estimate, from its
+    samples). ``stats`` has ``phase_seconds`` (load, build, render), counts, passes, spp and bytes.
 
     Examples
     --------
