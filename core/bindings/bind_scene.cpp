@@ -2,7 +2,9 @@
 #include <stdexcept>
 
 #include "common.h"
+#include "lvox/rng.h"
 #include "lvox/scene.h"
+#include "lvox/volume_tracking.h"
 
 namespace lvox::bindings {
 
@@ -288,8 +290,51 @@ void bind_scene(py::module_ &m) {
                 return vector_to_array(std::move(tr), {py::ssize_t(n), 3});
             },
             py::arg("p0"), py::arg("p1"), py::arg("step") = 1.0f, py::arg("jitter") = py::none(),
-            "RGB transmittance (N, 3) through the media between point pairs, ray marched as the direct integrator's "
-            "shadow rays are (step in voxels, jitter in [0, 1)).");
+            "RGB transmittance (N, 3) through the media between point pairs, ray marched as the direct "
+            "integrator's shadow rays are (step in voxels, jitter in [0, 1)).")
+        .def(
+            "transmittance_estimate",
+            [](const Scene &s, const Points &p0, const Points &p1, const std::string &method, int samples,
+               uint64_t seed) {
+                check_points(p0, "p0");
+                check_points(p1, "p1");
+                if (p0.shape(0) != p1.shape(0)) throw py::value_error("p0 and p1 differ in length");
+                if (!s.built()) throw py::value_error("build() the scene first");
+                if (method != "ratio" && method != "delta")
+                    throw py::value_error("method must be 'ratio' or 'delta', got '" + method + "'");
+                if (samples < 2) throw py::value_error("samples must be >= 2");
+                size_t n = size_t(p0.shape(0));
+                std::vector<float> mean(3 * n), stderr_(3 * n);
+                auto a = p0.unchecked<2>();
+                auto b = p1.unchecked<2>();
+                {
+                    py::gil_scoped_release release;
+                    RayCounters counters;
+                    for (size_t i = 0; i < n; ++i) {
+                        Vec3f o(a(i, 0), a(i, 1), a(i, 2)), e(b(i, 0), b(i, 1), b(i, 2));
+                        float dist = length(e - o);
+                        Ray ray{o, dist > 0.0f ? (e - o) / dist : Vec3f(0, 0, 1)};
+                        PCG32 rng = pixel_rng(seed, i);
+                        double sum[3] = {0, 0, 0}, sum2[3] = {0, 0, 0};
+                        for (int k = 0; k < samples; ++k) {
+                            RGB t = method == "ratio" ? ratio_tracking_transmittance(s, ray, dist, rng, counters)
+                                                      : delta_tracking_transmittance(s, ray, dist, rng, counters);
+                            for (int c = 0; c < 3; ++c) { sum[c] += t[c]; sum2[c] += double(t[c]) * t[c]; }
+                        }
+                        for (int c = 0; c < 3; ++c) {
+                            double m = sum[c] / samples;
+                            double var = std::max(0.0, (sum2[c] - m * sum[c]) / (samples - 1));
+                            mean[3 * i + c] = float(m);
+                            stderr_[3 * i + c] = float(std::sqrt(var / samples));
+                        }
+                    }
+                }
+                return py::make_tuple(vector_to_array(std::move(mean), {py::ssize_t(n), 3}),
+                                      vector_to_array(std::move(stderr_), {py::ssize_t(n), 3}));
+            },
+            py::arg("p0"), py::arg("p1"), py::arg("method") = "ratio", py::arg("samples") = 64, py::arg("seed") = 0,
+            "Monte Carlo transmittance between point pairs by ratio or delta tracking (what `mc` uses): "
+            "(mean (N, 3), standard error (N, 3)) over `samples` estimates each.");
 }
 
 }  // namespace lvox::bindings
