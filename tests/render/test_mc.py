@@ -137,7 +137,9 @@ def test_mc_at_depth_one_equals_direct_on_the_cornell_room():
 
 def test_more_bounces_bring_more_light_and_converge():
     scene = _cornell(24, 18)
-    means = [float(lvox.render(scene, "mc", spp=64, max_depth=d, seed=5).image.mean()) for d in (1, 2, 3, -1)]
+    # Clipped at 1 so that the light's own pixels (whose edge coverage is pure noise) do not dominate.
+    means = [float(np.minimum(lvox.render(scene, "mc", spp=128, max_depth=d, seed=5).image, 1).mean())
+             for d in (1, 2, 3, -1)]
     assert means[0] < means[1] < means[2] < means[3]
     # The second bounce adds less than the first (walls reflect about half the light).
     assert means[2] - means[1] < means[1] - means[0]
