@@ -1,7 +1,7 @@
 """The layering rules of DESIGN.md, checked on the source (not left to goodwill):
 
 - only ``lvox.gui`` imports PySide6; only ``lvox.viz`` imports vtk / pyvista / pyvistaqt;
-- only the demo and bench entry points import ``datasets_synthetic``;
+- only the demo and bench entry points import ``datasets_synthetic``; only ``lvox.bench`` imports Mitsuba;
 - the C++ core (``core/include``, ``core/src``) never includes pybind11 or Python.h;
 - ``import lvox`` loads none of Qt, VTK or the synthetic data package.
 """
@@ -26,6 +26,7 @@ RULES = {
     "pyvista": ("viz/",),
     "pyvistaqt": ("viz/",),
     "datasets_synthetic": ("demo.py", "bench/"),
+    "mitsuba": ("bench/",),
 }
 
 

@@ -72,6 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="describe a scene file: contents, sizes, memory estimate")
     p.add_argument("scene", help="scene file (.json)")
+
+    p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
+    p.add_argument("target", choices=["mc"], help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3")
+    p.add_argument("--out", default=None, help="output folder (default: bench-TARGET)")
+    p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
     return parser
 
 
@@ -198,6 +204,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                            save_scene=args.save_scene)
         if args.command == "info":
             return _info(args.scene)
+        if args.command == "bench":
+            from lvox.bench import mc
+
+            if args.repeats < 1:
+                raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
+            mc.run(args.out or f"bench-{args.target}", quick=args.quick, repeats=args.repeats)
+            return 0
     except KeyboardInterrupt:
         print("lvox: interrupted; nothing was written", file=sys.stderr)
         return 130

@@ -60,9 +60,11 @@ void bind_geometry(py::module_ &m) {
                  }
                  BVHBuildSettings settings;
                  settings.max_leaf_size = max_leaf_size;
-                 {
+                 try {
                      py::gil_scoped_release release;
                      self->bvh.build(self->soup, settings);
+                 } catch (const std::invalid_argument &e) {
+                     throw py::value_error(e.what());
                  }
                  self->original_index = self->soup.material;
                  return self;

@@ -3,6 +3,10 @@
 #include <chrono>
 #include <functional>
 #include <map>
+#include <mutex>
+#include <set>
+#include <system_error>
+#include <thread>
 
 #include "common.h"
 #include "lvox/integrators/direct.h"
@@ -131,10 +135,44 @@ py::dict stats_to_dict(const RenderStats &st) {
     return d;
 }
 
+// Every render in progress, so that interpreter exit can stop them before Python tears down the
+// threads that wait on them (a render thread that outlives the interpreter would abort the process).
+std::mutex g_jobs_mutex;
+std::set<RenderJob *> g_jobs;
+
+struct JobRegistration {
+    RenderJob *job;
+    explicit JobRegistration(RenderJob *j) : job(j) {
+        std::lock_guard<std::mutex> lock(g_jobs_mutex);
+        g_jobs.insert(job);
+    }
+    ~JobRegistration() {
+        std::lock_guard<std::mutex> lock(g_jobs_mutex);
+        g_jobs.erase(job);
+    }
+};
+
+void cancel_all_renders_at_exit() {
+    {
+        std::lock_guard<std::mutex> lock(g_jobs_mutex);
+        for (RenderJob *job : g_jobs) job->cancel();
+    }
+    // Let the render calls see the cancellation and return (they need the GIL to do so).
+    py::gil_scoped_release release;
+    for (int i = 0; i < 5000; ++i) {
+        {
+            std::lock_guard<std::mutex> lock(g_jobs_mutex);
+            if (g_jobs.empty()) return;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+}
+
 py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrator_name, const py::dict &settings,
                 int width, int height, uint64_t seed, int threads, int tile_size, py::object progress,
                 py::object cancel, double poll_seconds) {
     if (!scene->built()) throw py::value_error("build() the scene before rendering");
+    if (!(poll_seconds > 0.0 && poll_seconds <= 60.0)) throw py::value_error("poll_seconds must be in (0, 60]");
     auto integrator = make_integrator(integrator_name, settings);
     RenderOptions options;
     options.width = width;
@@ -148,9 +186,13 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
     } catch (const std::invalid_argument &e) {
         throw py::value_error(e.what());
     }
-    {
+    JobRegistration registration(job.get());
+    try {
         py::gil_scoped_release release;
         job->start();
+    } catch (const std::system_error &e) {
+        throw std::runtime_error(std::string("could not start ") + std::to_string(options.threads) +
+                                 " render threads: " + e.what());
     }
     auto poll = std::chrono::milliseconds(std::max(1, int(poll_seconds * 1000.0)));
     auto stop_and_join = [&]() {
@@ -173,7 +215,12 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
             if (!cancel.is_none() && cancel.attr("is_set")().cast<bool>()) job->cancel();
             if (!progress.is_none() && !job->cancelled()) {
                 py::object keep_going = progress(job->progress());
-                if (!keep_going.is_none() && !keep_going.cast<bool>()) job->cancel();
+                // Any false value (False, 0, ...) cancels; None keeps going.
+                if (!keep_going.is_none()) {
+                    int truth = PyObject_IsTrue(keep_going.ptr());
+                    if (truth < 0) throw py::error_already_set();
+                    if (truth == 0) job->cancel();
+                }
             }
         } catch (...) {
             stop_and_join();
@@ -208,7 +255,8 @@ void bind_render(py::module_ &m) {
         "validate_settings",
         [](const std::string &name, const py::dict &settings) { make_integrator(name, settings); },
         py::arg("name"), py::arg("settings"), "Raises ValueError when a setting is unknown, mistyped or out of range.");
-    m.def("render", &render, py::arg("scene"), py::arg("integrator"), py::arg("settings"), py::arg("width"),
+    py::module_::import("atexit").attr("register")(py::cpp_function(&cancel_all_renders_at_exit));
+    m.def("render", &render, py::arg("scene").none(false), py::arg("integrator"), py::arg("settings"), py::arg("width"),
           py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,
           py::arg("progress") = py::none(), py::arg("cancel") = py::none(), py::arg("poll_seconds") = 0.1,
           "Renders a built scene; returns image, AOVs and stats. Releases the GIL while rendering; "

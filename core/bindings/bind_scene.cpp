@@ -197,9 +197,10 @@ void bind_scene(py::module_ &m) {
                     return s.media().size() - 1;
                 });
             },
-            py::arg("voxels"), py::arg("transfer_function"), py::arg("world_from_voxel"), py::arg("phase_g") = 0.0f,
-            py::arg("majorant_block") = 8,
-            "Adds a CT volume as a medium (the array is referenced, not copied). Returns its index.")
+            py::arg("voxels"), py::arg("transfer_function").none(false), py::arg("world_from_voxel"),
+            py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8,
+            "Adds a CT volume as a medium and returns its index. The array is referenced, not copied, and "
+            "the majorant grid is built from it now: do not change the array afterwards.")
         .def(
             "set_camera",
             [](Scene &s, const std::vector<float> &position, const std::vector<float> &look_at,

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <stdexcept>
 
 namespace lvox {
 
@@ -23,6 +24,7 @@ struct Builder {
     int max_depth = 0;
 
     uint32_t make_leaf(uint32_t node, uint32_t begin, uint32_t end) {
+        if (end - begin > 65535u) throw std::logic_error("BVH leaf too large");
         nodes[node].first_prim_or_second_child = begin;
         nodes[node].prim_count = uint16_t(end - begin);
         return node;
@@ -38,9 +40,17 @@ struct Builder {
         nodes[node].bounds = bounds;
         uint32_t count = end - begin;
         if (count <= uint32_t(settings.max_leaf_size)) { make_leaf(node, begin, end); return; }
-        // The traversal stack holds 64 entries; deep trees only arise from pathological input.
+        // Deep trees only arise from pathological input (nested scales); from kMaxDepth on, leaves
+        // take what fits and larger nodes split at the median, which bounds the depth by
+        // kMaxDepth + log2(triangles) and so the traversal stack.
         if (depth >= kMaxDepth) {
-            if (count <= 65535u) { make_leaf(node, begin, end); return; }
+            if (count <= 255u) { make_leaf(node, begin, end); return; }
+            int axis = centroid_bounds.max_axis();
+            uint32_t mid = begin + count / 2;
+            std::nth_element(prims.begin() + begin, prims.begin() + mid, prims.begin() + end,
+                             [axis](const BuildPrim &a, const BuildPrim &b) { return a.centroid[axis] < b.centroid[axis]; });
+            split(node, begin, mid, end, axis, depth);
+            return;
         }
 
         // Bin centroids along the widest centroid axis and evaluate the SAH at every bin border.
@@ -48,7 +58,7 @@ struct Builder {
         float lo = centroid_bounds.lo[axis], hi = centroid_bounds.hi[axis];
         if (!(hi > lo)) {
             // All centroids coincide: split in the middle of the list (leaf size stays bounded).
-            if (count <= 65535u && count <= uint32_t(4 * settings.max_leaf_size)) { make_leaf(node, begin, end); return; }
+            if (count <= uint32_t(4 * settings.max_leaf_size)) { make_leaf(node, begin, end); return; }
             split(node, begin, begin + count / 2, end, axis, depth);
             return;
         }
@@ -117,6 +127,10 @@ struct Builder {
 }  // namespace
 
 void BVH::build(TriangleSoup &soup, const BVHBuildSettings &settings) {
+    // Leaves hold up to 4 x max_leaf_size triangles in a uint16 count; 255 keeps that far inside.
+    if (settings.max_leaf_size < 1 || settings.max_leaf_size > 255)
+        throw std::invalid_argument("max_leaf_size must be in [1, 255]");
+    if (settings.bins < 2 || settings.bins > 256) throw std::invalid_argument("bins must be in [2, 256]");
     nodes_.clear();
     depth_ = 0;
     const size_t n = soup.size();
@@ -155,7 +169,8 @@ TriangleHit traverse(const std::vector<BVHNode> &nodes, const TriangleSoup &soup
     if (nodes.empty()) return hit;
     Vec3f inv_d = safe_inverse(ray.d);
     int dir_negative[3] = {ray.d.x < 0, ray.d.y < 0, ray.d.z < 0};
-    uint32_t stack[64];
+    constexpr int kStackSize = 128;  // > kMaxDepth + 32 (median splits below kMaxDepth)
+    uint32_t stack[kStackSize];
     int sp = 0;
     uint32_t current = 0;
     float closest = tmax;

@@ -49,17 +49,20 @@ void AreaLights::build(const TriangleSoup &soup, const std::vector<Material> &ma
         }
     }
     double acc = 0.0;
-    for (float w : power) { acc += w; cdf_.push_back(float(acc)); }
+    for (float w : power) { acc += w; cdf_.push_back(acc); }
     total_power_ = float(acc);
-    for (size_t k = 0; k < prims_.size(); ++k) prim_pdf_[prims_[k]] = float(power[k] / acc);
+    for (double &c : cdf_) c /= acc;
+    if (!cdf_.empty()) cdf_.back() = 1.0;
+    // The pdf is the same double difference of the CDF that sample() inverts.
+    for (size_t k = 0; k < prims_.size(); ++k)
+        prim_pdf_[prims_[k]] = float(cdf_[k] - (k > 0 ? cdf_[k - 1] : 0.0));
 }
 
 LightSample AreaLights::sample(const TriangleSoup &soup, const std::vector<Material> &materials, const Vec3f &p,
-                               float u0, float u1, float u2) const {
+                               double u0, float u1, float u2) const {
     LightSample s;
     if (prims_.empty()) return s;
-    float target = u0 * total_power_;
-    size_t k = size_t(std::upper_bound(cdf_.begin(), cdf_.end(), target) - cdf_.begin());
+    size_t k = size_t(std::upper_bound(cdf_.begin(), cdf_.end(), u0) - cdf_.begin());
     k = std::min(k, prims_.size() - 1);
     uint32_t prim = prims_[k];
     // Uniform point on the triangle (square-root parametrisation).

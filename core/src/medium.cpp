@@ -17,6 +17,14 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     if (!(phase_g > -1.0f && phase_g < 1.0f))
         throw std::invalid_argument("phase_g must be in (-1, 1)");
     voxel_from_world_ = world_from_voxel.inverse_affine();
+    if (grid_.type() == VoxelType::Float32) {
+        // The majorant and the table assume finite HU; NaN would slip past both.
+        for (int k = 0; k < grid_.nz(); ++k)
+            for (int j = 0; j < grid_.ny(); ++j)
+                for (int i = 0; i < grid_.nx(); ++i)
+                    if (!std::isfinite(grid_.at(i, j, k)))
+                        throw std::invalid_argument("voxels contain NaN or infinite values");
+    }
     majorant_ = MajorantGrid(grid_, tf_, majorant_block);
 
     Bounds3f vb = grid_.voxel_bounds();

@@ -10,10 +10,17 @@ RenderJob::RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integra
                      const RenderOptions &options)
     : scene_(std::move(scene)), integrator_(std::move(integrator)), options_(options) {
     if (!scene_ || !scene_->built()) throw std::invalid_argument("scene must be built before rendering");
+    scene_->begin_render();
+    struct EndRenderOnThrow {
+        const Scene *scene;
+        bool armed = true;
+        ~EndRenderOnThrow() { if (armed) scene->end_render(); }
+    } guard{scene_.get()};
     if (options_.width < 1 || options_.height < 1 || options_.width > 32768 || options_.height > 32768)
         throw std::invalid_argument("film width and height must be in [1, 32768]");
     if (options_.tile_size < 1) throw std::invalid_argument("tile_size must be >= 1");
-    if (options_.threads <= 0) options_.threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    if (options_.threads < 0 || options_.threads > 1024) throw std::invalid_argument("threads must be in [0, 1024]");
+    if (options_.threads == 0) options_.threads = int(std::max(1u, std::thread::hardware_concurrency()));
     size_t n = size_t(options_.width) * options_.height;
     film_.width = options_.width;
     film_.height = options_.height;
@@ -30,16 +37,14 @@ RenderJob::RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integra
     pass_spp_ = std::clamp(integrator_->samples_per_pass(), 1, spp_);
     total_passes_ = (spp_ + pass_spp_ - 1) / pass_spp_;
     time_budget_ = integrator_->time_budget();
+    guard.armed = false;  // the destructor ends the render from here on
 }
 
 RenderJob::~RenderJob() {
     cancel();
-    {
-        std::lock_guard<std::mutex> lock(barrier_mutex_);
-        barrier_cv_.notify_all();
-    }
     for (auto &t : threads_)
         if (t.joinable()) t.join();
+    scene_->end_render();
 }
 
 void RenderJob::start() {
@@ -49,25 +54,50 @@ void RenderJob::start() {
     stats_.threads = options_.threads;
     start_time_ = std::chrono::steady_clock::now();
     thread_counters_.assign(options_.threads, RayCounters{});
+    {
+        std::lock_guard<std::mutex> lock(barrier_mutex_);
+        barrier_size_ = options_.threads;
+    }
     workers_running_ = options_.threads;
-    for (int i = 0; i < options_.threads; ++i) threads_.emplace_back(&RenderJob::worker, this, i);
+    for (int i = 0; i < options_.threads; ++i) {
+        try {
+            threads_.emplace_back(&RenderJob::worker, this, i);
+        } catch (...) {
+            // The system refused a thread: shrink the barrier to the workers that exist, stop them,
+            // and report the failure.
+            std::lock_guard<std::mutex> lock(barrier_mutex_);
+            workers_running_.fetch_sub(options_.threads - i);
+            barrier_size_ = i;
+            cancel_.store(true);
+            if (barrier_waiting_ > 0 && barrier_waiting_ >= barrier_size_) {
+                // Everyone who exists is already waiting: release them for good.
+                barrier_waiting_ = 0;
+                run_next_pass_ = false;
+                ++barrier_generation_;
+                barrier_cv_.notify_all();
+            }
+            throw;
+        }
+    }
 }
 
-void RenderJob::end_of_pass() {
+bool RenderJob::end_of_pass() {
     std::unique_lock<std::mutex> lock(barrier_mutex_);
     uint64_t generation = barrier_generation_;
-    if (++barrier_waiting_ == options_.threads) {
+    if (++barrier_waiting_ >= barrier_size_) {
         // Last worker of this pass: count it and decide whether the next one starts.
         barrier_waiting_ = 0;
         if (!cancel_.load()) passes_done_.fetch_add(1);
         double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
         if (time_budget_ > 0.0 && elapsed >= time_budget_) stop_after_pass_.store(true);
+        run_next_pass_ = !cancel_.load() && !stop_after_pass_.load();
         next_tile_.store(0);
         ++barrier_generation_;
         barrier_cv_.notify_all();
     } else {
         barrier_cv_.wait(lock, [&] { return barrier_generation_ != generation; });
     }
+    return run_next_pass_;
 }
 
 void RenderJob::worker(int thread_index) {
@@ -85,8 +115,7 @@ void RenderJob::worker(int thread_index) {
             }
             tiles_done_.fetch_add(1);
         }
-        end_of_pass();
-        if (cancel_.load() || stop_after_pass_.load()) break;
+        if (!end_of_pass()) break;
     }
     workers_running_.fetch_sub(1);
 }

@@ -8,7 +8,12 @@
 
 namespace lvox {
 
+void Scene::check_mutable() const {
+    if (renders_in_flight_.load() > 0) throw std::logic_error("the scene cannot change while a render is running");
+}
+
 uint32_t Scene::add_material(const Material &m) {
+    check_mutable();
     if (!is_finite(m.albedo) || !is_finite(m.emission) || min_component(m.albedo) < 0.0f ||
         max_component(m.albedo) > 1.0f || min_component(m.emission) < 0.0f)
         throw std::invalid_argument("material albedo must be in [0, 1] and emission finite and >= 0");
@@ -19,6 +24,7 @@ uint32_t Scene::add_material(const Material &m) {
 
 size_t Scene::add_mesh(const float *positions, size_t vertex_count, const int32_t *indices, size_t triangle_count,
                        uint32_t material, const Transform &world_from_object) {
+    check_mutable();
     if (material >= materials_.size()) throw std::invalid_argument("mesh material index out of range");
     size_t added = 0;
     for (size_t t = 0; t < triangle_count; ++t) {
@@ -44,6 +50,7 @@ size_t Scene::add_mesh(const float *positions, size_t vertex_count, const int32_
 }
 
 void Scene::add_quad_light(const Vec3f &corner, const Vec3f &edge_u, const Vec3f &edge_v, const RGB &radiance) {
+    check_mutable();
     if (!(length(cross(edge_u, edge_v)) > 0.0f)) throw std::invalid_argument("quad light edges are parallel or zero");
     if (!is_finite(radiance) || min_component(radiance) < 0.0f)
         throw std::invalid_argument("quad light radiance must be finite and >= 0");
@@ -55,6 +62,7 @@ void Scene::add_quad_light(const Vec3f &corner, const Vec3f &edge_u, const Vec3f
 }
 
 void Scene::add_delta_light(const DeltaLight &light) {
+    check_mutable();
     if (!is_finite(light.intensity) || min_component(light.intensity) < 0.0f)
         throw std::invalid_argument("light intensity must be finite and >= 0");
     DeltaLight l = light;
@@ -66,11 +74,13 @@ void Scene::add_delta_light(const DeltaLight &light) {
 }
 
 void Scene::add_medium(std::shared_ptr<const GridMedium> medium) {
+    check_mutable();
     media_.push_back(std::move(medium));
     built_ = false;
 }
 
 void Scene::build() {
+    check_mutable();
     auto start = std::chrono::steady_clock::now();
     bvh_.build(soup_);
     area_lights_.build(soup_, materials_);
@@ -185,6 +195,26 @@ void Scene::majorant_pieces(const std::vector<MediumRay> &rays, float tmin, floa
         if (!out.empty() && out.back().t1 == a && out.back().sigma_maj == sum) out.back().t1 = b;
         else out.push_back({a, b, sum});
     }
+}
+
+const GridMedium *Scene::scattering_medium(const std::vector<MediumRay> &rays, float t, float u) const {
+    if (rays.empty()) return nullptr;
+    if (rays.size() == 1) return rays[0].medium;
+    float weights[64];
+    float total = 0.0f;
+    size_t n = std::min<size_t>(rays.size(), 64);
+    for (size_t i = 0; i < n; ++i) {
+        MediumSample s = rays[i].medium->sample_voxel(rays[i].voxel_ray.at(t));
+        weights[i] = max_component(s.sigma_t * s.albedo);
+        total += weights[i];
+    }
+    if (!(total > 0.0f)) return rays[0].medium;
+    float pick = u * total, acc = 0.0f;
+    for (size_t i = 0; i < n; ++i) {
+        acc += weights[i];
+        if (pick < acc) return rays[i].medium;
+    }
+    return rays[n - 1].medium;
 }
 
 MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) const {

@@ -50,16 +50,8 @@ MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, 
                 mi.event = MediumEvent::Scattered;
                 mi.t = t;
                 mi.sample = ms;
-                // The scattering medium: with several media, pick one by its share of sigma_s.
-                mi.medium = rays[0].medium;
-                if (rays.size() > 1) {
-                    float total = average(sigma_s), pick = rng.next_float() * total, acc = 0.0f;
-                    for (const MediumRay &mr : rays) {
-                        MediumSample s = mr.medium->sample_voxel(mr.voxel_ray.at(t));
-                        acc += average(s.sigma_t * s.albedo);
-                        if (pick < acc) { mi.medium = mr.medium; break; }
-                    }
-                }
+                // The scattering medium: with several media, one picked by its share of sigma_s.
+                mi.medium = scene.scattering_medium(rays, t, rng.next_float());
                 return mi;
             }
             beta *= sigma_n * (1.0f / (sigma_maj * p_null));

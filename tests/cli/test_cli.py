@@ -162,7 +162,10 @@ def test_render_exr_has_image_and_aovs(rendered):
     assert (alpha[0] == 0).all() and (alpha[-1] == 1).all()
     hit = alpha == 1
     assert (aovs["depth"][hit] > 0).all()
-    np.testing.assert_allclose(np.linalg.norm(aovs["normal"][hit], axis=1), 1.0, atol=1e-4)
+    # Opaque pixels see a surface (unit normal) or, where the volume alone stops the ray, none.
+    lengths = np.linalg.norm(aovs["normal"][hit], axis=1)
+    assert (lengths > 0).mean() > 0.9
+    np.testing.assert_allclose(lengths[lengths > 0], 1.0, atol=1e-4)
     empty_rows = (alpha == 0).all(axis=1)
     assert empty_rows.any() and (image[empty_rows] == 0).all()  # rows that see only background stay black
 

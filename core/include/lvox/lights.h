@@ -37,15 +37,16 @@ class AreaLights {
     size_t count() const { return prims_.size(); }
     float total_power() const { return total_power_; }
 
-    // Samples a point on an emitter as seen from p (u0 picks the triangle, u1/u2 the point).
-    LightSample sample(const TriangleSoup &soup, const std::vector<Material> &materials, const Vec3f &p, float u0,
+    // Samples a point on an emitter as seen from p (u0, with 53 random bits, picks the triangle;
+    // u1/u2 the point).
+    LightSample sample(const TriangleSoup &soup, const std::vector<Material> &materials, const Vec3f &p, double u0,
                        float u1, float u2) const;
     // Solid-angle pdf of sample() for direction toward hit point q on triangle prim (for MIS).
     float pdf(const TriangleSoup &soup, uint32_t prim, const Vec3f &p, const Vec3f &q) const;
 
   private:
     std::vector<uint32_t> prims_;
-    std::vector<float> cdf_;
+    std::vector<double> cdf_;        // normalised, in double so millions of emitters stay exact
     std::vector<float> prim_pdf_;   // selection probability per soup triangle (0 if not emissive)
     float total_power_ = 0;
 };

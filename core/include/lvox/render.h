@@ -18,7 +18,7 @@ struct RenderOptions {
     int width = 320;
     int height = 240;
     uint64_t seed = 0;
-    int threads = 0;      // 0: all hardware threads
+    int threads = 0;      // 0: all hardware threads; at most 1024
     int tile_size = 16;
 };
 
@@ -65,8 +65,9 @@ class RenderJob {
   private:
     void worker(int thread_index);
     void render_tile(int tile, int pass, RayCounters &counters);
-    // Waits for every worker to finish the pass; the last to arrive decides whether another starts.
-    void end_of_pass();
+    // Waits for every worker to finish the pass; the last to arrive decides, for all of them,
+    // whether another pass starts (so no worker can start a pass the others skip).
+    bool end_of_pass();
     void resolve_film();
 
     std::shared_ptr<const Scene> scene_;
@@ -85,6 +86,8 @@ class RenderJob {
     std::mutex barrier_mutex_;
     std::condition_variable barrier_cv_;
     int barrier_waiting_ = 0;
+    int barrier_size_ = 0;  // workers actually running (fewer if a thread failed to start)
+    bool run_next_pass_ = true;
     uint64_t barrier_generation_ = 0;
     std::atomic<int> passes_done_{0};
     std::atomic<bool> stop_after_pass_{false};

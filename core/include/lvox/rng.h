@@ -36,6 +36,11 @@ class PCG32 {
 
     // Uniform float in [0, 1): 24 random mantissa bits, so 1.0 is never returned.
     float next_float() { return float(next_u32() >> 8) * 0x1p-24f; }
+    // Uniform double in [0, 1) with 53 random bits (for choices among millions of items).
+    double next_double() {
+        uint64_t hi = next_u32() >> 5, lo = next_u32() >> 6;  // 27 + 26 bits
+        return double((hi << 26) | lo) * 0x1p-53;
+    }
 
   private:
     uint64_t state_ = 0, inc_ = 1;

@@ -1,6 +1,7 @@
 // The scene the integrators render: triangles with materials (in one BVH), media, lights, camera.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <vector>
 
@@ -55,12 +56,15 @@ class Scene {
     void add_quad_light(const Vec3f &corner, const Vec3f &edge_u, const Vec3f &edge_v, const RGB &radiance);
     void add_delta_light(const DeltaLight &light);
     void add_medium(std::shared_ptr<const GridMedium> medium);
-    void set_camera(const PinholeCamera &camera) { camera_ = camera; }
-    void set_background(const RGB &radiance) { background_ = radiance; }
+    void set_camera(const PinholeCamera &camera) { check_mutable(); camera_ = camera; }
+    void set_background(const RGB &radiance) { check_mutable(); background_ = radiance; }
 
     // Builds the BVH and the emitter distribution. Must be called before rendering.
     void build();
     bool built() const { return built_; }
+    // Renders hold the scene read-only: while one runs, every mutator throws std::logic_error.
+    void begin_render() const { renders_in_flight_.fetch_add(1); }
+    void end_render() const { renders_in_flight_.fetch_sub(1); }
 
     SurfaceInteraction intersect(const Ray &ray, float tmax = kInfinity) const;
     // True when a triangle blocks the open segment (0, tmax) of the ray.
@@ -73,6 +77,9 @@ class Scene {
     // The pieces of [tmin, tmax] with their combined majorant (> 0), sorted and disjoint.
     void majorant_pieces(const std::vector<MediumRay> &rays, float tmin, float tmax,
                          std::vector<MajorantPiece> &out) const;
+    // With several media overlapping at t, one of them chosen in proportion to its share of
+    // sigma_s (u in [0, 1)): whose phase function scatters there.
+    const GridMedium *scattering_medium(const std::vector<MediumRay> &rays, float t, float u) const;
     // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t (per channel).
     MediumSample sample_media(const std::vector<MediumRay> &rays, float t) const;
     // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only
@@ -116,6 +123,8 @@ class Scene {
     float min_voxel_size_ = 1.0f;
     bool built_ = false;
     SceneStats stats_;
+    mutable std::atomic<int> renders_in_flight_{0};
+    void check_mutable() const;
 };
 
 }  // namespace lvox

@@ -57,7 +57,8 @@ RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec
         RGB acc(0.0f);
         const int n_samples = settings_.light_samples;
         for (int s = 0; s < n_samples; ++s) {
-            float u0 = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
+            double u0 = rng.next_double();
+            float u1 = rng.next_float(), u2 = rng.next_float();
             LightSample ls = area.sample(scene.triangles(), scene.materials(), p, u0, u1, u2);
             if (!(ls.pdf > 0.0f)) continue;
             float f = scattering(ls.wi);
@@ -87,14 +88,14 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
             scene.active_segments(mrays, 0.0f, si.t, segments);
             const float step = settings_.step_size * scene.min_voxel_size();
             const float jitter = rng.next_float();  // one offset per ray: no banding, stays stratified
-            float g = mrays.size() == 1 ? mrays[0].medium->phase_g() : 0.0f;
             bool alive = true;
             for (const ActiveSegment &seg : segments) {
                 if (!alive) break;
                 int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
                 float dt = (seg.t1 - seg.t0) / float(n);  // ray.d is unit: t is distance
                 for (int k = 0; k < n && alive; ++k) {
-                    float t = seg.t0 + (float(k) + jitter) * dt;
+                    float t_step = seg.t0 + float(k) * dt;
+                    float t = t_step + jitter * dt;
                     MediumSample ms = scene.sample_media(mrays, t);
                     counters.medium_steps++;
                     if (max_component(ms.sigma_t) <= 0.0f) continue;
@@ -106,9 +107,19 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
                     constexpr float kLightThreshold = 0.02f;
                     float p_light = std::min(1.0f, wmax / kLightThreshold);
                     if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
-                        Vec3f p = ray.at(t);
-                        RGB Ls = direct_light(scene, p, Vec3f(0.0f), -ray.d, false, g, rng, counters);
-                        out.L += w * ms.albedo * Ls * (1.0f / p_light);
+                        // Light the step at a point s drawn in proportion to the transmittance
+                        // inside it (for the mean sigma_t), reweighted per channel: exact for a
+                        // step of constant sigma_t whatever the light does across it.
+                        float sigma_bar = (ms.sigma_t.x + ms.sigma_t.y + ms.sigma_t.z) / 3.0f;
+                        float e_bar = -std::expm1(-sigma_bar * dt);
+                        float s = -std::log1p(-rng.next_float() * e_bar) / sigma_bar;
+                        s = std::clamp(s, 0.0f, dt);
+                        float pdf_s = sigma_bar * std::exp(-sigma_bar * s) / e_bar;
+                        RGB w_s = T * ms.sigma_t * exp(-ms.sigma_t * s) * (1.0f / pdf_s);
+                        const GridMedium *medium = scene.scattering_medium(mrays, t, rng.next_float());
+                        float g = medium ? medium->phase_g() : 0.0f;
+                        RGB Ls = direct_light(scene, ray.at(t_step + s), Vec3f(0.0f), -ray.d, false, g, rng, counters);
+                        out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
                     }
                     out.albedo += w * ms.albedo;
                     T *= step_tr;

@@ -12,8 +12,8 @@ namespace lvox {
 void PathSettings::validate() const {
     auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
     if (spp < 1 || spp > (1 << 24)) fail("spp must be in [1, 16777216], got " + std::to_string(spp));
-    if (pass_spp < 1 || pass_spp > spp)
-        fail("pass_spp must be in [1, spp], got " + std::to_string(pass_spp) + " with spp " + std::to_string(spp));
+    // A pass larger than spp is simply one pass of spp samples.
+    if (pass_spp < 1 || pass_spp > (1 << 24)) fail("pass_spp must be in [1, 16777216], got " + std::to_string(pass_spp));
     if (!(time_budget >= 0.0) || !std::isfinite(time_budget)) fail("time_budget must be >= 0 seconds (0: none)");
     if (max_depth < -1 || max_depth == 0 || max_depth > 1024)
         fail("max_depth must be -1 (unlimited) or in [1, 1024], got " + std::to_string(max_depth));
@@ -57,7 +57,8 @@ RGB PathIntegrator::next_event(const Scene &scene, const Vec3f &p, const Vec3f &
     if (!area.empty()) {
         RGB acc(0.0f);
         for (int s = 0; s < settings_.light_samples; ++s) {
-            float u0 = rng.next_float(), u1 = rng.next_float(), u2 = rng.next_float();
+            double u0 = rng.next_double();
+            float u1 = rng.next_float(), u2 = rng.next_float();
             LightSample ls = area.sample(scene.triangles(), scene.materials(), p, u0, u1, u2);
             if (!(ls.pdf > 0.0f)) continue;
             float pdf_scatter;

@@ -1,0 +1,1 @@
+"""Benchmarks: speed against accuracy, and agreement with external peers (``lvox bench``)."""

@@ -1,0 +1,42 @@
+"""Error metrics against a reference image."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def relative_mse(image: np.ndarray, reference: np.ndarray, eps: float = 1e-2) -> float:
+    """Mean of (x - ref)^2 / (ref^2 + eps) over pixels and channels (linear values).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = np.ones((2, 2, 3))
+    >>> round(relative_mse(ref * 1.1, ref), 6)
+    0.009901
+    """
+    diff = np.asarray(image, np.float64) - np.asarray(reference, np.float64)
+    return float(np.mean(diff**2 / (np.asarray(reference, np.float64) ** 2 + eps)))
+
+
+def time_to_error(times, errors, target: float) -> float:
+    """Time at which an error ladder reaches ``target``, interpolated on log-log axes (MC error
+    falls as 1/time, a straight line there); extrapolated from the last two rungs when needed.
+
+    Examples
+    --------
+    >>> round(time_to_error([1, 2, 4], [0.4, 0.2, 0.1], 0.05), 6)
+    8.0
+    """
+    t = np.log(np.asarray(times, float))
+    e = np.log(np.asarray(errors, float))
+    order = np.argsort(e)[::-1]  # decreasing error
+    t, e = t[order], e[order]
+    x = np.log(target)
+    for i in range(len(e) - 1):
+        if e[i] >= x >= e[i + 1]:
+            f = (x - e[i]) / (e[i + 1] - e[i]) if e[i + 1] != e[i] else 0.0
+            return float(np.exp(t[i] + f * (t[i + 1] - t[i])))
+    i, j = (0, 1) if x > e[0] else (len(e) - 2, len(e) - 1)
+    slope = (t[j] - t[i]) / (e[j] - e[i]) if e[j] != e[i] else -1.0
+    return float(np.exp(t[j] + slope * (x - e[j])))

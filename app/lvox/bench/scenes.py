@@ -1,0 +1,58 @@
+"""The benchmark's scenes, built from datasets_synthetic (the bench, like the demo, may import it)."""
+
+from __future__ import annotations
+
+from lvox.scene import Scene
+
+
+def demo(width: int = 320, height: int = 240) -> Scene:
+    """The demo scene (CT head phantom in a Cornell room).
+
+    Examples
+    --------
+    >>> demo(32, 24).film.width
+    32
+    """
+    from datasets_synthetic.scenes import demo_scene_dict
+
+    return Scene.from_dict(demo_scene_dict(width, height))
+
+
+def ct_head(width: int = 256, height: int = 256) -> Scene:
+    """A synthetic CT head at 1.5 mm (160^3 voxels) alone under a quad light, seen from the front.
+
+    Stands in for the real head CT until the DICOM loader exists.
+
+    Examples
+    --------
+    >>> ct_head(16, 16).volumes[0].source.params["size"]
+    [160, 160, 160]
+    """
+    from datasets_synthetic.scenes import demo_scene_dict
+
+    d = demo_scene_dict(width, height)
+    d["meshes"] = []
+    d["volumes"][0]["source"]["params"] = {"size": [160, 160, 160], "spacing": [1.5, 1.5, 1.5], "supersample": 2}
+    d["camera"] = {"position": [0.0, 200.0, 520.0], "look_at": [0.0, 160.0, -40.0], "up": [0, 1, 0], "fov_y": 34.0}
+    return Scene.from_dict(d)
+
+
+def mitsuba_shared(width: int = 64, height: int = 48) -> Scene:
+    """The scene shared with Mitsuba 3: the Cornell room with a heterogeneous phantom medium whose
+    transfer function is linear in HU (so both renderers see the same sigma_t and albedo field).
+
+    Examples
+    --------
+    >>> mitsuba_shared(8, 6).volumes[0].transfer_function.name
+    'linear'
+    """
+    from datasets_synthetic.scenes import demo_scene_dict
+
+    d = demo_scene_dict(width, height)
+    d["meshes"] = d["meshes"][:1]
+    d["volumes"][0]["source"]["params"] = {"size": [40, 40, 40], "spacing": [5.0, 5.0, 5.0], "supersample": 2}
+    d["volumes"][0]["transform"]["translate"] = [0.0, 120.0, -40.0]
+    d["volumes"][0]["transfer_function"] = {
+        "name": "linear", "opacity": [[-1000, 0], [1100, 1]],
+        "color": [[-1000, 0.9, 0.7, 0.6], [1100, 0.95, 0.95, 0.9]], "density_scale": 0.05}
+    return Scene.from_dict(d)
