@@ -37,7 +37,7 @@ def _parse_set(items: Sequence[str]) -> dict:
 
 def _add_render_options(p: argparse.ArgumentParser, integrator_default: str | None) -> None:
     p.add_argument("--integrator", default=integrator_default,
-                   help="direct (pcb, pcbex and mc as they are built); default: the scene's")
+                   help="direct or mc (pcb and pcbex as they are built); default: the scene's")
     p.add_argument("--width", type=int, help="film width in pixels (default: the scene's)")
     p.add_argument("--height", type=int, help="film height in pixels (default: the scene's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scene's)")

@@ -28,6 +28,12 @@ from lvox.errors import RenderCancelled, SettingsError
 #: Every integrator lvox defines, built or not.
 KNOWN_INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
 
+#: ``mc``'s ``max_depth`` counts scattering events (surface or medium) on a path. 1 is direct light
+#: only (what ``direct`` computes); this depth, direct light plus one indirect bounce, is what
+#: point-based color bleeding computes, so PCB is compared with ``mc`` at it. -1 is unlimited.
+#: (Mitsuba 3 counts path vertices instead: its ``max_depth`` is one more.)
+PCB_MATCHING_DEPTH = 2
+
 
 def available_integrators() -> list[str]:
     """The integrators this build can run.

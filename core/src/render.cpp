@@ -117,7 +117,9 @@ void RenderJob::worker(int thread_index) {
         }
         if (!end_of_pass()) break;
     }
+    std::lock_guard<std::mutex> lock(done_mutex_);
     workers_running_.fetch_sub(1);
+    done_cv_.notify_all();
 }
 
 void RenderJob::render_tile(int tile, int pass, RayCounters &counters) {
@@ -163,12 +165,10 @@ void RenderJob::render_tile(int tile, int pass, RayCounters &counters) {
 }
 
 bool RenderJob::wait_for(std::chrono::milliseconds timeout) {
-    auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (workers_running_.load() > 0) {
-        if (std::chrono::steady_clock::now() >= deadline) return false;
-        std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-    return true;
+    // Sleeps until the workers are done or the timeout passes: no busy polling that would steal
+    // time slices from the workers.
+    std::unique_lock<std::mutex> lock(done_mutex_);
+    return done_cv_.wait_for(lock, timeout, [&] { return workers_running_.load() == 0; });
 }
 
 double RenderJob::progress() const {

@@ -98,6 +98,8 @@ class RenderJob {
     std::vector<std::thread> threads_;
     std::vector<RayCounters> thread_counters_;
     std::mutex mutex_;
+    std::mutex done_mutex_;
+    std::condition_variable done_cv_;
     std::exception_ptr error_;
     std::chrono::steady_clock::time_point start_time_;
     bool joined_ = false;
