@@ -102,12 +102,15 @@ bool RenderJob::end_of_pass() {
 
 void RenderJob::worker(int thread_index) {
     const int tiles = tiles_x_ * tiles_y_;
+    // Counters live on this thread's stack while it works: neighbouring entries of a shared array
+    // would share a cache line and ping-pong between cores on every medium step.
+    RayCounters counters;
     for (int pass = 0; pass < total_passes_; ++pass) {
         while (!cancel_.load(std::memory_order_relaxed)) {
             int tile = next_tile_.fetch_add(1);
             if (tile >= tiles) break;
             try {
-                render_tile(tile, pass, thread_counters_[thread_index]);
+                render_tile(tile, pass, counters);
             } catch (...) {
                 std::lock_guard<std::mutex> lock(mutex_);
                 if (!error_) error_ = std::current_exception();
@@ -117,6 +120,7 @@ void RenderJob::worker(int thread_index) {
         }
         if (!end_of_pass()) break;
     }
+    thread_counters_[thread_index] = counters;
     std::lock_guard<std::mutex> lock(done_mutex_);
     workers_running_.fetch_sub(1);
     done_cv_.notify_all();

@@ -45,6 +45,25 @@ def throughput(scene, *, spp: int, max_depth: int, threads: int, repeats: int) -
             "threads": threads, "spp": spp, "max_depth": max_depth, "pixels": w * h}
 
 
+def thread_scaling(scene, *, spp: int, max_depth: int, repeats: int) -> dict:
+    """Speed-up from 1 to 2 threads: the median over pairs of back-to-back runs (1 thread, then 2,
+    same seed), so that the machine's slow drifts cancel within each pair.
+
+    Examples
+    --------
+    >>> sorted(thread_scaling(scenes.demo(16, 12), spp=2, max_depth=1, repeats=1))
+    ['one_thread_seconds', 'pairs', 'speedup', 'two_threads_seconds']
+    """
+    ones, twos = [], []
+    for k in range(repeats):
+        for threads, into in ((1, ones), (2, twos)):
+            r = lvox.render(scene, "mc", seed=k, spp=spp, max_depth=max_depth, threads=threads)
+            into.append(r.stats["phase_seconds"]["render"])
+    ratios = [a / b for a, b in zip(ones, twos)]
+    return {"speedup": statistics.median(ratios), "pairs": ratios, "one_thread_seconds": statistics.median(ones),
+            "two_threads_seconds": statistics.median(twos)}
+
+
 def _ladder(render_fn, reference, spps, repeats):
     rows = []
     for spp in spps:
@@ -132,9 +151,7 @@ def run(out_dir: str | os.PathLike = "bench-mc", *, quick: bool = False, repeats
         "max_depth_unlimited": throughput(demo, spp=spp, max_depth=-1, threads=0, repeats=repeats),
     }
     results["ct_head"] = throughput(head, spp=spp, max_depth=-1, threads=0, repeats=repeats)
-    one = throughput(demo, spp=spp, max_depth=-1, threads=1, repeats=repeats)
-    two = throughput(demo, spp=spp, max_depth=-1, threads=2, repeats=repeats)
-    results["thread_scaling"] = {"one_thread": one, "two_threads": two, "speedup": one["seconds"] / two["seconds"]}
+    results["thread_scaling"] = thread_scaling(demo, spp=spp, max_depth=-1, repeats=repeats)
     try:
         results["versus_mitsuba"] = versus_mitsuba(
             width=48 if quick else 96, height=36 if quick else 72, max_depth=2,
