@@ -185,3 +185,26 @@ def test_outputs_stay_finite_where_methods_fail(case):
     for name, array in [("image", r.image), *r.aovs.items()]:
         assert np.isfinite(array).all(), name
     assert r.image.min() >= 0
+
+
+def test_spectral_extinction_mc_at_depth_one_equals_direct():
+    # A medium whose extinction differs per channel (extinction_color): the null-collision tracking
+    # of `mc` and the per-channel march of `direct` must agree channel by channel.
+    data = {
+        "lvox_scene": 1, "film": {"width": 6, "height": 6},
+        "camera": {"position": [-2000, 0, 0], "look_at": [0, 0, 0], "fov_y": 0.05},
+        "lights": [{"type": "directional", "direction": [0, -1, 0], "intensity": 5.0}],
+        "volumes": [{
+            "source": {"kind": "generator", "name": "homogeneous_box", "params": {"size": [16, 16, 16], "spacing": [2, 2, 2]}},
+            "transfer_function": {"opacity": [[-1000, 1], [1000, 1]], "color": [[0, 0.7, 0.7, 0.7]], "density_scale": 0.08,
+                                  "extinction_color": [1.0, 0.4, 0.1]}}],
+    }
+    scene = lvox.Scene.from_dict(data)
+    mc = lvox.render(scene, "mc", spp=4096, max_depth=1, seed=1)
+    direct = lvox.render(scene, "direct", spp=256, seed=2)
+    sigma = np.sqrt(mc.aovs["variance"].sum(axis=(0, 1))) / 36
+    diff = mc.image.mean(axis=(0, 1)) - direct.image.mean(axis=(0, 1))
+    assert (np.abs(diff) < 5 * sigma + 2e-3 * direct.image.mean(axis=(0, 1))).all(), (diff, sigma)
+    # And the channels really differ: blue is attenuated least, so it scatters least but reaches deepest.
+    means = direct.image.mean(axis=(0, 1))
+    assert len({round(float(m), 4) for m in means}) == 3
