@@ -11,81 +11,82 @@ inline float average(const RGB &c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
 // Exponential free-flight distance for a majorant; u in [0, 1).
 inline float free_flight(float sigma_maj, float u) { return -std::log1p(-u) / sigma_maj; }
 
+// Walks the tentative collisions of ray over (0, tmax) against the piecewise-constant majorant:
+// calls at_collision(t, sample, sigma_maj) at each, in order, until it returns false. Free flights
+// are memoryless, so one that runs past a piece simply restarts at the next piece.
+template <typename F>
+void for_each_tentative_collision(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng, F &&at_collision) {
+    if (!scene.has_media()) return;
+    thread_local std::vector<MediumRay> rays;
+    thread_local std::vector<MajorantPiece> pieces;
+    scene.medium_rays(ray, rays);
+    if (rays.empty()) return;
+    scene.majorant_pieces(rays, 0.0f, tmax, pieces);
+    for (const MajorantPiece &piece : pieces) {
+        float t = piece.t0;
+        while (true) {
+            t += free_flight(piece.sigma_maj, rng.next_float());
+            if (!(t < piece.t1)) break;
+            if (!at_collision(t, scene.sample_media(rays, t), piece.sigma_maj, rays)) return;
+        }
+    }
+}
+
 }  // namespace
 
 MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
                                             RGB &beta, RayCounters &counters) {
     MediumInteraction mi;
-    if (!scene.has_media()) return mi;
-    thread_local std::vector<MediumRay> rays;
-    thread_local std::vector<MajorantPiece> pieces;
-    scene.medium_rays(ray, rays);
-    if (rays.empty()) return mi;
-    scene.majorant_pieces(rays, 0.0f, tmax, pieces);
-    for (const MajorantPiece &piece : pieces) {
-        const float sigma_maj = piece.sigma_maj;
-        float t = piece.t0;
-        while (true) {
-            // Tentative collision (memoryless: a flight past the piece restarts in the next one).
-            t += free_flight(sigma_maj, rng.next_float());
-            if (!(t < piece.t1)) break;
-            counters.medium_steps++;
-            MediumSample ms = scene.sample_media(rays, t);
-            RGB sigma_s = ms.sigma_t * ms.albedo;
-            RGB sigma_a = ms.sigma_t - sigma_s;
-            RGB sigma_n = max(RGB(sigma_maj) - ms.sigma_t, RGB(0.0f));
-            float p_absorb = average(sigma_a) / sigma_maj;
-            float p_scatter = average(sigma_s) / sigma_maj;
-            float p_null = std::max(0.0f, 1.0f - p_absorb - p_scatter);
-            float u = rng.next_float() * (p_absorb + p_scatter + p_null);
-            if (u < p_absorb) {
-                // Absorption: no volume emission in lvox scenes, so the path ends with nothing.
-                mi.event = MediumEvent::Absorbed;
-                mi.t = t;
-                beta = RGB(0.0f);
-                return mi;
-            }
-            if (u < p_absorb + p_scatter) {
-                beta *= sigma_s * (1.0f / (sigma_maj * p_scatter));
-                mi.event = MediumEvent::Scattered;
-                mi.t = t;
-                mi.sample = ms;
-                // The scattering medium: with several media, one picked by its share of sigma_s.
-                mi.medium = scene.scattering_medium(rays, t, rng.next_float());
-                return mi;
-            }
-            beta *= sigma_n * (1.0f / (sigma_maj * p_null));
+    for_each_tentative_collision(scene, ray, tmax, rng, [&](float t, const MediumSample &ms, float sigma_maj,
+                                                            const std::vector<MediumRay> &rays) {
+        counters.medium_steps++;
+        RGB sigma_s = ms.sigma_t * ms.albedo;
+        RGB sigma_a = ms.sigma_t - sigma_s;
+        RGB sigma_n = max(RGB(sigma_maj) - ms.sigma_t, RGB(0.0f));
+        float p_absorb = average(sigma_a) / sigma_maj;
+        float p_scatter = average(sigma_s) / sigma_maj;
+        float p_null = std::max(0.0f, 1.0f - p_absorb - p_scatter);
+        float u = rng.next_float() * (p_absorb + p_scatter + p_null);
+        if (u < p_absorb) {
+            // Absorption: no volume emission in lvox scenes, so the path ends with nothing.
+            mi.event = MediumEvent::Absorbed;
+            mi.t = t;
+            beta = RGB(0.0f);
+            return false;
         }
-    }
+        if (u < p_absorb + p_scatter) {
+            beta *= sigma_s * (1.0f / (sigma_maj * p_scatter));
+            mi.event = MediumEvent::Scattered;
+            mi.t = t;
+            mi.sample = ms;
+            // The scattering medium: with several media, one picked by its share of sigma_s.
+            mi.medium = scene.scattering_medium(rays, t, rng.next_float());
+            return false;
+        }
+        beta *= sigma_n * (1.0f / (sigma_maj * p_null));
+        return true;
+    });
     return mi;
 }
 
 RGB ratio_tracking_transmittance(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
                                  RayCounters &counters) {
     RGB T(1.0f);
-    if (!scene.has_media()) return T;
-    thread_local std::vector<MediumRay> rays;
-    thread_local std::vector<MajorantPiece> pieces;
-    scene.medium_rays(ray, rays);
-    if (rays.empty()) return T;
-    scene.majorant_pieces(rays, 0.0f, tmax, pieces);
-    for (const MajorantPiece &piece : pieces) {
-        const float sigma_maj = piece.sigma_maj;
-        float t = piece.t0;
-        while (true) {
-            t += free_flight(sigma_maj, rng.next_float());
-            if (!(t < piece.t1)) break;
-            counters.shadow_medium_steps++;
-            MediumSample ms = scene.sample_media(rays, t);
-            T *= max(RGB(1.0f) - ms.sigma_t * (1.0f / sigma_maj), RGB(0.0f));
-            // Russian roulette once the estimate is small: unbiased, and ends dense paths early.
-            float m = max_component(T);
-            if (m < 0.1f) {
-                if (m <= 0.0f || rng.next_float() >= m) return RGB(0.0f);
-                T = T / m;
+    for_each_tentative_collision(scene, ray, tmax, rng, [&](float, const MediumSample &ms, float sigma_maj,
+                                                            const std::vector<MediumRay> &) {
+        counters.shadow_medium_steps++;
+        T *= max(RGB(1.0f) - ms.sigma_t * (1.0f / sigma_maj), RGB(0.0f));
+        // Russian roulette once the estimate is small: unbiased, and ends dense paths early.
+        float m = max_component(T);
+        if (m < 0.1f) {
+            if (m <= 0.0f || rng.next_float() >= m) {
+                T = RGB(0.0f);
+                return false;
             }
+            T = T / m;
         }
-    }
+        return true;
+    });
     return T;
 }
 
