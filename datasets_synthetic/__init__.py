@@ -20,3 +20,5 @@ __all__ = [
     "sphere_shell",
     "step_wedge",
 ]
+from .dicom_series import write_ct_series, write_enhanced_ct  # noqa: E402  (imports pydicom only when called)
+__all__ += ["write_ct_series", "write_enhanced_ct"]

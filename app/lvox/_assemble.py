@@ -13,7 +13,7 @@ import numpy as np
 from lvox import _core
 from lvox.errors import SceneError, TransferFunctionError
 from lvox.generators import generate
-from lvox.io.formats import load_volume_file
+from lvox.io.load import load
 from lvox.io.mesh import load_mesh
 from lvox.io.raw import load_raw
 from lvox.mesh import Mesh
@@ -53,6 +53,8 @@ def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
             if not isinstance(parts, list):
                 raise SceneError(f"generator {src.name!r} makes a volume, not a mesh")
         else:
+            if src.load_options():
+                raise SceneError(f"source: {', '.join(src.load_options())} apply to volumes, not to meshes")
             parts = [load_mesh(scene.resolve(src.path))]
     world_from_object = entry.transform.to_matrix()
     out = []
@@ -75,12 +77,14 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
             if not isinstance(vol, Volume):
                 raise SceneError(f"generator {src.name!r} makes a mesh, not a volume")
         elif isinstance(src, RawSource):
-            vol = load_raw(scene.resolve(src.path), dims=src.dims, dtype=src.dtype, endian=src.endian,
-                           offset=src.offset, spacing=src.spacing, origin=src.origin, slope=src.slope,
-                           intercept=src.intercept)
+            # Fields the scene leaves out come from the raw file's sidecar (or the defaults).
+            vol = load_raw(scene.resolve(src.path), **src.load_options())
         else:
             assert isinstance(src, FileSource)
-            vol = load_volume_file(scene.resolve(src.path))
+            vol = load(scene.resolve(src.path), **src.load_options())
+            if not isinstance(vol, Volume):
+                raise SceneError(f"source: {src.path!r} holds a {type(vol).__name__.lower()}, not a volume; "
+                                 f"list it under meshes")
     native = np.asarray(entry.world_from_voxel, float) if entry.world_from_voxel is not None else vol.world_from_voxel
     vol.world_from_voxel = entry.transform.to_matrix() @ native
     return vol

@@ -70,11 +70,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-scene", metavar="FILE", help="also write the demo scene as an editable scene file")
     _add_render_options(p, None)
 
-    p = sub.add_parser("info", help="describe a scene file: contents, sizes, memory estimate")
-    p.add_argument("scene", help="scene file (.json)")
+    p = sub.add_parser("info", help="describe a scene file (contents, sizes, memory estimate) or a data file or "
+                                    "folder (DICOM series, volume, mesh, raw with sidecar)")
+    p.add_argument("path", metavar="PATH", help="scene file (.json), or a data file or folder")
+    p.add_argument("--series", metavar="UID", help="DICOM: the series to describe (default: the one lvox loads)")
 
     p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
-    p.add_argument("target", choices=["mc"], help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3")
+    p.add_argument("target", choices=["mc", "load"],
+                   help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3; "
+                        "load: loading the shared real scans against plain pydicom/numpy")
     p.add_argument("--out", default=None, help="output folder (default: bench-TARGET)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
@@ -145,7 +149,114 @@ def _render(scene, args, outputs: Sequence[Path], save_scene: str | None = None)
     return 0
 
 
-def _info(path: str) -> int:
+def _is_sidecar(path: Path) -> bool:
+    """A raw sidecar (``"lvox_raw"`` and no ``"lvox_scene"``) rather than a scene file."""
+    import json
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False  # Scene.load reports it
+    return isinstance(data, dict) and "lvox_raw" in data and "lvox_scene" not in data
+
+
+def _info(path: str, series: str | None = None) -> int:
+    p = Path(path)
+    if p.suffix.lower() == ".json" and not p.is_dir():
+        if p.is_file() and _is_sidecar(p):
+            return _info_data(p.with_name(p.name[: -len(".json")]), series)
+        if series is not None:
+            raise SettingsError("--series applies to DICOM data, not to scene files")
+        return _info_scene(path)
+    return _info_data(p, series)
+
+
+def _fmt(values) -> str:
+    return "(" + ", ".join(f"{float(v):.6g}" for v in values) + ")"
+
+
+def _info_data(path: Path, series: str | None) -> int:
+    """What a data file or folder holds. Prints chosen fields only: never the metadata wholesale,
+    so nothing about the patient."""
+    import warnings
+
+    from lvox.errors import LvoxWarning
+    from lvox.io.load import detect, load
+    from lvox.volume import Volume
+
+    found = detect(path)
+    kinds = {"dicom": "DICOM", "volume": "volume file", "mesh": "mesh", "raw": "raw volume",
+             "raw_folder": "raw slice folder"}
+    print(f"{path}: {kinds[found.reader]} ({found.format}, recognised by its {found.by})")
+    options = {}
+    if series is not None:
+        if found.reader != "dicom":
+            raise SettingsError(f"--series applies to DICOM data, not to a {kinds[found.reader]}")
+        options["series"] = series
+    if found.reader == "dicom" and path.is_dir():
+        from lvox.io.dicom import list_series
+
+        listed = list_series(path)
+        print(f"{len(listed)} series:")
+        for s in listed:
+            image = "" if s.is_image else ", no image data"
+            print(f"  series {s.uid}: {s.modality or '?'} {s.description!r}, {s.columns}x{s.rows}x{s.slices}, "
+                  f"{len(s.files)} file(s){image}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LvoxWarning)
+        data = load(path, **options)
+    for w in caught:
+        print(f"warning: {w.message}")
+    if isinstance(data, Volume):
+        _print_volume(data)
+    else:
+        _print_mesh(data)
+    return 0
+
+
+def _print_volume(vol) -> None:
+    meta = vol.metadata
+    nx, ny, nz = vol.dims
+    lo, hi = vol.world_bounds()
+    print(f"dims {nx}x{ny}x{nz}, {vol.hu.dtype} voxels, spacing {_fmt(vol.spacing)} mm")
+    print(f"world box {_fmt(lo)} .. {_fmt(hi)} mm")
+    print(f"HU {float(vol.hu.min()):g}..{float(vol.hu.max()):g}")
+    print(f"bytes {vol.nbytes:,} ({vol.nbytes / 2**20:.1f} MiB)")
+    if meta.get("format") in ("raw", "raw slices"):
+        print(f"stored {meta['dtype']} {meta['endian']} endian, {meta['order']}, header offset {meta['offset']}, "
+              f"HU = stored * {meta['slope']:g} {'-' if meta['intercept'] < 0 else '+'} {abs(meta['intercept']):g}"
+              + (f", stored dims {_dims(meta['stored_dims'])}" if meta.get("downsample", 1) != 1 else ""))
+        if meta.get("outside_value") is not None:
+            print(f"outside value {meta['outside_value']:g}: {meta['outside_voxels']:,} voxels set to air")
+        print(f"sidecar {meta['sidecar']}" if meta.get("sidecar") else "no sidecar")
+    for key, label in (("modality", "modality"), ("series_uid", "series"), ("series_description", "description")):
+        if meta.get(key):
+            print(f"{label} {meta[key]}")
+    if meta.get("window_center") is not None and meta.get("window_width") is not None:
+        print(f"window center {meta['window_center']:g}, width {meta['window_width']:g}")
+
+
+def _dims(d) -> str:
+    return "x".join(str(n) for n in d)
+
+
+def _print_mesh(mesh) -> None:
+    import numpy as np
+
+    print(f"mesh {mesh.name!r}: {mesh.triangle_count:,} triangles, {len(mesh.vertices):,} vertices")
+    if len(mesh.vertices):
+        v = np.asarray(mesh.vertices, dtype=np.float64)
+        print(f"bounds {_fmt(v.min(axis=0))} .. {_fmt(v.max(axis=0))}")
+    meta = getattr(mesh, "metadata", None) or {}
+    if "removed_degenerate" in meta:
+        extra = f", {meta['removed_nonfinite']} with a non-finite vertex" if meta.get("removed_nonfinite") else ""
+        print(f"removed {meta['removed_degenerate']} degenerate triangle(s){extra} of the file's "
+              f"{meta.get('file_triangles', '?')}")
+    else:
+        print("degenerate triangles removed: not reported by the reader")
+
+
+def _info_scene(path: str) -> int:
     from lvox._assemble import load_meshes, load_volume
     from lvox.scene import Scene
 
@@ -203,13 +314,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
                            save_scene=args.save_scene)
         if args.command == "info":
-            return _info(args.scene)
+            return _info(args.path, args.series)
         if args.command == "bench":
-            from lvox.bench import mc
-
             if args.repeats < 1:
                 raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
-            mc.run(args.out or f"bench-{args.target}", quick=args.quick, repeats=args.repeats)
+            out = args.out or f"bench-{args.target}"
+            if args.target == "load":
+                from lvox.bench import load as bench_load
+
+                bench_load.run(out, repeats=args.repeats)
+            else:
+                from lvox.bench import mc
+
+                mc.run(out, quick=args.quick, repeats=args.repeats)
             return 0
     except KeyboardInterrupt:
         print("lvox: interrupted; nothing was written", file=sys.stderr)

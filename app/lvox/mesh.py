@@ -10,7 +10,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,8 @@ class Mesh:
     albedo: tuple[float, float, float] = (0.8, 0.8, 0.8)
     emission: tuple[float, float, float] = (0.0, 0.0, 0.0)
     name: str = "mesh"
+    #: What the loader found and did (source file, triangles removed or re-wound, ...).
+    metadata: dict = field(default_factory=dict)
 
     def __post_init__(self):
         v = np.ascontiguousarray(self.vertices, dtype=np.float32)
@@ -79,4 +81,4 @@ class Mesh:
         """
         m = np.asarray(world_from_object, dtype=np.float64)
         v = self.vertices.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-        return Mesh(v, self.faces, self.albedo, self.emission, self.name)
+        return Mesh(v, self.faces, self.albedo, self.emission, self.name, dict(self.metadata))

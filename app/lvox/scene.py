@@ -292,39 +292,104 @@ class GeneratorSource(_Model):
         return name
 
 
+PositiveInt = Annotated[int, Field(ge=1)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+PositiveVec3 = tuple[Positive, Positive, Positive]
+
+
 class FileSource(_Model):
-    """Data from a file, by path relative to the scene file.
+    """Data from a file or folder, by path relative to the scene file, read by :func:`lvox.io.load`:
+    DICOM (a file or a folder), NRRD, NIfTI, MetaImage, VTI, NumPy, meshes, or raw volumes with a
+    sidecar.
+
+    ``series`` picks a DICOM series by UID; ``downsample`` and ``storage`` apply to volumes.
 
     Examples
     --------
     >>> FileSource(path="head.npz").kind
     'file'
+    >>> FileSource(path="ct/", series="1.2.3", downsample=2).load_options()
+    {'series': '1.2.3', 'downsample': 2}
     """
 
     kind: Literal["file"] = "file"
     path: str
+    series: str | None = None
+    downsample: PositiveInt = 1
+    storage: Literal["int16", "float32"] | None = None
+
+    def load_options(self) -> dict:
+        """The options to pass to the reader: only those set, so readers without them still work.
+
+        Examples
+        --------
+        >>> FileSource(path="a.nrrd", storage="float32").load_options()
+        {'storage': 'float32'}
+        """
+        out = {}
+        if self.series is not None:
+            out["series"] = self.series
+        if self.downsample != 1:
+            out["downsample"] = self.downsample
+        if self.storage is not None:
+            out["storage"] = self.storage
+        return out
 
 
 class RawSource(_Model):
-    """A headerless raw volume: ``stored * slope + intercept`` is HU; x is the fastest axis.
+    """A headerless raw volume (one file or a folder of slice files): ``stored * slope + intercept``
+    is HU.
+
+    Fields left out come from the raw file's sidecar (``<file>.json``, see :mod:`lvox.io.raw`),
+    else from the defaults: dtype int16, little endian, offset 0, spacing 1 mm, origin 0, slope 1,
+    intercept 0, order x_fastest. ``dims`` is needed here or in the sidecar. ``outside_value``
+    (a stored value marking voxels outside the field of view) becomes air.
 
     Examples
     --------
-    >>> RawSource(path="bunny.raw", dims=(256, 256, 180), dtype="int16", endian="big").offset
-    0
+    >>> RawSource(path="bunny.raw", dims=(256, 256, 180), dtype="int16", endian="big").load_options()["endian"]
+    'big'
+    >>> RawSource(path="bunny.raw").dims is None  # from the sidecar
+    True
     """
 
     kind: Literal["raw"] = "raw"
     path: str
-    dims: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
-    dtype: Literal["uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"] = "int16"
-    endian: Literal["little", "big"] = "little"
-    offset: Annotated[int, Field(ge=0)] = 0
-    spacing: tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)]] = (
-        1.0, 1.0, 1.0)
-    origin: Vec3 = (0.0, 0.0, 0.0)
-    slope: Finite = 1.0
-    intercept: Finite = 0.0
+    # (nx, ny, nz); (nx, ny) for a slice folder, whose file count is nz.
+    dims: Annotated[tuple[PositiveInt, ...], Field(min_length=2, max_length=3)] | None = None
+    dtype: Literal["uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"] | None = None
+    endian: Literal["little", "big"] | None = None
+    offset: Annotated[int, Field(ge=0)] | None = None
+    spacing: PositiveVec3 | None = None
+    origin: Vec3 | None = None
+    slope: Finite | None = None
+    intercept: Finite | None = None
+    order: Literal["x_fastest", "z_fastest"] | None = None
+    outside_value: Finite | None = None
+    downsample: PositiveInt = 1
+    storage: Literal["int16", "float32"] | None = None
+
+    @field_validator("slope")
+    @classmethod
+    def _slope(cls, v):
+        if v == 0:
+            raise ValueError("slope 0 would map every voxel to the intercept; expected a non-zero number")
+        return v
+
+    def load_options(self) -> dict:
+        """Keyword arguments for :func:`lvox.io.raw.load_raw` (fields left out are not passed).
+
+        Examples
+        --------
+        >>> RawSource(path="v.raw", dims=(2, 2, 2), downsample=2).load_options()
+        {'dims': (2, 2, 2), 'downsample': 2}
+        """
+        out = {}
+        for name in type(self).model_fields:
+            value = getattr(self, name)
+            if name not in ("kind", "path") and value is not None and not (name == "downsample" and value == 1):
+                out[name] = value
+        return out
 
 
 MeshSource = Annotated[Union[GeneratorSource, FileSource], Field(discriminator="kind")]
