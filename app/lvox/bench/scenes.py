@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from lvox.scene import Scene
 
 
@@ -19,17 +21,29 @@ def demo(width: int = 320, height: int = 240) -> Scene:
 
 
 def ct_head(width: int = 256, height: int = 256) -> Scene:
-    """A synthetic CT head at 1.5 mm (160^3 voxels) alone under a quad light, seen from the front.
-
-    Stands in for the real head CT until the DICOM loader exists.
+    """The real head CT (``../shared/data/vhf_head_ct``, downsampled to 2 mm) under a quad light and a
+    front light, seen from the front; a synthetic 160^3 head in the same light where the data is absent.
 
     Examples
     --------
-    >>> ct_head(16, 16).volumes[0].source.params["size"]
-    [160, 160, 160]
+    >>> ct_head(16, 16).volumes[0].source.kind in ("file", "generator")
+    True
     """
     from datasets_synthetic.scenes import demo_scene_dict
 
+    folder = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "vhf_head_ct"
+    if folder.is_dir():
+        # Patient LPS coordinates of that series: x 0..512 mm, y 0..512 mm, z 1500..1734 mm, face toward -y.
+        return Scene.from_dict({
+            "lvox_scene": 1, "film": {"width": width, "height": height},
+            "camera": {"position": [406.0, -345.0, 1676.0], "look_at": [255.5, 255.5, 1616.5], "up": [0, 0, 1],
+                       "fov_y": 32.0},
+            "lights": [{"type": "quad", "corner": [105.0, -245.0, 1916.0], "edge_u": [0.0, 300.0, 0.0],
+                        "edge_v": [300.0, 0.0, 0.0], "intensity": 60.0},
+                       {"type": "point", "position": [255.0, -500.0, 1650.0], "intensity": 3.0e5}],
+            "volumes": [{"name": "vhf_head", "source": {"kind": "file", "path": str(folder), "downsample": 2},
+                         "transfer_function": "skin_and_bone"}],
+        })
     d = demo_scene_dict(width, height)
     d["meshes"] = []
     d["volumes"][0]["source"]["params"] = {"size": [160, 160, 160], "spacing": [1.5, 1.5, 1.5], "supersample": 2}
