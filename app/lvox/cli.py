@@ -193,20 +193,21 @@ def _info_data(path: Path, series: str | None) -> int:
         if found.reader != "dicom":
             raise SettingsError(f"--series applies to DICOM data, not to a {kinds[found.reader]}")
         options["series"] = series
-    if found.reader == "dicom" and path.is_dir():
-        from lvox.io.dicom import list_series
-
-        listed = list_series(path)
-        print(f"{len(listed)} series:")
-        for s in listed:
-            image = "" if s.is_image else ", no image data"
-            print(f"  series {s.uid}: {s.modality or '?'} {s.description!r}, {s.columns}x{s.rows}x{s.slices}, "
-                  f"{len(s.files)} file(s){image}")
+    # Listing and loading both read the headers: their warnings are gathered once and printed once.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LvoxWarning)
+        if found.reader == "dicom" and path.is_dir():
+            from lvox.io.dicom import list_series
+
+            listed = list_series(path)
+            print(f"{len(listed)} series:")
+            for s in listed:
+                image = "" if s.is_image else ", no image data"
+                print(f"  series {s.uid}: {s.modality or '?'} {s.description!r}, {s.columns}x{s.rows}x{s.slices}, "
+                      f"{len(s.files)} file(s){image}")
         data = load(path, **options)
-    for w in caught:
-        print(f"warning: {w.message}")
+    for w in dict.fromkeys(str(w.message) for w in caught):
+        print(f"warning: {w}")
     if isinstance(data, Volume):
         _print_volume(data)
     else:
