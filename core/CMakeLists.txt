@@ -26,6 +26,10 @@ add_library(lvox_core STATIC
   src/voxel_grid.cpp
   src/integrators/direct.cpp
   src/integrators/path.cpp
+  src/integrators/pcb.cpp
+  src/pointcloud/lvoxel_sampler.cpp
+  src/pointcloud/octree.cpp
+  src/pointcloud/surfel_sampler.cpp
   src/volume_tracking.cpp
 )
 target_include_directories(lvox_core PUBLIC include)
@@ -45,6 +49,7 @@ if(SKBUILD)
     bindings/bind_geometry.cpp
     bindings/bind_scene.cpp
     bindings/bind_render.cpp
+    bindings/bind_pointcloud.cpp
   )
   target_link_libraries(_core PRIVATE lvox_core)
   target_compile_options(_core PRIVATE $<$<AND:$<CONFIG:Release>,$<CXX_COMPILER_ID:GNU,Clang>>:-O3>)

@@ -9,8 +9,10 @@
 #include <thread>
 
 #include "common.h"
+#include "integrator_registry.h"
 #include "lvox/integrators/direct.h"
 #include "lvox/integrators/path.h"
+#include "lvox/integrators/pcb.h"
 #include "lvox/render.h"
 
 namespace lvox::bindings {
@@ -59,6 +61,42 @@ const FieldTable<PathSettings> &path_fields() {
     return fields;
 }
 
+const FieldTable<PcbSettings> &pcb_fields() {
+    using P = PcbSettings;
+    static const FieldTable<PcbSettings> fields = {
+        {"spp", field(&P::spp, "camera samples per pixel")},
+        {"pass_spp", field(&P::pass_spp, "camera samples per pixel in each progressive pass")},
+        {"time_budget", field(&P::time_budget, "seconds after which no new pass starts (0: none)")},
+        {"gather_samples", field(&P::gather_samples, "stratified hemisphere rays cast into the cloud per surface hit")},
+        {"volume_gather_samples", field(&P::volume_gather_samples, "sphere rays per march step in media (pcbex)")},
+        {"cluster_cut", field(&P::cluster_cut,
+                              "octree nodes under this fraction of one gather ray's solid angle are used whole; 0: never")},
+        {"near_field", field(&P::near_field, "gather rays trace the triangles exactly for this many surfel radii")},
+        {"thesis_eq41", field(&P::thesis_eq41, "the thesis' estimator (K_vol + Tr K_amb/(atten t^2)) N.w instead of the consistent one")},
+        {"thesis_attenuation", field(&P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)")},
+        {"volume_direct", field(&P::volume_direct, "direct light in media: 'shadow' rays or the lvoxel 'cache' (pcbex)")},
+        {"step_size", field(&P::step_size, "camera-ray marching step [voxels]")},
+        {"shadow_step_size", field(&P::shadow_step_size, "shadow-ray marching step [voxels]")},
+        {"light_samples", field(&P::light_samples, "area-light samples per camera hit")},
+        {"min_transmittance", field(&P::min_transmittance, "rays end (with Russian roulette) below this transmittance")},
+        {"surfel_sampler", field(&P::surfel_sampler, "'uniform' (view-independent, on triangles) or 'view' (the thesis' sampling camera)")},
+        {"surfel_radius", field(&P::surfel_radius, "wanted surfel radius [world units]; 0: 0.4% of the scene radius")},
+        {"screen_footprint", field(&P::screen_footprint, "uniform sampler: radius follows this many pixels' footprint (0: off)")},
+        {"view_pullback", field(&P::view_pullback, "view sampler: sampling camera moved back [scene radii]")},
+        {"view_fov", field(&P::view_fov, "view sampler: smallest field of view [degrees]")},
+        {"view_rate", field(&P::view_rate, "view sampler: rays per pixel per axis")},
+        {"surfel_light_samples", field(&P::surfel_light_samples, "area-light samples per surfel side")},
+        {"lvoxel_size", field(&P::lvoxel_size, "largest lvoxel edge [voxels]")},
+        {"lvoxel_min_size", field(&P::lvoxel_min_size, "smallest lvoxel edge of the adaptive split [voxels]")},
+        {"lvoxel_adaptive", field(&P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: fixed grid)")},
+        {"lvoxel_samples", field(&P::lvoxel_samples, "sub-samples averaged per lvoxel")},
+        {"lvoxel_split", field(&P::lvoxel_split, "split while sigma_t may vary by more than this optical depth across an lvoxel")},
+        {"lvoxel_max_optical_size", field(&P::lvoxel_max_optical_size, "split lvoxels optically thicker than this")},
+        {"lvoxel_light_samples", field(&P::lvoxel_light_samples, "area-light samples when caching an lvoxel's light")},
+    };
+    return fields;
+}
+
 template <typename S>
 std::string join_keys(const FieldTable<S> &fields) {
     std::string out;
@@ -86,17 +124,23 @@ S parse_settings(const std::string &name, const FieldTable<S> &fields, const py:
     return s;
 }
 
-const char *kAvailable = "direct, mc";
+const char *kAvailable = "direct, mc, pcb, pcbex";
+
+}  // namespace
 
 std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings) {
     try {
         if (name == "direct") return std::make_shared<DirectIntegrator>(parse_settings(name, direct_fields(), settings));
         if (name == "mc") return std::make_shared<PathIntegrator>(parse_settings(name, path_fields(), settings));
+        if (name == "pcb" || name == "pcbex")
+            return std::make_shared<PcbIntegrator>(parse_settings(name, pcb_fields(), settings), name == "pcbex");
     } catch (const std::invalid_argument &e) {
         throw py::value_error("integrator '" + name + "': " + e.what());
     }
     throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
 }
+
+namespace {
 
 template <typename S>
 py::dict describe_fields(const FieldTable<S> &fields) {
@@ -130,6 +174,13 @@ py::dict stats_to_dict(const RenderStats &st) {
     d["medium_steps"] = st.counters.medium_steps;
     d["shadow_medium_steps"] = st.counters.shadow_medium_steps;
     d["samples"] = st.samples;
+    d["cloud_rays"] = st.counters.cloud_rays;
+    d["cloud_cluster_hits"] = st.counters.cloud_cluster_hits;
+    d["cloud_leaf_hits"] = st.counters.cloud_leaf_hits;
+    d["near_field_rays"] = st.counters.near_field_rays;
+    py::dict integ;
+    for (const auto &p : st.integrator) integ[py::str(p.first)] = p.second;
+    d["integrator"] = integ;
     d["threads"] = st.threads;
     d["cancelled"] = st.cancelled;
     return d;
@@ -241,13 +292,14 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
 }  // namespace
 
 void bind_render(py::module_ &m) {
-    m.def("available_integrators", []() { return std::vector<std::string>{"direct", "mc"}; },
+    m.def("available_integrators", []() { return std::vector<std::string>{"direct", "mc", "pcb", "pcbex"}; },
           "Names of the integrators this build provides.");
     m.def(
         "integrator_settings",
         [](const std::string &name) {
             if (name == "direct") return describe_fields(direct_fields());
             if (name == "mc") return describe_fields(path_fields());
+            if (name == "pcb" || name == "pcbex") return describe_fields(pcb_fields());
             throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
         },
         py::arg("name"), "Settings of an integrator: name -> (default, description).");

@@ -5,6 +5,7 @@ namespace lvox::bindings {
 void bind_geometry(py::module_ &m);
 void bind_scene(py::module_ &m);
 void bind_render(py::module_ &m);
+void bind_pointcloud(py::module_ &m);
 }  // namespace lvox::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -13,4 +14,5 @@ PYBIND11_MODULE(_core, m) {
     lvox::bindings::bind_geometry(m);
     lvox::bindings::bind_scene(m);
     lvox::bindings::bind_render(m);
+    lvox::bindings::bind_pointcloud(m);
 }

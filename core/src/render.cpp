@@ -50,7 +50,6 @@ RenderJob::~RenderJob() {
 void RenderJob::start() {
     if (started_) throw std::logic_error("render job already started");
     started_ = true;
-    stats_.phase_seconds = integrator_->preprocess(*scene_);
     stats_.threads = options_.threads;
     start_time_ = std::chrono::steady_clock::now();
     thread_counters_.assign(options_.threads, RayCounters{});
@@ -105,6 +104,29 @@ void RenderJob::worker(int thread_index) {
     // Counters live on this thread's stack while it works: neighbouring entries of a shared array
     // would share a cache line and ping-pong between cores on every medium step.
     RayCounters counters;
+    if (thread_index == 0) {
+        try {
+            PreprocessContext ctx;
+            ctx.width = options_.width;
+            ctx.height = options_.height;
+            ctx.seed = options_.seed;
+            ctx.threads = options_.threads;
+            ctx.cancel = &cancel_;
+            stats_.phase_seconds = integrator_->preprocess(*scene_, ctx);
+            stats_.integrator = integrator_->statistics();
+        } catch (...) {
+            std::lock_guard<std::mutex> lock(mutex_);
+            if (!error_) error_ = std::current_exception();
+            cancel_.store(true);
+        }
+        std::lock_guard<std::mutex> lock(preprocess_mutex_);
+        start_time_ = std::chrono::steady_clock::now();  // the render phase starts now
+        preprocessed_ = true;
+        preprocess_cv_.notify_all();
+    } else {
+        std::unique_lock<std::mutex> lock(preprocess_mutex_);
+        preprocess_cv_.wait(lock, [&] { return preprocessed_; });
+    }
     for (int pass = 0; pass < total_passes_; ++pass) {
         while (!cancel_.load(std::memory_order_relaxed)) {
             int tile = next_tile_.fetch_add(1);
@@ -179,7 +201,13 @@ double RenderJob::progress() const {
     const int tiles = tiles_x_ * tiles_y_;
     double by_tiles = tiles > 0 ? double(tiles_done_.load()) / double(tiles * total_passes_) : 1.0;
     if (time_budget_ > 0.0 && started_) {
-        double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
+        std::chrono::steady_clock::time_point render_start;
+        {
+            std::lock_guard<std::mutex> lock(preprocess_mutex_);
+            if (!preprocessed_) return 0.0;
+            render_start = start_time_;
+        }
+        double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
         by_tiles = std::max(by_tiles, std::min(1.0, elapsed / time_budget_));
     }
     if (workers_running_.load() == 0 && started_ && !cancel_.load()) return 1.0;

@@ -87,7 +87,9 @@ void Scene::build() {
     bounds_ = bvh_.bounds();
     min_voxel_size_ = kInfinity;
     stats_.voxel_bytes = stats_.majorant_bytes = stats_.majorant_blocks = stats_.majorant_empty_blocks = 0;
+    active_media_.clear();
     for (const auto &m : media_) {
+        if (m->majorant().max_value() > 0.0f) active_media_.push_back(m.get());
         bounds_.expand(m->world_bounds());
         min_voxel_size_ = std::min(min_voxel_size_, m->min_voxel_size());
         stats_.voxel_bytes += m->grid().bytes();
@@ -128,10 +130,10 @@ SurfaceInteraction Scene::intersect(const Ray &ray, float tmax) const {
 
 void Scene::medium_rays(const Ray &ray, std::vector<MediumRay> &out) const {
     out.clear();
-    for (const auto &m : media_) {
+    for (const GridMedium *m : active_media_) {
         Vec3f inv_d = safe_inverse(ray.d);
         float t0, t1;
-        if (m->world_bounds().intersect(ray.o, inv_d, 0.0f, kInfinity, t0, t1)) out.push_back({m.get(), m->to_voxel(ray)});
+        if (m->world_bounds().intersect(ray.o, inv_d, 0.0f, kInfinity, t0, t1)) out.push_back({m, m->to_voxel(ray)});
     }
 }
 
@@ -232,7 +234,7 @@ MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) co
 
 RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
                                 float min_transmittance, size_t *steps_taken) const {
-    if (media_.empty()) return RGB(1.0f);
+    if (active_media_.empty()) return RGB(1.0f);
     thread_local std::vector<MediumRay> rays;
     thread_local std::vector<ActiveSegment> segments;
     Ray ray{p0, p1 - p0};  // t in [0, 1]

@@ -1,6 +1,7 @@
 // The interface every integrator implements, and what one camera sample returns.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -27,13 +28,33 @@ struct RayCounters {
     uint64_t shadow_rays = 0;
     uint64_t medium_steps = 0;
     uint64_t shadow_medium_steps = 0;
+    // Point-based gathering: rays cast into the point cloud, what answered them, and the rays
+    // traced exactly against the triangles because they start next to a surface (near field).
+    uint64_t cloud_rays = 0;
+    uint64_t cloud_cluster_hits = 0;  // octree nodes used whole (far field)
+    uint64_t cloud_leaf_hits = 0;     // single surfels and lvoxels
+    uint64_t near_field_rays = 0;
     void add(const RayCounters &o) {
+        cloud_rays += o.cloud_rays;
+        cloud_cluster_hits += o.cloud_cluster_hits;
+        cloud_leaf_hits += o.cloud_leaf_hits;
+        near_field_rays += o.near_field_rays;
         camera_rays += o.camera_rays;
         bounce_rays += o.bounce_rays;
         shadow_rays += o.shadow_rays;
         medium_steps += o.medium_steps;
         shadow_medium_steps += o.shadow_medium_steps;
     }
+};
+
+// What an integrator's preprocessing may know of the render: the film, the seed, the thread count,
+// and the render's cancel flag (long preprocessing polls it and returns early).
+struct PreprocessContext {
+    int width = 1, height = 1;
+    uint64_t seed = 0;
+    int threads = 1;
+    const std::atomic<bool> *cancel = nullptr;
+    bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
 };
 
 class Integrator {
@@ -46,7 +67,11 @@ class Integrator {
     virtual int samples_per_pass() const { return samples_per_pixel(); }
     virtual double time_budget() const { return 0.0; }
     // Work done once before the pixels (point clouds, caches); returns named phase timings.
-    virtual std::vector<std::pair<std::string, double>> preprocess(const Scene &) { return {}; }
+    virtual std::vector<std::pair<std::string, double>> preprocess(const Scene &, const PreprocessContext &) {
+        return {};
+    }
+    // Named counts and sizes of what preprocessing built (point-cloud elements, bytes).
+    virtual std::vector<std::pair<std::string, double>> statistics() const { return {}; }
     // Radiance and AOVs along one camera ray.
     virtual PixelSample sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const = 0;
 };

@@ -31,6 +31,7 @@ struct Film {
 
 struct RenderStats {
     std::vector<std::pair<std::string, double>> phase_seconds;
+    std::vector<std::pair<std::string, double>> integrator;  // the integrator's own statistics
     RayCounters counters;
     uint64_t samples = 0;     // camera samples traced
     int passes = 0;           // progressive passes completed
@@ -101,6 +102,11 @@ class RenderJob {
     std::mutex done_mutex_;
     std::condition_variable done_cv_;
     std::exception_ptr error_;
+    // Preprocessing runs on worker 0 (with the whole pool of threads at its disposal) so that
+    // start() returns at once and the caller can poll progress and cancel it like the pixels.
+    mutable std::mutex preprocess_mutex_;
+    std::condition_variable preprocess_cv_;
+    bool preprocessed_ = false;
     std::chrono::steady_clock::time_point start_time_;
     bool joined_ = false;
     bool started_ = false;

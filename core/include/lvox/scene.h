@@ -102,7 +102,10 @@ class Scene {
     const TriangleSoup &triangles() const { return soup_; }
     const BVH &bvh() const { return bvh_; }
     const std::vector<std::shared_ptr<const GridMedium>> &media() const { return media_; }
-    bool has_media() const { return !media_.empty(); }
+    // Media that can scatter or absorb anywhere (a transfer function of zero opacity makes a medium
+    // inert: it is then skipped everywhere, so the image equals the one without it).
+    bool has_media() const { return !active_media_.empty(); }
+    const std::vector<const GridMedium *> &active_media() const { return active_media_; }
     // Smallest voxel edge of all media (world units); 1 when there are none.
     float min_voxel_size() const { return min_voxel_size_; }
     float scene_radius() const { return scene_radius_; }
@@ -116,6 +119,7 @@ class Scene {
     AreaLights area_lights_;
     std::vector<DeltaLight> delta_lights_;
     std::vector<std::shared_ptr<const GridMedium>> media_;
+    std::vector<const GridMedium *> active_media_;
     PinholeCamera camera_;
     RGB background_{0.0f};
     Bounds3f bounds_;

@@ -1,0 +1,15 @@
+// The integrators a binding can make by name (defined in bind_render.cpp).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "common.h"
+#include "lvox/integrator.h"
+
+namespace lvox::bindings {
+
+// Raises ValueError for an unknown integrator or a bad setting (named in the message).
+std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings);
+
+}  // namespace lvox::bindings

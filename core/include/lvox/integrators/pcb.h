@@ -1,0 +1,98 @@
+// `pcb` and `pcbex`: point-based color bleeding (Christensen 2008) and its extension with lvoxels
+// (Gibson 2011). A preprocess samples the opaque geometry into surfels lit by direct light and, for
+// `pcbex`, the media into lvoxels with cached direct light, all in one octree. Camera rays then get
+// direct light by shadow rays plus one indirect bounce gathered by casting rays into the cloud:
+//  - at surfaces, stratified cosine-weighted hemisphere samples, averaged without a second cosine
+//    or 1/t^2 (the consistent estimator; the thesis' Eq. 4.1 is an option);
+//  - in media (`pcbex`), at each march step, phase-sampled rays over the sphere drawn from one of
+//    eight interleaved sub-samplers of one stratified spherical sampler per camera ray.
+// `pcb` leaves the media out of the cloud: rays through them get direct light only, as the thesis'
+// "traditional PCB". Both match `mc` with max_depth = 2 as the cloud gets denser.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "lvox/integrator.h"
+#include "lvox/integrators/direct.h"
+#include "lvox/pointcloud/octree.h"
+
+namespace lvox {
+
+struct PcbSettings {
+    int spp = 1;                  // camera samples per pixel
+    int pass_spp = 1;             // camera samples per pixel in each progressive pass
+    double time_budget = 0.0;     // seconds; 0: none
+    int gather_samples = 128;     // hemisphere rays per surface point
+    int volume_gather_samples = 16;  // sphere rays per march step (pcbex)
+    float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
+    float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii
+    bool thesis_eq41 = false;     // the thesis' estimator: (K_vol + Tr K_amb / (atten t^2)) (N.w)
+    float thesis_attenuation = 1.0f;  // its `atten`
+    std::string volume_direct = "shadow";  // direct light in media: "shadow" rays or the lvoxel "cache"
+    float step_size = 1.0f;       // camera-ray march step [voxels]
+    float shadow_step_size = 1.0f;  // shadow-ray march step [voxels]
+    int light_samples = 1;        // area-light samples at camera hits
+    float min_transmittance = 1e-3f;
+    // Surfels.
+    std::string surfel_sampler = "uniform";  // "uniform" (view-independent) or "view" (the thesis)
+    float surfel_radius = 0.0f;
+    float screen_footprint = 0.0f;
+    float view_pullback = 0.1f;
+    float view_fov = 60.0f;
+    float view_rate = 2.0f;
+    int surfel_light_samples = 4;
+    // Lvoxels (pcbex).
+    float lvoxel_size = 4.0f;
+    float lvoxel_min_size = 1.0f;
+    bool lvoxel_adaptive = true;
+    int lvoxel_samples = 16;
+    float lvoxel_split = 0.1f;
+    float lvoxel_max_optical_size = 2.0f;
+    int lvoxel_light_samples = 4;
+
+    void validate() const;
+    SurfelSettings surfels() const;
+    LvoxelSettings lvoxels() const;
+    DirectSettings direct() const;
+};
+
+class PcbIntegrator : public Integrator {
+  public:
+    // `with_lvoxels`: pcbex; otherwise pcb.
+    PcbIntegrator(const PcbSettings &settings, bool with_lvoxels);
+    std::string name() const override { return with_lvoxels_ ? "pcbex" : "pcb"; }
+    int samples_per_pixel() const override { return settings_.spp; }
+    int samples_per_pass() const override { return settings_.pass_spp; }
+    double time_budget() const override { return settings_.time_budget; }
+    std::vector<std::pair<std::string, double>> preprocess(const Scene &scene, const PreprocessContext &ctx) override;
+    std::vector<std::pair<std::string, double>> statistics() const override;
+    PixelSample sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const override;
+
+    const std::vector<Surfel> &surfels() const { return surfels_; }
+    const std::vector<Lvoxel> &lvoxels() const { return lvoxels_; }
+    const PointOctree &octree() const { return octree_; }
+    // One gather ray from p: exact near field, then the cloud. Public for tests and debug views.
+    CloudResult cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, PCG32 &rng,
+                     RayCounters &counters) const;
+    // Indirect irradiance / pi at a surface point (what albedo multiplies): the gather.
+    RGB gather_surface(const Scene &scene, const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &counters) const;
+
+  private:
+    struct SphereSampler;
+    RGB gather_volume(const Scene &scene, const Vec3f &p, const Vec3f &dir, float g, SphereSampler &sampler,
+                      PCG32 &rng, RayCounters &counters) const;
+
+    PcbSettings settings_;
+    bool with_lvoxels_;
+    SurfelSettings surfel_settings_;
+    DirectIntegrator direct_;
+    PreprocessContext ctx_;
+    std::vector<Surfel> surfels_;
+    std::vector<Lvoxel> lvoxels_;
+    PointOctree octree_;
+    LvoxelStats lvoxel_stats_;
+    bool ready_ = false;
+};
+
+}  // namespace lvox

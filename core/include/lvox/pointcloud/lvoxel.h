@@ -1,0 +1,60 @@
+// Lvoxels: boxes of participating medium in the point cloud (the thesis' "light voxels"), with
+// their averaged extinction and scattering and the direct light they scatter, cached once.
+//
+// Unlike the thesis' spheres, lvoxels are axis-aligned boxes that tile the volume without overlap,
+// so a ray's attenuation is exp(-sigma_t * chord) with the exact chord through each box, and a slab
+// of them transmits exactly exp(-sigma_t d). Their size adapts: a box splits into eight while the
+// optical depth across it may vary by more than a threshold (thin dense shells end at the finest
+// size), so homogeneous and faint regions get few large lvoxels and empty space gets none.
+#pragma once
+
+#include <vector>
+
+#include "lvox/integrator.h"
+#include "lvox/integrators/direct.h"
+
+namespace lvox {
+
+struct Lvoxel {
+    Vec3f center;
+    float half = 0;     // half the box edge [world units]
+    RGB sigma_t{0.0f};  // mean extinction over the box [1/world unit]
+    RGB sigma_s{0.0f};  // mean scattering coefficient
+    RGB S{0.0f};        // cached direct in-scattered radiance: integral of phase * L_direct (isotropic)
+
+    Bounds3f box() const { return {center - Vec3f(half), center + Vec3f(half)}; }
+    // Radiance scattered toward a ray's origin over a chord of length l through the box (before
+    // the attenuation of what lies in front), and the box's transmittance over that chord.
+    void chord(float l, RGB &emitted, RGB &tr) const {
+        for (int c = 0; c < 3; ++c) {
+            float tau = sigma_t[c] * l;
+            float one_minus = -std::expm1(-tau);
+            tr[c] = 1.0f - one_minus;
+            // sigma_s S (1 - e^-tau) / sigma_t, with its limit sigma_s S l for vanishing sigma_t.
+            emitted[c] = sigma_t[c] > 1e-12f ? sigma_s[c] * S[c] * one_minus / sigma_t[c] : sigma_s[c] * S[c] * l;
+        }
+    }
+};
+
+struct LvoxelSettings {
+    float size = 4.0f;        // largest lvoxel edge [voxels of the finest medium]
+    float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
+    bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
+    int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
+    float split_threshold = 0.1f;   // split while sigma_t may vary by more than this optical depth across the box
+    float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
+    int light_samples = 4;    // area-light samples when caching the direct light
+
+    void validate() const;
+};
+
+struct LvoxelStats {
+    size_t occupied_voxels = 0;  // voxels of the media with sigma_t > 0 (what the cloud models)
+    size_t cells_visited = 0;
+};
+
+// Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
+std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &settings, const DirectSettings &direct,
+                                   const PreprocessContext &ctx, LvoxelStats *stats = nullptr);
+
+}  // namespace lvox

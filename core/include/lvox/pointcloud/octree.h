@@ -1,0 +1,87 @@
+// One octree over surfels and lvoxels (thesis 4.5.1), cast into by gather rays.
+//
+// Traversal is front to back by the entry distance of each node's bounds (a priority queue, so the
+// order holds even where loose nodes overlap): every lvoxel met multiplies the ray's transmittance
+// and adds the light it scatters, and the first opaque surfel ends the ray. Each node keeps a
+// far-field aggregate, used in place of its subtree once the node's solid angle falls under the
+// cut (Christensen's cut, tied to the solid angle one gather ray stands for, as Buchholz does):
+//  - surfels: their projected area and projected area x radiance as ambient cubes (six axis
+//    directions, blended by |v_axis|; exact for axis-aligned and single-normal clusters), so the
+//    cluster is a partly covering element of coverage A(v) / (projected area of its cover box, the
+//    bounds of the surfels' square tiles: a closed patch covers its box fully, so clusters of a
+//    closed wall let no light through, which they would against the inflated discs' bounds). Only
+//    nearly flat clusters are used whole: a crease or corner inside a node would leak through it;
+//  - lvoxels: sigma_t and sigma_s * S averaged over the node's box, i.e. the cluster is one
+//    homogeneous box that keeps the cluster's total extinction (and scattered power), attenuating
+//    by the chord through the box. Exact for a homogeneous cluster, and it never lets light through
+//    a dense cluster that its lvoxels would have stopped on average.
+#pragma once
+
+#include <vector>
+
+#include "lvox/integrator.h"
+#include "lvox/pointcloud/lvoxel.h"
+#include "lvox/pointcloud/surfel.h"
+
+namespace lvox {
+
+struct OctreeNode {
+    Bounds3f bounds;          // tight bounds of every element below (discs and boxes)
+    Bounds3f cover;           // bounds of the surfels' own area (square tiles, not the inflated discs)
+    uint32_t first = 0;       // inner node: index of the first child; leaf: first item
+    uint16_t count = 0;       // children (inner) or items (leaf)
+    uint8_t leaf = 0;
+    uint8_t has_surfels = 0;
+    float flatness = 1.0f;    // |sum of area x normal| / sum of area: 1 for a flat patch; a crease is less
+    float area_cube[6] = {};  // projected surfel area seen from +x, -x, +y, -y, +z, -z
+    RGB power_cube[6];        // projected area x outgoing radiance, same directions
+    RGB sigma_t{0.0f};        // lvoxel extinction averaged over `bounds`
+    RGB emission{0.0f};       // lvoxel sigma_s * S averaged over `bounds`
+};
+
+// How one gather ray is cast.
+struct CloudQuery {
+    float surfel_tmin = 0.0f;       // surfels nearer than this are skipped (the near field was traced exactly)
+    float tmax = kInfinity;         // an exact surface hit there ends the ray
+    float cut_solid_angle = 0.0f;   // a node smaller than this (seen from the origin) is used whole; 0: never
+    bool lvoxels = true;            // false: the cloud is surfels only (media ignored)
+    float min_transmittance = 1e-3f;  // the ray ends once everything behind is attenuated below this
+};
+
+struct CloudResult {
+    RGB L_volume{0.0f};   // light from lvoxels and partly covering clusters, attenuated from the origin
+    RGB T{1.0f};          // transmittance from the origin to where the ray ended
+    RGB L_surface{0.0f};  // radiance of the opaque surfel that ended the ray (not attenuated)
+    float t_surface = kInfinity;
+    bool hit_surface = false;
+    RGB L() const { return L_volume + T * L_surface; }
+};
+
+class PointOctree {
+  public:
+    PointOctree() = default;
+    // Builds over the given elements (kept by reference: they must outlive the tree). Parallel over
+    // the root's octants; the tree is the same for any thread count.
+    void build(const std::vector<Surfel> &surfels, const std::vector<Lvoxel> &lvoxels, int threads,
+               int max_leaf = 8);
+
+    CloudResult trace(const Ray &ray, const CloudQuery &query, RayCounters &counters) const;
+    // The lvoxel containing p, or nullptr.
+    const Lvoxel *lvoxel_at(const Vec3f &p) const;
+
+    size_t node_count() const { return nodes_.size(); }
+    size_t bytes() const { return nodes_.capacity() * sizeof(OctreeNode) + items_.capacity() * sizeof(uint32_t); }
+    int depth() const { return depth_; }
+    const std::vector<OctreeNode> &nodes() const { return nodes_; }
+    const std::vector<uint32_t> &items() const { return items_; }
+    static constexpr uint32_t kLvoxelBit = 0x80000000u;  // set on items that index lvoxels
+
+  private:
+    const std::vector<Surfel> *surfels_ = nullptr;
+    const std::vector<Lvoxel> *lvoxels_ = nullptr;
+    std::vector<OctreeNode> nodes_;
+    std::vector<uint32_t> items_;
+    int depth_ = 0;
+};
+
+}  // namespace lvox

@@ -1,0 +1,315 @@
+#include "lvox/integrators/pcb.h"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "lvox/sampling.h"
+
+namespace lvox {
+
+void PcbSettings::validate() const {
+    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
+    if (spp < 1 || spp > (1 << 20)) fail("spp must be in [1, 1048576], got " + std::to_string(spp));
+    if (pass_spp < 1) fail("pass_spp must be >= 1");
+    if (!(time_budget >= 0.0)) fail("time_budget must be >= 0 seconds");
+    if (gather_samples < 1 || gather_samples > 65536) fail("gather_samples must be in [1, 65536]");
+    if (volume_gather_samples < 1 || volume_gather_samples > 4096) fail("volume_gather_samples must be in [1, 4096]");
+    if (!(cluster_cut >= 0.0f && cluster_cut <= 100.0f)) fail("cluster_cut must be in [0, 100] (0: no clusters)");
+    if (!(near_field >= 0.0f && near_field <= 1000.0f)) fail("near_field must be in [0, 1000] surfel radii");
+    if (!(thesis_attenuation > 0.0f)) fail("thesis_attenuation must be > 0");
+    if (volume_direct != "shadow" && volume_direct != "cache")
+        fail("volume_direct must be one of: shadow, cache; got '" + volume_direct + "'");
+    if (surfel_sampler != "uniform" && surfel_sampler != "view")
+        fail("surfel_sampler must be one of: uniform, view; got '" + surfel_sampler + "'");
+    surfels().validate();
+    lvoxels().validate();
+    direct().validate();
+}
+
+SurfelSettings PcbSettings::surfels() const {
+    SurfelSettings s;
+    s.sampler = surfel_sampler == "view" ? SurfelSampler::View : SurfelSampler::Uniform;
+    s.radius = surfel_radius;
+    s.screen_footprint = screen_footprint;
+    s.view_pullback = view_pullback;
+    s.view_fov = view_fov;
+    s.view_rate = view_rate;
+    s.light_samples = surfel_light_samples;
+    return s;
+}
+
+LvoxelSettings PcbSettings::lvoxels() const {
+    LvoxelSettings s;
+    s.size = lvoxel_size;
+    s.min_size = lvoxel_min_size;
+    s.adaptive = lvoxel_adaptive;
+    s.samples = lvoxel_samples;
+    s.split_threshold = lvoxel_split;
+    s.max_optical_size = lvoxel_max_optical_size;
+    s.light_samples = lvoxel_light_samples;
+    return s;
+}
+
+DirectSettings PcbSettings::direct() const {
+    DirectSettings d;
+    d.spp = 1;
+    d.light_samples = light_samples;
+    d.step_size = step_size;
+    d.shadow_step_size = shadow_step_size;
+    d.min_transmittance = min_transmittance;
+    return d;
+}
+
+namespace {
+PcbSettings validated(const PcbSettings &s) {
+    s.validate();
+    return s;
+}
+double seconds_since(std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+PcbIntegrator::PcbIntegrator(const PcbSettings &settings, bool with_lvoxels)
+    : settings_(validated(settings)), with_lvoxels_(with_lvoxels), surfel_settings_(settings.surfels()),
+      direct_(settings.direct()) {}
+
+std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scene &scene,
+                                                                      const PreprocessContext &ctx) {
+    ctx_ = ctx;
+    ctx_.cancel = nullptr;  // only preprocessing may poll it; sample() never does
+    std::vector<std::pair<std::string, double>> phases;
+    // Surfels: placed, then lit (direct light with shadow rays through the media).
+    auto t0 = std::chrono::steady_clock::now();
+    surfels_ = sample_surfels(scene, surfel_settings_, ctx);
+    if (!ctx.cancelled()) light_surfels(scene, surfels_, surfel_settings_, settings_.direct(), ctx);
+    phases.emplace_back("surfel_sampling", seconds_since(t0));
+    // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
+    auto t1 = std::chrono::steady_clock::now();
+    lvoxels_.clear();
+    if (with_lvoxels_ && !ctx.cancelled())
+        lvoxels_ = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &lvoxel_stats_);
+    phases.emplace_back("lvoxel_sampling", seconds_since(t1));
+    auto t2 = std::chrono::steady_clock::now();
+    if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads);
+    phases.emplace_back("octree_build", seconds_since(t2));
+    ready_ = true;
+    return phases;
+}
+
+std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
+    double surfel_bytes = double(surfels_.capacity() * sizeof(Surfel));
+    double lvoxel_bytes = double(lvoxels_.capacity() * sizeof(Lvoxel));
+    double octree_bytes = double(octree_.bytes());
+    return {
+        {"surfels", double(surfels_.size())},
+        {"lvoxels", double(lvoxels_.size())},
+        {"octree_nodes", double(octree_.node_count())},
+        {"octree_depth", double(octree_.depth())},
+        {"occupied_voxels", double(lvoxel_stats_.occupied_voxels)},
+        {"lvoxel_cells_visited", double(lvoxel_stats_.cells_visited)},
+        {"bytes_surfels", surfel_bytes},
+        {"bytes_lvoxels", lvoxel_bytes},
+        {"bytes_octree", octree_bytes},
+        {"bytes_point_cloud", surfel_bytes + lvoxel_bytes + octree_bytes},
+    };
+}
+
+CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, PCG32 &rng,
+                                RayCounters &counters) const {
+    CloudQuery q;
+    q.cut_solid_angle = cut;
+    q.lvoxels = with_lvoxels_;
+    q.min_transmittance = settings_.min_transmittance;
+    // Near field: discs next to the origin would leak or over-occlude at creases, so the first
+    // few surfel radii are traced against the triangles, and a surface found there is lit exactly.
+    SurfaceInteraction near;
+    if (settings_.near_field > 0.0f) {
+        float t_near = settings_.near_field * surfel_target_radius(scene, surfel_settings_, ctx_, p);
+        q.surfel_tmin = t_near;
+        near = scene.intersect(Ray{p, dir}, t_near);
+        counters.near_field_rays++;
+        if (near.valid()) q.tmax = near.t;
+    }
+    CloudResult r = octree_.trace(Ray{p, dir}, q, counters);
+    if (near.valid()) {
+        const Material &m = scene.materials()[near.material];
+        RGB L(0.0f);
+        if (max_component(m.albedo) > 0.0f) {
+            Vec3f n = dot(near.ng, dir) < 0.0f ? near.ng : -near.ng;
+            Vec3f pn = scene.offset_point(near.p, near.ng, n);
+            L = m.albedo * direct_.direct_light(scene, pn, n, n, true, 0.0f, rng, counters);
+        }
+        r.L_surface = L;
+        r.hit_surface = true;
+        r.t_surface = near.t;
+    }
+    return r;
+}
+
+RGB PcbIntegrator::gather_surface(const Scene &scene, const Vec3f &p, const Vec3f &n, PCG32 &rng,
+                                  RayCounters &counters) const {
+    const int N = settings_.gather_samples;
+    const int nx = std::max(1, int(std::sqrt(double(N)))), ny = N / nx, strat = nx * ny;
+    const float cut = settings_.cluster_cut * (2.0f * kPi / float(N));
+    RGB sum(0.0f);
+    for (int k = 0; k < N; ++k) {
+        float u1, u2;
+        if (k < strat) {
+            u1 = (float(k % nx) + rng.next_float()) / float(nx);
+            u2 = (float(k / nx) + rng.next_float()) / float(ny);
+        } else {
+            u1 = rng.next_float();
+            u2 = rng.next_float();
+        }
+        // Cosine-weighted: the estimator of E/pi is the plain mean of the radiances.
+        Vec3f wi = sample_cosine_hemisphere(n, std::min(u1, 0.99999994f), u2);
+        CloudResult r = cast(scene, p, wi, cut, rng, counters);
+        if (!settings_.thesis_eq41) {
+            sum += r.L();
+        } else {
+            // The thesis: K_vol + Tr K_amb / (atten t^2), weighted by N.w once more.
+            float cos_theta = std::max(0.0f, dot(n, wi));
+            RGB amb = r.hit_surface ? r.L_surface * (1.0f / (settings_.thesis_attenuation * r.t_surface * r.t_surface))
+                                    : RGB(0.0f);
+            sum += (r.L_volume + r.T * amb) * cos_theta;
+        }
+    }
+    return sum * (1.0f / float(N));
+}
+
+// One stratified set of 8 x n directions per camera ray, in 8 interleaved sub-samplers of n: each
+// sub-sampler alone covers the whole sphere (one stratum per band of u1), and every 8 march steps
+// use all 8 x n strata once. A random rotation (Cranley-Patterson) per camera ray decorrelates pixels.
+struct PcbIntegrator::SphereSampler {
+    float shift1 = 0, shift2 = 0;
+    uint8_t order[8] = {0, 1, 2, 3, 4, 5, 6, 7};
+    int step = 0;
+    explicit SphereSampler(PCG32 &rng) {
+        shift1 = rng.next_float();
+        shift2 = rng.next_float();
+        for (int i = 7; i > 0; --i) std::swap(order[i], order[rng.next_u32() % uint32_t(i + 1)]);
+    }
+};
+
+RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f &dir, float g,
+                                 SphereSampler &sampler, PCG32 &rng, RayCounters &counters) const {
+    const int n = settings_.volume_gather_samples;
+    const int sub = sampler.order[sampler.step++ % 8];
+    const float cut = settings_.cluster_cut * (4.0f * kPi / float(8 * n));
+    RGB sum(0.0f);
+    for (int i = 0; i < n; ++i) {
+        int j = (3 * i + sub) % 8;
+        float u1 = (float(i) + rng.next_float()) / float(n) + sampler.shift1;
+        float u2 = (float(j) + rng.next_float()) / 8.0f + sampler.shift2;
+        u1 -= std::floor(u1);
+        u2 -= std::floor(u2);
+        // Phase-function sampling: the in-scattered radiance is the plain mean.
+        Vec3f wi = sample_hg(dir, g, u1, u2);
+        sum += cast(scene, p, wi, cut, rng, counters).L();
+    }
+    return sum * (1.0f / float(n));
+}
+
+PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const {
+    if (!ready_) throw std::logic_error("pcb integrator used before preprocess()");
+    PixelSample out;
+    counters.camera_rays++;
+    SurfaceInteraction si = scene.intersect(ray);
+    RGB T(1.0f);
+    float depth = si.valid() ? si.t : 0.0f;
+    bool depth_set = false;
+    const bool cache = settings_.volume_direct == "cache" && with_lvoxels_;
+
+    // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
+    if (scene.has_media()) {
+        thread_local std::vector<MediumRay> mrays;
+        thread_local std::vector<ActiveSegment> segments;
+        scene.medium_rays(ray, mrays);
+        if (!mrays.empty()) {
+            scene.active_segments(mrays, 0.0f, si.t, segments);
+            const float step = settings_.step_size * scene.min_voxel_size();
+            const float jitter = rng.next_float();
+            SphereSampler sphere(rng);
+            bool alive = true;
+            for (const ActiveSegment &seg : segments) {
+                if (!alive) break;
+                int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
+                float dt = (seg.t1 - seg.t0) / float(n);
+                for (int k = 0; k < n && alive; ++k) {
+                    float t_step = seg.t0 + float(k) * dt;
+                    MediumSample ms = scene.sample_media(mrays, t_step + jitter * dt);
+                    counters.medium_steps++;
+                    if (max_component(ms.sigma_t) <= 0.0f) continue;
+                    RGB step_tr = exp(-ms.sigma_t * dt);
+                    RGB w = T * (RGB(1.0f) - step_tr);
+                    float wmax = max_component(w * ms.albedo);
+                    // Russian roulette on faint steps, for the light and (dearer) the gather.
+                    constexpr float kLightThreshold = 0.02f, kGatherThreshold = 0.05f;
+                    float p_light = std::min(1.0f, wmax / kLightThreshold);
+                    if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
+                        // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
+                        float sigma_bar = (ms.sigma_t.x + ms.sigma_t.y + ms.sigma_t.z) / 3.0f;
+                        float e_bar = -std::expm1(-sigma_bar * dt);
+                        float s = std::clamp(-std::log1p(-rng.next_float() * e_bar) / sigma_bar, 0.0f, dt);
+                        float pdf_s = sigma_bar * std::exp(-sigma_bar * s) / e_bar;
+                        RGB w_s = T * ms.sigma_t * exp(-ms.sigma_t * s) * (1.0f / pdf_s);
+                        const GridMedium *medium = scene.scattering_medium(mrays, t_step + s, rng.next_float());
+                        float g = medium ? medium->phase_g() : 0.0f;
+                        Vec3f ps = ray.at(t_step + s);
+                        RGB Ls(0.0f);
+                        if (cache) {
+                            if (const Lvoxel *lv = octree_.lvoxel_at(ps)) Ls = lv->S;
+                        } else {
+                            Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
+                        }
+                        out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
+                        if (with_lvoxels_) {
+                            float p_gather = std::min(1.0f, wmax / kGatherThreshold);
+                            if (p_gather >= 1.0f || rng.next_float() < p_gather) {
+                                RGB Li = gather_volume(scene, ps, ray.d, g, sphere, rng, counters);
+                                out.L += w_s * ms.albedo * Li * (1.0f / (p_light * p_gather));
+                            }
+                        }
+                    }
+                    out.albedo += w * ms.albedo;
+                    T *= step_tr;
+                    if (!depth_set && max_component(T) < 0.5f) { depth = t_step; depth_set = true; }
+                    if (max_component(T) < settings_.min_transmittance) {
+                        constexpr float kSurvive = 0.5f;
+                        if (rng.next_float() < kSurvive) T *= 1.0f / kSurvive;
+                        else { T = RGB(0.0f); alive = false; }
+                    }
+                }
+            }
+        }
+    }
+
+    // ---- The surface: emission, direct light, and the gather from the cloud ----
+    if (si.valid()) {
+        const Material &m = scene.materials()[si.material];
+        Vec3f wo = -ray.d;
+        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
+        out.normal = n;
+        out.alpha = 1.0f;
+        if (max_component(T) > 0.0f) {
+            RGB Lo(0.0f);
+            if (dot(si.ng, wo) > 0.0f) Lo += m.emission;
+            if (max_component(m.albedo) > 0.0f) {
+                Vec3f p = scene.offset_point(si.p, si.ng, wo);
+                Lo += m.albedo * direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
+                Lo += m.albedo * gather_surface(scene, p, n, rng, counters);
+            }
+            out.L += T * Lo;
+            out.albedo += T * m.albedo;
+        }
+    } else {
+        out.L += T * scene.background();
+        out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
+    }
+    out.depth = (si.valid() || depth_set) ? depth : 0.0f;
+    return out;
+}
+
+}  // namespace lvox

@@ -1,0 +1,187 @@
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "lvox/parallel.h"
+#include "lvox/pointcloud/lvoxel.h"
+
+namespace lvox {
+
+void LvoxelSettings::validate() const {
+    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
+    if (!(size >= 0.5f && size <= 256.0f)) fail("lvoxel_size must be in [0.5, 256] voxels");
+    if (!(min_size >= 0.25f && min_size <= size)) fail("lvoxel_min_size must be in [0.25, lvoxel_size] voxels");
+    if (samples < 1 || samples > 512) fail("lvoxel_samples must be in [1, 512]");
+    if (!(split_threshold > 0.0f)) fail("lvoxel_split must be > 0 (optical depth)");
+    if (!(max_optical_size > 0.0f)) fail("lvoxel_max_optical_size must be > 0");
+    if (light_samples < 1 || light_samples > 1024) fail("lvoxel_light_samples must be in [1, 1024]");
+}
+
+namespace {
+
+constexpr uint64_t kLvoxelSalt = 0x2f8e61c4b03a7d95ull;
+
+// Upper bound of sigma_t (all channels, all media) over a world box: the voxels whose trilinear
+// footprint reaches into it, classified through the transfer function's range maximum.
+float sigma_bound(const Scene &scene, const Bounds3f &box) {
+    float bound = 0.0f;
+    for (const GridMedium *m : scene.active_media()) {
+        Bounds3f vb;
+        for (int c = 0; c < 8; ++c) {
+            Vec3f corner((c & 1) ? box.hi.x : box.lo.x, (c & 2) ? box.hi.y : box.lo.y, (c & 4) ? box.hi.z : box.lo.z);
+            vb.expand(m->voxel_from_world().apply_point(corner));
+        }
+        const VoxelGrid &g = m->grid();
+        int i0 = int(std::floor(vb.lo.x)), i1 = int(std::ceil(vb.hi.x));
+        int j0 = int(std::floor(vb.lo.y)), j1 = int(std::ceil(vb.hi.y));
+        int k0 = int(std::floor(vb.lo.z)), k1 = int(std::ceil(vb.hi.z));
+        if (i1 < 0 || j1 < 0 || k1 < 0 || i0 > g.nx() - 1 || j0 > g.ny() - 1 || k0 > g.nz() - 1) continue;
+        float vmin, vmax;
+        g.range(i0, i1, j0, j1, k0, k1, vmin, vmax);
+        if (!(vmax >= vmin)) continue;
+        bound += m->transfer_function().max_sigma_t(vmin, vmax) * max_component(m->transfer_function().extinction_color());
+    }
+    return bound;
+}
+
+MediumSample sample_point(const Scene &scene, const Vec3f &p) {
+    MediumSample sum;
+    RGB sigma_s(0.0f);
+    for (const GridMedium *m : scene.active_media()) {
+        MediumSample s = m->sample_voxel(m->voxel_from_world().apply_point(p));
+        sum.sigma_t += s.sigma_t;
+        sigma_s += s.albedo * s.sigma_t;
+    }
+    sum.albedo = sigma_s;  // here: sigma_s itself, not the albedo
+    return sum;
+}
+
+struct Sampler {
+    const Scene &scene;
+    const LvoxelSettings &st;
+    float min_edge;  // world units
+    size_t cells = 0;
+
+    // Depth-first: averages sub-samples over the box, splits it into octants while the optical
+    // depth across it may vary too much, and appends the lvoxels it keeps to `out`.
+    void visit(const Bounds3f &box, uint64_t key, std::vector<Lvoxel> &out) {
+        ++cells;
+        float bound = sigma_bound(scene, box);
+        if (!(bound > 0.0f)) return;  // the transfer function makes all of it empty
+        Vec3f e = box.extent();
+        float edge = std::max(e.x, std::max(e.y, e.z));
+        PCG32 rng(mix64(key), mix64(key ^ kLvoxelSalt));
+        // Stratified over the eight octants, jittered within each.
+        const int n = st.samples;
+        RGB sum_t(0.0f), sum_s(0.0f);
+        float s_min = kInfinity, s_max = 0.0f;
+        for (int k = 0; k < n; ++k) {
+            int o = k % 8;
+            Vec3f u(0.5f * (float(o & 1) + rng.next_float()), 0.5f * (float((o >> 1) & 1) + rng.next_float()),
+                    0.5f * (float((o >> 2) & 1) + rng.next_float()));
+            if (n < 8) u = Vec3f(rng.next_float(), rng.next_float(), rng.next_float());
+            Vec3f p = box.lo + e * u;
+            MediumSample ms = sample_point(scene, p);
+            sum_t += ms.sigma_t;
+            sum_s += ms.albedo;
+            float m = max_component(ms.sigma_t);
+            s_min = std::min(s_min, m);
+            s_max = std::max(s_max, m);
+        }
+        RGB mean_t = sum_t * (1.0f / float(n)), mean_s = sum_s * (1.0f / float(n));
+        bool can_split = st.adaptive && edge > 1.5f * min_edge;
+        bool varies = edge * (std::max(bound, s_max) - s_min) > st.split_threshold;
+        bool thick = edge * max_component(mean_t) > st.max_optical_size;
+        if (can_split && (varies || thick)) {
+            Vec3f c = box.centroid();
+            for (int o = 0; o < 8; ++o) {
+                Bounds3f child;
+                child.lo = Vec3f((o & 1) ? c.x : box.lo.x, (o & 2) ? c.y : box.lo.y, (o & 4) ? c.z : box.lo.z);
+                child.hi = Vec3f((o & 1) ? box.hi.x : c.x, (o & 2) ? box.hi.y : c.y, (o & 4) ? box.hi.z : c.z);
+                visit(child, mix64(key * 8 + uint64_t(o) + 1), out);
+            }
+            return;
+        }
+        if (!(max_component(mean_t) > 0.0f)) return;
+        Lvoxel lv;
+        lv.center = box.centroid();
+        lv.half = 0.5f * edge;
+        lv.sigma_t = mean_t;
+        lv.sigma_s = mean_s;
+        out.push_back(lv);
+    }
+};
+
+}  // namespace
+
+std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
+                                   const PreprocessContext &ctx, LvoxelStats *stats) {
+    std::vector<Lvoxel> lvoxels;
+    if (!scene.has_media()) return lvoxels;
+    Bounds3f domain;
+    for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    const float voxel = scene.min_voxel_size();
+    const float top_edge = st.size * voxel;
+    Vec3f ext = domain.extent();
+    int nx = std::max(1, int(std::ceil(ext.x / top_edge))), ny = std::max(1, int(std::ceil(ext.y / top_edge))),
+        nz = std::max(1, int(std::ceil(ext.z / top_edge)));
+    const size_t top_cells = size_t(nx) * ny * nz;
+    if (top_cells > (size_t(1) << 31)) throw std::invalid_argument("lvoxel_size is too small for the volume's extent");
+
+    // Top-level cells in parallel; each chunk keeps its own list, joined in chunk order.
+    const size_t chunk = 64;
+    std::vector<std::vector<Lvoxel>> parts((top_cells + chunk - 1) / chunk);
+    std::vector<size_t> visited(parts.size(), 0);
+    parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
+        if (ctx.cancelled()) return;
+        Sampler sampler{scene, st, st.min_size * voxel};
+        std::vector<Lvoxel> &out = parts[b / chunk];
+        for (size_t c = b; c < e; ++c) {
+            int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
+            Bounds3f box;
+            box.lo = domain.lo + Vec3f(float(i), float(j), float(k)) * top_edge;
+            box.hi = box.lo + Vec3f(top_edge);
+            sampler.visit(box, mix64(ctx.seed ^ kLvoxelSalt ^ mix64(c)), out);
+        }
+        visited[b / chunk] = sampler.cells;
+    });
+    size_t total = 0;
+    for (const auto &p : parts) total += p.size();
+    lvoxels.reserve(total);
+    for (auto &p : parts) lvoxels.insert(lvoxels.end(), p.begin(), p.end());
+
+    // Cache the direct light each lvoxel scatters (shadow rays marched through the media).
+    DirectSettings ds = direct_settings;
+    ds.light_samples = st.light_samples;
+    DirectIntegrator direct(ds);
+    parallel_for(lvoxels.size(), ctx.threads, 256, [&](size_t b, size_t e) {
+        if (ctx.cancelled()) return;
+        RayCounters counters;
+        for (size_t i = b; i < e; ++i) {
+            PCG32 rng(mix64(ctx.seed ^ kLvoxelSalt ^ 0x77ull), i);
+            Lvoxel &lv = lvoxels[i];
+            lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f, rng, counters);
+        }
+    });
+
+    if (stats) {
+        stats->cells_visited = 0;
+        for (size_t v : visited) stats->cells_visited += v;
+        size_t occupied = 0;
+        for (const GridMedium *m : scene.active_media()) {
+            const VoxelGrid &g = m->grid();
+            std::vector<size_t> per_slice(g.nz(), 0);
+            parallel_for(size_t(g.nz()), ctx.threads, 4, [&](size_t b, size_t e) {
+                for (size_t k = b; k < e; ++k)
+                    for (int j = 0; j < g.ny(); ++j)
+                        for (int i = 0; i < g.nx(); ++i)
+                            if (m->transfer_function().evaluate(g.at(i, j, int(k))).sigma_t > 0.0f) ++per_slice[k];
+            });
+            for (size_t c : per_slice) occupied += c;
+        }
+        stats->occupied_voxels = occupied;
+    }
+    return lvoxels;
+}
+
+}  // namespace lvox
