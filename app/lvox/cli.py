@@ -20,24 +20,29 @@ IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff")
 
 
 def _parse_set(items: Sequence[str]) -> dict:
+    """NAME=VALUE pairs: numbers become int or float, true/false become bools, the rest stay strings
+    (the integrator then checks each against its own setting)."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise SettingsError(f"--set expects NAME=VALUE, got {item!r}")
+        if value.lower() in ("true", "false"):
+            out[key] = value.lower() == "true"
+            continue
         try:
             out[key] = int(value)
         except ValueError:
             try:
                 out[key] = float(value)
             except ValueError:
-                raise SettingsError(f"--set {key}: {value!r} is not a number") from None
+                out[key] = value
     return out
 
 
 def _add_render_options(p: argparse.ArgumentParser, integrator_default: str | None) -> None:
     p.add_argument("--integrator", default=integrator_default,
-                   help="direct or mc (pcb and pcbex as they are built); default: the scene's")
+                   help="direct, pcb, pcbex or mc; default: the scene's")
     p.add_argument("--width", type=int, help="film width in pixels (default: the scene's)")
     p.add_argument("--height", type=int, help="film height in pixels (default: the scene's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scene's)")

@@ -54,7 +54,7 @@ def check_integrator(name: str) -> None:
     >>> check_integrator("nope")
     Traceback (most recent call last):
     ...
-    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct, mc
+    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct, mc, pcb, pcbex
     """
     available = available_integrators()
     if name in available:
@@ -102,7 +102,14 @@ def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: 
         if key in defaults and isinstance(defaults[key][0], int) and not isinstance(defaults[key][0], bool):
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        default = defaults[key][0] if key in defaults else None
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected true or false")
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a string")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a number")
         out[key] = value
     try:
@@ -184,6 +191,11 @@ class RenderResult:
                                        "camera_rays", "shadow_rays", "medium_steps", "shadow_medium_steps") if k in st]
         if counts:
             lines.append("counts: " + ", ".join(f"{k} {v:,}" for k, v in counts))
+        cloud = st.get("point_cloud")
+        if cloud:
+            lines.append(f"point cloud: surfels {cloud['surfels']:,}, lvoxels {cloud['lvoxels']:,}, "
+                         f"octree nodes {cloud['octree_nodes']:,}, gather rays {st.get('cloud_rays', 0):,} "
+                         f"({100 * st.get('cluster_share', 0):.0f}% of hits by clusters)")
         mem = st.get("bytes", {})
         if mem:
             lines.append("memory: " + ", ".join(f"{k} {_fmt_bytes(v)}" for k, v in mem.items()))
@@ -262,6 +274,9 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     scene_stats = assembled.core.stats
     phases = {"load": assembled.load_seconds, "build": assembled.build_seconds}
     phases.update(core_stats.pop("phase_seconds"))
+    # What a point-based integrator built: counts are whole numbers, sizes in bytes.
+    point_cloud = {k: int(v) for k, v in core_stats.pop("integrator").items()}
+    gather_hits = core_stats["cloud_cluster_hits"] + core_stats["cloud_leaf_hits"]
     stats: dict[str, Any] = {
         "phase_seconds": phases,
         "triangles": scene_stats["triangles"],
@@ -277,5 +292,10 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         "bytes": {"bvh": scene_stats["bvh_bytes"], "triangles": scene_stats["triangle_bytes"],
                   "voxels": scene_stats["voxel_bytes"], "majorant": scene_stats["majorant_bytes"]},
     }
+    if point_cloud:
+        stats["point_cloud"] = point_cloud
+        stats["cluster_share"] = core_stats["cloud_cluster_hits"] / gather_hits if gather_hits else 0.0
+        stats["bytes"].update({"point_cloud": point_cloud["bytes_point_cloud"], "surfels": point_cloud["bytes_surfels"],
+                               "lvoxels": point_cloud["bytes_lvoxels"], "octree": point_cloud["bytes_octree"]})
     image = out.pop("image")
     return RenderResult(image, out, stats, name, merged)

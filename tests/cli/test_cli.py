@@ -275,26 +275,34 @@ def test_huge_exposure_is_handled_without_traceback(tmp_path):
     assert leftovers(tmp_path) == []
 
 
-def test_scene_naming_an_unbuilt_integrator_renders_with_integrator_override(tmp_path, capsys):
+def test_scene_naming_pcbex_renders_with_it_and_an_override_wins(tmp_path, capsys):
     data = tiny_scene_dict()
-    data["integrator"] = {"name": "pcbex", "settings": {"gather_samples": 128}}
+    data["integrator"] = {"name": "pcbex", "settings": {"gather_samples": 4, "surfel_radius": 20.0}}
+    scene = write_scene(tmp_path, data=data)
+    assert main(["render", str(scene), "-o", str(tmp_path / "a.exr")]) == 0
+    assert "pcbex" in capsys.readouterr().out
+    assert main(["render", str(scene), "-o", str(tmp_path / "b.exr"), "--integrator", "direct", "--spp", "1"]) == 0
+    assert (tmp_path / "a.exr").is_file() and (tmp_path / "b.exr").is_file()
+
+
+def test_scene_with_a_bad_pcbex_setting_is_refused_naming_it(tmp_path, capsys):
+    data = tiny_scene_dict()
+    data["integrator"] = {"name": "pcbex", "settings": {"surfel_sampler": "random"}}
     scene = write_scene(tmp_path, data=data)
     assert main(["render", str(scene), "-o", str(tmp_path / "a.exr")]) == 1
     err = capsys.readouterr().err
-    assert "'pcbex'" in err and "direct" in err and "mc" in err
+    assert "surfel_sampler" in err and "uniform, view" in err
     assert not (tmp_path / "a.exr").exists()
-    assert main(["render", str(scene), "-o", str(tmp_path / "a.exr"), "--integrator", "direct", "--spp", "1"]) == 0
-    assert (tmp_path / "a.exr").is_file()
 
 
 # ------------------------------------------------------------------------- refused renders
 
 
-@pytest.mark.parametrize("name, what", [("pcbex", "not built"), ("nope", "unknown integrator")])
+@pytest.mark.parametrize("name, what", [("nope", "unknown integrator"), ("PCB", "unknown integrator")])
 def test_unavailable_integrator_is_refused_naming_the_available_ones(tmp_path, name, what):
     write_scene(tmp_path)
     res = run_lvox(tmp_path, "render", "scene.json", "-o", "out.exr", "--integrator", name)
-    assert_clean_error(res, f"'{name}'", what, "available: direct, mc")
+    assert_clean_error(res, f"'{name}'", what, "available: direct, mc, pcb, pcbex")
     assert listing(tmp_path) == ["scene.json"]
 
 
@@ -308,7 +316,7 @@ def test_unknown_setting_is_refused_listing_the_settings(tmp_path):
 @pytest.mark.parametrize("item, needle", [
     ("spp", "NAME=VALUE"),
     ("=3", "NAME=VALUE"),
-    ("spp=abc", "not a number"),
+    ("spp=abc", "expected a number"),
     ("spp=0", "spp"),
     ("spp=2.5", "spp"),
     ("step_size=nan", "step_size"),

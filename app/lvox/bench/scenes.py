@@ -70,3 +70,46 @@ def mitsuba_shared(width: int = 64, height: int = 48) -> Scene:
         "name": "linear", "opacity": [[-1000, 0], [1100, 1]],
         "color": [[-1000, 0.9, 0.7, 0.6], [1100, 0.95, 0.95, 0.9]], "density_scale": 0.05}
     return Scene.from_dict(d)
+
+
+SHARED_DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
+BUNNY_RAW = SHARED_DATA / "stanford_bunny_ct_half" / "bunny_256x256x180_int16be.raw"
+
+#: The terracotta of the bunny CT (HU 1100-1400) made a translucent orange shell; the scanner table
+#: (HU below 400) and the padding (-2000 stored) stay empty.
+TERRACOTTA = {"name": "terracotta", "opacity": [[500, 0.0], [900, 0.0], [1150, 1.0], [3000, 1.0]],
+              "color": [[900, 0.85, 0.42, 0.25], [1400, 0.9, 0.55, 0.35]], "density_scale": 0.35}
+
+
+def atrium_bunny(width: int = 640, height: int = 480, downsample: int = 1) -> Scene:
+    """The thesis' Table 5.1 scene: the real bunny CT (``../shared/data/stanford_bunny_ct_half``)
+    standing in the middle of the Sponza-like atrium (about 60 000 triangles, red banners), lit by
+    the sun through the open roof. ``downsample`` 2 or 4 gives the 128- and 64-voxel bunnies.
+
+    Examples
+    --------
+    >>> s = atrium_bunny(32, 24)
+    >>> s.meshes[0].source.name, s.lights[0].type
+    ('atrium', 'directional')
+    """
+    if BUNNY_RAW.is_file():
+        source = {"kind": "raw", "path": str(BUNNY_RAW), "dims": [256, 256, 180], "dtype": "int16",
+                  "endian": "big", "spacing": [0.675782, 0.675782, 1.0], "intercept": -1024.0,
+                  "downsample": downsample}
+        # The scan's -z is the bunny's up (its base at z = 176 mm): turn +z to -y, stand it on the
+        # floor and centre it.
+        transform = {"rotate": [90.0, 0.0, 0.0], "translate": [-82.5, 176.5, -86.5]}
+    else:  # no shared data: a synthetic hollow sphere in the same place, so the bench still runs
+        source = {"kind": "generator", "name": "sphere_shell",
+                  "params": {"size": [96, 96, 96], "spacing": [1.5, 1.5, 1.5]}}
+        transform = {"translate": [-72.0, 0.0, -72.0]}
+    return Scene.from_dict({
+        "lvox_scene": 1, "film": {"width": width, "height": height},
+        "camera": {"position": [-400.0, 150.0, 40.0], "look_at": [0.0, 75.0, 0.0], "up": [0, 1, 0], "fov_y": 40.0},
+        "lights": [{"type": "directional", "direction": [0.35, -1.0, -0.25], "intensity": 3.0,
+                    "color": [1.0, 0.95, 0.88]}],
+        "meshes": [{"name": "atrium", "source": {"kind": "generator", "name": "atrium"}}],
+        "volumes": [{"name": "bunny", "source": source, "transform": transform, "transfer_function": TERRACOTTA}],
+        "integrator": {"name": "pcbex", "settings": {"gather_samples": 128}},
+        "seed": 5,
+    })

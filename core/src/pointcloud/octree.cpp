@@ -163,6 +163,15 @@ struct Builder {
     }
 };
 
+// Ray against an lvoxel box. Lvoxels tile space, so a ray running exactly along a face shared by
+// two of them must pass through one, not both: boxes are half-open [lo, hi) on axes the ray does
+// not move along.
+bool intersect_lvoxel(const Bounds3f &b, const Ray &ray, const Vec3f &inv_d, float tmax, float &t0, float &t1) {
+    for (int a = 0; a < 3; ++a)
+        if (ray.d[a] == 0.0f && !(ray.o[a] >= b.lo[a] && ray.o[a] < b.hi[a])) return false;
+    return b.intersect(ray.o, inv_d, 0.0f, tmax, t0, t1) && t1 > t0;
+}
+
 }  // namespace
 
 void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lvoxel> &lvoxels, int threads,
@@ -380,7 +389,7 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
                 if (item & kLvoxelBit) {
                     if (!q.lvoxels) continue;
                     uint32_t li = item & ~kLvoxelBit;
-                    if ((*lvoxels_)[li].box().intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1) && t1 > t0) {
+                    if (intersect_lvoxel((*lvoxels_)[li].box(), ray, inv_d, t_opaque, t0, t1)) {
                         pending.push_back({t0, t1, li, false});
                         std::push_heap(pending.begin(), pending.end());
                     }

@@ -1,0 +1,336 @@
+"""`pcb` and `pcbex`: the point cloud (surfels, lvoxels, one octree), its gather, and agreement with `mc`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import lvox
+from lvox import _core
+
+from conftest import homogeneous_medium_scene
+
+
+def _quad(scene, corner, u, v, albedo=(0.8, 0.8, 0.8), emission=(0, 0, 0)):
+    c = np.array(corner, np.float32)
+    u = np.array(u, np.float32)
+    v = np.array(v, np.float32)
+    pts = np.array([c, c + u, c + u + v, c + v], np.float32)
+    mat = scene.add_material(list(albedo), list(emission))
+    scene.add_mesh(pts, np.array([[0, 1, 2], [0, 2, 3]], np.int32), mat, np.eye(4))
+
+
+def _rel_mse(a, ref):
+    # Clipped at 1: the light's own pixels (edge coverage is pure noise there) must not dominate.
+    a, ref = np.minimum(a, 1.0), np.minimum(ref, 1.0)
+    return float((((a - ref) ** 2) / (ref**2 + 1e-2)).mean())
+
+
+# ----------------------------------------------------------------------------- lvoxels
+
+def test_a_slab_of_lvoxels_transmits_exp_minus_sigma_t_d(rng):
+    sigma_t = 0.05
+    scene, _ = homogeneous_medium_scene(sigma_t=sigma_t, size=(16, 16, 16), spacing=(2.0, 2.0, 2.0))
+    scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
+    scene.build()
+    cloud = _core.PointCloud(scene, "pcbex", {}, 8, 8, seed=1)
+    assert cloud.stats["lvoxels"] > 0 and cloud.stats["surfels"] == 0
+    # The medium fills [-16, 16]^3; rays from outside cross it along oblique chords of known length.
+    n = 200
+    y, z = rng.uniform(-8, 8, n), rng.uniform(-8, 8, n)
+    d = np.stack([np.ones(n), rng.uniform(-0.1, 0.1, n), rng.uniform(-0.1, 0.1, n)], 1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.stack([np.full(n, -40.0), y, z], 1)
+    out = cloud.cast(o, d)
+    # Exact chord through the box along each ray.
+    inv = 1.0 / d
+    t0 = np.max(np.minimum((-16 - o) * inv, (16 - o) * inv), axis=1)
+    t1 = np.min(np.maximum((-16 - o) * inv, (16 - o) * inv), axis=1)
+    chord = np.clip(t1 - t0, 0, None)
+    expected = np.exp(-sigma_t * chord)
+    assert chord.min() > 20
+    np.testing.assert_allclose(out["transmittance"][:, 0], expected, rtol=1e-4, atol=1e-5)
+    assert np.isinf(out["t_surface"]).all()
+
+
+def test_a_homogeneous_sphere_transmits_by_the_analytic_chord():
+    # A ball of radius R (voxels of 1 mm) with constant sigma_t inside: T(b) = exp(-2 sigma sqrt(R^2 - b^2)).
+    n, R, sigma = 48, 18.0, 0.08
+    g = np.arange(n) - (n - 1) / 2
+    zz, yy, xx = np.meshgrid(g, g, g, indexing="ij")
+    hu = np.where(np.sqrt(xx**2 + yy**2 + zz**2) <= R, 1000, -1000).astype(np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [-1, 0.0], [0, 1.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.8, 0.8, 0.8]], np.float32), sigma)
+    w = np.eye(4)
+    w[:3, 3] = -(n - 1) / 2
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, w)
+    scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
+    scene.build()
+    cloud = _core.PointCloud(scene, "pcbex", {}, 8, 8, seed=2)
+    b = np.linspace(0, 16, 17) + 0.37  # off the lvoxel faces (a ray along a face sees one side's mean)
+    o = np.stack([np.full_like(b, -60.0), b, np.zeros_like(b)], 1)
+    d = np.tile([1.0, 0.0, 0.0], (len(b), 1))
+    out = cloud.cast(o, d)
+    expected = np.exp(-2 * sigma * np.sqrt(R**2 - b**2))
+    # The voxelised ball's boundary is blurred over about a voxel by trilinear lookup: compare the
+    # optical depth to within one voxel of chord, and against the medium's own ray-marched transmittance.
+    tau = -np.log(out["transmittance"][:, 0])
+    np.testing.assert_allclose(tau, -np.log(expected), atol=sigma * 2.5)
+    marched = scene.transmittance(o.astype(np.float32), (o + d * 120).astype(np.float32), step=0.05)[:, 0]
+    np.testing.assert_allclose(out["transmittance"][:, 0], marched, atol=0.02)
+
+
+def test_an_opaque_surfel_ends_the_ray_and_nothing_behind_it_counts():
+    scene = _core.Scene()
+    _quad(scene, [-50, -50, 0], [100, 0, 0], [0, 100, 0], albedo=(0.5, 0.5, 0.5))  # the wall, facing +z
+    _quad(scene, [-50, -50, -40], [100, 0, 0], [0, 100, 0], albedo=(0.9, 0.1, 0.1))  # a red wall behind
+    scene.add_point_light([0, 0, 100], [1e5] * 3)
+    scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
+    scene.build()
+    cloud = _core.PointCloud(scene, "pcb", {"surfel_radius": 2.0}, 16, 16, seed=3)
+    s = cloud.surfels()
+    front = s["radiance_front"][np.abs(s["position"][:, 2]) < 1e-3]
+    o = np.array([[x, y, 50.0] for x in (-20, 0, 20) for y in (-20, 0, 20)], np.float32)
+    d = np.tile([0.0, 0.0, -1.0], (len(o), 1))
+    out = cloud.cast(o, d)
+    np.testing.assert_allclose(out["t_surface"], 50.0, atol=1e-3)
+    assert (out["transmittance"] == 0).all()
+    # What the ray returns is the wall's own surfel radiance: grey (no red from behind).
+    L = out["radiance"]
+    assert np.allclose(L[:, 0], L[:, 1]) and np.allclose(L[:, 1], L[:, 2])
+    assert front[:, 0].min() <= L[:, 0].min() and L[:, 0].max() <= front[:, 0].max()
+
+
+def test_an_empty_transfer_function_gives_the_image_without_the_volume():
+    from lvox.demo import demo_scene
+
+    base = demo_scene()
+    base.film.width, base.film.height = 24, 18
+    settings = {"gather_samples": 16, "surfel_radius": 12.0}
+    with_volume = base.model_copy(deep=True)
+    tf = with_volume.volumes[0].transfer_function
+    if isinstance(tf, str):
+        tf = lvox.transfer.preset(tf)
+    with_volume.volumes[0].transfer_function = lvox.TransferFunction(
+        opacity=[(-2000.0, 0.0), (4000.0, 0.0)], color=tf.color, density_scale=tf.density_scale)
+    without = base.model_copy(deep=True)
+    without.volumes = []
+    a = lvox.render(with_volume, "pcbex", seed=5, **settings)
+    b = lvox.render(without, "pcbex", seed=5, **settings)
+    assert a.stats["point_cloud"]["lvoxels"] == 0
+    np.testing.assert_array_equal(a.image, b.image)
+
+
+def test_lvoxels_adapt_to_the_medium_and_skip_empty_space():
+    # A faint homogeneous block beside a thin dense shell, in a box that is mostly empty.
+    n = 64
+    hu = np.full((n, n, n), -1000, np.int16)
+    hu[8:40, 8:40, 8:40] = 100           # faint, homogeneous: few large lvoxels
+    hu[44:46, 8:56, 8:56] = 1500          # a 2-voxel dense plate: the finest lvoxels
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [100, 0.02], [1500, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.eye(4))
+    scene.set_camera([32, 32, 300], [32, 32, 32], [0, 1, 0], 30)
+    scene.build()
+    cloud = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_min_size": 1}, 8, 8, seed=4)
+    lv = cloud.lvoxels()
+    size = 2 * lv["half_size"]
+    c = lv["center"]
+    in_block = (c[:, 2] < 40) & (c[:, 0] < 40) & (c[:, 1] < 40)
+    in_plate = (c[:, 2] > 43) & (c[:, 2] < 47)
+    assert in_block.any() and in_plate.any()
+    assert size[in_block].max() >= 8.0       # large inside the homogeneous block
+    assert in_block.sum() < 32**3 / 10         # few of them: only its boundary is refined
+    assert size[in_plate].min() <= 1.01       # finest at the dense plate
+    # The plate stops light like the voxels do: no leak through its lvoxels.
+    o = np.array([[x, y, 70.0] for x in (20.0, 30.0) for y in (20.0, 30.0)], np.float32)
+    out = cloud.cast(o, np.tile([0.0, 0.0, -1.0], (4, 1)))
+    marched = scene.transmittance(o, o - np.array([0, 0, 90.0], np.float32), step=0.01)  # plate and block
+    tau_cloud, tau_marched = -np.log(out["transmittance"]), -np.log(marched)
+    assert tau_marched.min() > 3.0
+    np.testing.assert_allclose(tau_cloud, tau_marched, rtol=0.1)
+    # Nothing where the transfer function is empty; far fewer lvoxels than occupied voxels.
+    occupied = cloud.stats["occupied_voxels"]
+    assert not ((c[:, 0] > 58) & (c[:, 1] > 58) & (c[:, 2] > 58)).any()
+    assert len(size) < occupied / 2  # the thin plate needs its voxels; the block needs few
+
+
+# ----------------------------------------------------------------------------- leaks
+
+@pytest.mark.parametrize("angle", [90.0, 15.0])
+def test_a_crease_lit_from_outside_stays_dark_inside(angle):
+    # Two planes hinged along the z axis, the light below the first (outside the wedge). The first
+    # runs a little past the hinge, so that no shadow ray slips through the seam itself.
+    scene = _core.Scene()
+    L = 200.0
+    _quad(scene, [-5, 0, -L / 2], [0, 0, L], [L + 5, 0, 0])  # y = 0, x in [-5, L]
+    a = math.radians(angle)
+    _quad(scene, [0, 0, -L / 2], [L * math.cos(a), L * math.sin(a), 0], [0, 0, L])
+    scene.add_point_light([L / 2, -150, 0], [5e6] * 3)
+    # Look into the wedge along its bisector, from inside it.
+    b = a / 2
+    eye = [0.9 * L * math.cos(b), 0.9 * L * math.sin(b), 0]
+    scene.set_camera(eye, [0, 0, 0], [0, 0, 1], 20)
+    scene.build()
+    mc = _core.render(scene, "mc", {"spp": 256, "max_depth": 2, "pass_spp": 64}, 24, 16, seed=1, threads=2)
+    # Inside the wedge no light path of two bounces exists, except through the seam itself, where a
+    # shadow ray's origin offset crosses the other plane (shared by every integrator): a few samples.
+    assert mc["image"].mean() < 0.01
+    for name in ("pcb", "pcbex"):
+        out = _core.render(scene, name, {"spp": 16, "gather_samples": 32, "surfel_radius": 3.0}, 24, 16, seed=1,
+                           threads=2)
+        img = out["image"]
+        assert np.isfinite(img).all()
+        # Any leak of the lit outer faces through the cloud would add light all along the crease.
+        sigma = math.sqrt(mc["variance"].sum() + out["variance"].sum()) / img.size
+        assert img.mean() <= mc["image"].mean() + 5 * sigma + 1e-4, (name, img.mean(), mc["image"].mean(), sigma)
+        assert np.median(img) == 0.0
+
+
+def test_a_closed_box_lit_from_outside_stays_dark_inside():
+    scene = _core.Scene()
+    h = 50.0
+    faces = [([-h, -h, -h], [2 * h, 0, 0], [0, 2 * h, 0]), ([-h, -h, h], [2 * h, 0, 0], [0, 2 * h, 0]),
+             ([-h, -h, -h], [0, 2 * h, 0], [0, 0, 2 * h]), ([h, -h, -h], [0, 2 * h, 0], [0, 0, 2 * h]),
+             ([-h, -h, -h], [2 * h, 0, 0], [0, 0, 2 * h]), ([-h, h, -h], [2 * h, 0, 0], [0, 0, 2 * h])]
+    for c, u, v in faces:
+        _quad(scene, c, u, v)
+    scene.add_point_light([0, 200, 0], [1e7] * 3)
+    scene.add_point_light([150, -120, 90], [1e7] * 3)
+    scene.set_camera([0, 0, 0], [1, 0.3, -1], [0, 1, 0], 100)
+    scene.build()
+    for name in ("pcb", "pcbex"):
+        for sampler in ("uniform", "view"):
+            out = _core.render(scene, name, {"gather_samples": 32, "surfel_sampler": sampler}, 16, 12, seed=2,
+                               threads=2)
+            assert np.isfinite(out["image"]).all()
+            assert out["image"].max() == 0.0, (name, sampler, out["image"].max())
+
+
+# ----------------------------------------------------------------------------- agreement with mc
+
+def _box_room(scene, half=100.0, light="quad"):
+    """An open-fronted room of white walls, a red left wall, a quad light in the ceiling (or a point
+    light under it, whose direct light has no noise)."""
+    h = half
+    _quad(scene, [-h, -h, -h], [0, 0, 2 * h], [2 * h, 0, 0])                    # floor, facing up
+    _quad(scene, [-h, h, -h], [2 * h, 0, 0], [0, 0, 2 * h])                     # ceiling, facing down
+    _quad(scene, [-h, -h, -h], [2 * h, 0, 0], [0, 2 * h, 0])                    # back wall
+    _quad(scene, [-h, -h, -h], [0, 2 * h, 0], [0, 0, 2 * h], albedo=(0.8, 0.1, 0.1))  # left, red
+    _quad(scene, [h, -h, -h], [0, 0, 2 * h], [0, 2 * h, 0])                     # right
+    if light == "quad":
+        scene.add_quad_light([-25, h - 0.5, -25], [50, 0, 0], [0, 0, 50], [30, 30, 30])
+    else:
+        scene.add_point_light([0, 0.7 * h, 0], [6e4, 6e4, 6e4])
+    scene.set_camera([0, 0, 3.2 * h], [0, 0, 0], [0, 1, 0], 40)
+
+
+def test_pcb_error_against_mc_falls_as_the_cloud_and_the_gather_get_denser():
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    scene.build()
+    w, h = 24, 18
+    ref = _core.render(scene, "mc", {"spp": 2048, "max_depth": 2, "pass_spp": 256}, w, h, seed=9, threads=2)["image"]
+    errors = []
+    for radius, gather in [(24.0, 8), (8.0, 32), (2.5, 256)]:
+        img = _core.render(scene, "pcb", {"spp": 8, "light_samples": 8, "surfel_radius": radius,
+                                          "gather_samples": gather}, w, h, seed=3, threads=2)["image"]
+        errors.append(_rel_mse(img, ref))
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[2] < 0.6 * errors[0], errors
+
+
+def test_pcbex_beats_pcb_where_a_volume_casts_coloured_light_on_a_wall():
+    # A dense, strongly scattering green cloud in a white room: it bleeds green onto the walls.
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    n = 24
+    hu = np.zeros((n, n, n), np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 1.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.1, 0.95, 0.1]], np.float32), 0.08)
+    w = np.diag([2.5, 2.5, 2.5, 1.0])
+    w[:3, 3] = [-55, -97, -30]
+    scene.add_medium(hu, tf, w)
+    scene.build()
+    wd, ht = 24, 18
+    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, wd, ht, seed=7,
+                       threads=2)["image"]
+    common = {"spp": 8, "light_samples": 4, "gather_samples": 64, "surfel_radius": 5.0}
+    pcb = _core.render(scene, "pcb", common, wd, ht, seed=3, threads=2)["image"]
+    pcbex = _core.render(scene, "pcbex", common, wd, ht, seed=3, threads=2)["image"]
+    e_pcb, e_pcbex = _rel_mse(pcb, ref), _rel_mse(pcbex, ref)
+    assert e_pcbex < 0.5 * e_pcb, (e_pcbex, e_pcb)
+    # The green the cloud throws is there in pcbex, missing in pcb.
+    green = lambda im: float((im[..., 1] - im[..., 0]).mean())  # noqa: E731
+    assert abs(green(pcbex) - green(ref)) < abs(green(pcb) - green(ref))
+
+
+def test_thesis_estimator_is_available_and_differs_from_the_consistent_one():
+    scene = _core.Scene()
+    _box_room(scene)
+    scene.build()
+    base = {"gather_samples": 16, "surfel_radius": 10.0}
+    a = _core.render(scene, "pcb", base, 12, 9, seed=1, threads=2)["image"]
+    b = _core.render(scene, "pcb", {**base, "thesis_eq41": True, "thesis_attenuation": 1e-4}, 12, 9, seed=1,
+                     threads=2)["image"]
+    assert np.isfinite(b).all() and not np.allclose(a, b)
+
+
+# ----------------------------------------------------------------------------- threads, stats, settings
+
+def test_pcbex_is_deterministic_for_a_seed_on_any_thread_count():
+    from lvox.demo import demo_scene
+
+    s = demo_scene()
+    s.film.width, s.film.height = 20, 15
+    settings = {"gather_samples": 8, "surfel_radius": 12.0, "lvoxel_size": 8}
+    one = lvox.render(s, "pcbex", threads=1, seed=4, **settings)
+    two = lvox.render(s, "pcbex", threads=2, seed=4, **settings)
+    np.testing.assert_array_equal(one.image, two.image)
+    assert one.stats["point_cloud"] == two.stats["point_cloud"]
+
+
+def test_render_stats_report_the_point_cloud_and_its_phases():
+    from lvox.demo import demo_scene
+
+    s = demo_scene()
+    s.film.width, s.film.height = 16, 12
+    r = lvox.render(s, "pcbex", gather_samples=8, surfel_radius=12.0)
+    pc = r.stats["point_cloud"]
+    assert pc["surfels"] > 0 and pc["lvoxels"] > 0 and pc["octree_nodes"] > 0
+    assert pc["bytes_point_cloud"] == pc["bytes_surfels"] + pc["bytes_lvoxels"] + pc["bytes_octree"]
+    assert r.stats["bytes"]["lvoxels"] == pc["bytes_lvoxels"]
+    for phase in ("surfel_sampling", "lvoxel_sampling", "octree_build", "render"):
+        assert r.stats["phase_seconds"][phase] >= 0
+    assert r.stats["cloud_rays"] > 0
+    assert 0.0 <= r.stats["cluster_share"] <= 1.0
+    assert "point cloud: surfels" in r.summary()
+    # Traditional PCB leaves the volume out of the cloud.
+    assert lvox.render(s, "pcb", gather_samples=8, surfel_radius=12.0).stats["point_cloud"]["lvoxels"] == 0
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"surfel_sampler": "random"}, "surfel_sampler must be one of: uniform, view"),
+    ({"volume_direct": "both"}, "volume_direct must be one of: shadow, cache"),
+    ({"gather_samples": 0}, "gather_samples must be in"),
+    ({"lvoxel_min_size": 8.0, "lvoxel_size": 4.0}, "lvoxel_min_size"),
+    ({"lvoxel_adaptive": 1}, "expected true or false"),
+])
+def test_bad_pcb_settings_are_refused_naming_them(settings, message):
+    with pytest.raises(lvox.errors.SettingsError, match=message):
+        lvox.render_module.validate_settings("pcbex", settings) if hasattr(lvox, "render_module") else \
+            __import__("lvox.render", fromlist=["validate_settings"]).validate_settings("pcbex", settings)
+
+
+def test_the_view_sampler_and_the_lvoxel_cache_render_the_demo():
+    from lvox.demo import demo_scene
+
+    s = demo_scene()
+    s.film.width, s.film.height = 16, 12
+    r = lvox.render(s, "pcbex", gather_samples=8, surfel_sampler="view", volume_direct="cache")
+    assert np.isfinite(r.image).all() and r.image.mean() > 0
+    assert r.stats["point_cloud"]["surfels"] > 0
