@@ -27,6 +27,7 @@ add_library(lvox_core STATIC
   src/integrators/direct.cpp
   src/integrators/path.cpp
   src/integrators/pcb.cpp
+  src/pointcloud/gather_cache.cpp
   src/pointcloud/lvoxel_sampler.cpp
   src/pointcloud/octree.cpp
   src/pointcloud/surfel_sampler.cpp

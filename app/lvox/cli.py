@@ -81,9 +81,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--series", metavar="UID", help="DICOM: the series to describe (default: the one lvox loads)")
 
     p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
-    p.add_argument("target", choices=["mc", "load"],
+    p.add_argument("target", choices=["mc", "load", "pcb"],
                    help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3; "
-                        "load: loading the shared real scans against plain pydicom/numpy")
+                        "load: loading the shared real scans against plain pydicom/numpy; "
+                        "pcb: pcb and pcbex against mc on the bunny CT in the atrium (error, time, memory)")
+    p.add_argument("--width", type=int, default=640, help="pcb: film width (default 640, the thesis' size)")
+    p.add_argument("--height", type=int, default=480, help="pcb: film height (default 480)")
+    p.add_argument("--reference-spp", type=int, default=1024, help="pcb: samples per pixel of the mc reference")
+    p.add_argument("--downsample", type=int, default=1, help="pcb: downsample the bunny CT (2: 128^3, 4: 64^3)")
     p.add_argument("--out", default=None, help="output folder (default: bench-TARGET)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
@@ -329,6 +334,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 from lvox.bench import load as bench_load
 
                 bench_load.run(out, repeats=args.repeats)
+            elif args.target == "pcb":
+                from lvox.bench import pcb as bench_pcb
+
+                if args.width < 1 or args.height < 1 or args.reference_spp < 2 or args.downsample < 1:
+                    raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
+                res = bench_pcb.run(out, width=args.width, height=args.height, quick=args.quick,
+                                    reference_spp=args.reference_spp, downsample=args.downsample)
+                print(bench_pcb.summary(res))
             else:
                 from lvox.bench import mc
 

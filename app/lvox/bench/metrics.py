@@ -40,3 +40,29 @@ def time_to_error(times, errors, target: float) -> float:
     i, j = (0, 1) if x > e[0] else (len(e) - 2, len(e) - 1)
     slope = (t[j] - t[i]) / (e[j] - e[i]) if e[j] != e[i] else -1.0
     return float(np.exp(t[j] + slope * (x - e[j])))
+
+
+def flip(image: np.ndarray, reference: np.ndarray, *, exposure: float = 0.0, threshold: float = 0.1):
+    """LDR FLIP of linear images shown at ``exposure`` stops (sRGB-encoded, clipped to [0, 1]):
+    ``(mean FLIP, share of pixels with FLIP > threshold, error map)``. The share is lvox's analogue of
+    the thesis' pdiff percentage. Needs the ``flip-evaluator`` package.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = np.full((8, 8, 3), 0.2, np.float32)
+    >>> mean, share, _ = flip(ref, ref)
+    >>> mean, share
+    (0.0, 0.0)
+    """
+    import flip_evaluator
+
+    from lvox.io.image import to_display
+
+    ref = np.ascontiguousarray(to_display(reference, exposure), np.float32)
+    test = np.ascontiguousarray(to_display(image, exposure), np.float32)
+    error_map, mean, _ = flip_evaluator.evaluate(ref, test, "LDR", inputsRGB=True, applyMagma=False)
+    error_map = np.asarray(error_map, np.float32)
+    if error_map.ndim == 3:
+        error_map = error_map[..., 0]
+    return float(mean), float((error_map > threshold).mean()), error_map

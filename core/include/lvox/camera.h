@@ -18,6 +18,17 @@ class PinholeCamera {
         float sy = (1.0f - 2.0f * y / float(height)) * tan_half_fov_;
         return {position_, normalize(forward_ + right_ * sx + up_ * sy)};
     }
+    // Film coordinates (x, y) in pixels of a direction from the camera (the inverse of generate_ray);
+    // false for directions at or behind the image plane.
+    bool project(const Vec3f &d, int width, int height, float &x, float &y) const {
+        float z = dot(d, forward_);
+        if (!(z > 1e-8f)) return false;
+        float aspect = float(width) / float(height);
+        float sx = dot(d, right_) / z / (tan_half_fov_ * aspect), sy = dot(d, up_) / z / tan_half_fov_;
+        x = 0.5f * (sx + 1.0f) * float(width);
+        y = 0.5f * (1.0f - sy) * float(height);
+        return true;
+    }
     const Vec3f &position() const { return position_; }
     const Vec3f &forward() const { return forward_; }
     const Vec3f &up() const { return up_; }

@@ -14,6 +14,7 @@ void PcbSettings::validate() const {
     if (pass_spp < 1) fail("pass_spp must be >= 1");
     if (!(time_budget >= 0.0)) fail("time_budget must be >= 0 seconds");
     if (gather_samples < 1 || gather_samples > 65536) fail("gather_samples must be in [1, 65536]");
+    if (gather_spacing < 1 || gather_spacing > 64) fail("gather_spacing must be in [1, 64] pixels");
     if (volume_gather_samples < 1 || volume_gather_samples > 4096) fail("volume_gather_samples must be in [1, 4096]");
     if (!(cluster_cut >= 0.0f && cluster_cut <= 100.0f)) fail("cluster_cut must be in [0, 100] (0: no clusters)");
     if (!(near_field >= 0.0f && near_field <= 1000.0f)) fail("near_field must be in [0, 1000] surfel radii");
@@ -95,6 +96,16 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads);
     phases.emplace_back("octree_build", seconds_since(t2));
     ready_ = true;
+    // Gathers shared by neighbouring pixels (film-space irradiance interpolation).
+    if (settings_.gather_spacing > 1 && !ctx.cancelled()) {
+        auto t3 = std::chrono::steady_clock::now();
+        gather_cache_.build(scene, ctx_, settings_.gather_spacing,
+                            [&](const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &c) {
+                                return gather_surface(scene, p, n, rng, c);
+                            },
+                            cache_counters_);
+        phases.emplace_back("gather_cache", seconds_since(t3));
+    }
     return phases;
 }
 
@@ -112,6 +123,8 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
         {"bytes_surfels", surfel_bytes},
         {"bytes_lvoxels", lvoxel_bytes},
         {"bytes_octree", octree_bytes},
+        {"gather_records", double(gather_cache_.size())},
+        {"gather_cache_rays", double(cache_counters_.cloud_rays)},
         {"bytes_point_cloud", surfel_bytes + lvoxel_bytes + octree_bytes},
     };
 }
@@ -299,7 +312,9 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
             if (max_component(m.albedo) > 0.0f) {
                 Vec3f p = scene.offset_point(si.p, si.ng, wo);
                 Lo += m.albedo * direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
-                Lo += m.albedo * gather_surface(scene, p, n, rng, counters);
+                RGB E;
+                if (!gather_cache_.lookup(scene, ray, si.p, n, E)) E = gather_surface(scene, p, n, rng, counters);
+                Lo += m.albedo * E;
             }
             out.L += T * Lo;
             out.albedo += T * m.albedo;

@@ -172,6 +172,40 @@ bool intersect_lvoxel(const Bounds3f &b, const Ray &ray, const Vec3f &inv_d, flo
     return b.intersect(ray.o, inv_d, 0.0f, tmax, t0, t1) && t1 > t0;
 }
 
+// A binary min-heap (by T::operator<, inverted) with inline storage that spills to the heap
+// only for rays that meet unusually many nodes at once.
+template <typename T, int N>
+class SmallHeap {
+  public:
+    bool empty() const { return size_ == 0; }
+    const T &top() const { return data()[0]; }
+    void push(const T &v) {
+        if (size_ == N && spill_.empty()) spill_.assign(inline_, inline_ + N);
+        if (!spill_.empty() || size_ >= N) {
+            spill_.push_back(v);
+            ++size_;
+            std::push_heap(spill_.begin(), spill_.end());
+            return;
+        }
+        inline_[size_++] = v;
+        std::push_heap(inline_, inline_ + size_);
+    }
+    T pop() {
+        T *d = data();
+        std::pop_heap(d, d + size_);
+        T v = d[--size_];
+        if (!spill_.empty()) spill_.pop_back();
+        return v;
+    }
+
+  private:
+    T *data() { return spill_.empty() ? inline_ : spill_.data(); }
+    const T *data() const { return spill_.empty() ? inline_ : spill_.data(); }
+    T inline_[N];
+    std::vector<T> spill_;
+    int size_ = 0;
+};
+
 }  // namespace
 
 void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lvoxel> &lvoxels, int threads,
@@ -179,6 +213,7 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     surfels_ = &surfels;
     lvoxels_ = &lvoxels;
     nodes_.clear();
+    hot_.clear();
     items_.clear();
     depth_ = 0;
     const size_t n = surfels.size() + lvoxels.size();
@@ -206,6 +241,7 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
         root.build(0, el.data(), n, c, half, 0);
         nodes_ = std::move(root.nodes);
         items_ = std::move(root.items);
+        make_traversal_nodes();
         return;
     }
     // The root's octants become independent subtrees, built in parallel and then stitched: root
@@ -267,11 +303,28 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     root.combine(0);
     nodes_ = std::move(root.nodes);
     depth_ = root.depth;
+    make_traversal_nodes();
+}
+
+void PointOctree::make_traversal_nodes() {
+    // Only nearly flat surfel clusters are used whole: a crease or corner inside a node would leak.
+    constexpr float kMinFlatness = 0.95f;
+    hot_.resize(nodes_.size());
+    for (size_t i = 0; i < nodes_.size(); ++i) {
+        const OctreeNode &n = nodes_[i];
+        TraversalNode &h = hot_[i];
+        h.bounds = n.bounds;
+        h.first = n.first;
+        h.count = n.count;
+        h.leaf = n.leaf;
+        // Leaves are cheap to trace exactly, and their few surfels say little about coverage.
+        h.clusterable = i != 0 && !n.leaf && (!n.has_surfels || n.flatness > kMinFlatness);
+    }
 }
 
 CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters &counters) const {
     CloudResult r;
-    if (nodes_.empty()) return r;
+    if (hot_.empty()) return r;
     counters.cloud_rays++;
     const Vec3f inv_d = safe_inverse(ray.d);
     float t_opaque = q.tmax;
@@ -290,10 +343,9 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
         bool cluster;
         bool operator<(const Pending &o) const { return t0 > o.t0; }
     };
-    thread_local std::vector<Visit> visits;
-    thread_local std::vector<Pending> pending;
-    visits.clear();
-    pending.clear();
+    // Scratch heaps on the stack (thread-local storage costs a call per access in a shared library).
+    SmallHeap<Visit, 192> visits;
+    SmallHeap<Pending, 128> pending;
 
     const Vec3f v = -ray.d;  // direction toward the origin, as seen from what the ray hits
     bool done = false;
@@ -346,40 +398,27 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
     // open at t_limit waits: a surfel found later inside it must clip it).
     auto composite_until = [&](float t_limit) {
         while (!pending.empty() && !done) {
-            const Pending &top = pending.front();
+            const Pending &top = pending.top();
             if (!(top.t0 < t_limit && top.t1 <= t_limit)) break;
-            Pending p = top;
-            std::pop_heap(pending.begin(), pending.end());
-            pending.pop_back();
-            composite(p);
+            composite(pending.pop());
         }
     };
 
     float t0, t1;
-    if (nodes_[0].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) {
-        visits.push_back({t0, 0});
-    }
+    if (hot_[0].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, 0});
     while (!visits.empty() && !done) {
-        std::pop_heap(visits.begin(), visits.end());
-        Visit vis = visits.back();
-        visits.pop_back();
+        Visit vis = visits.pop();
         if (vis.t >= t_opaque) break;
         composite_until(vis.t);
         if (done) break;
-        const OctreeNode &node = nodes_[vis.node];
+        const TraversalNode &node = hot_[vis.node];
         // Far field: the whole node stands in for its subtree.
-        constexpr float kMinFlatness = 0.95f;
-        // Leaves are cheap to trace exactly, and their few surfels say little about coverage.
-        if (q.cut_solid_angle > 0.0f && vis.node != 0 && !node.leaf &&
-            (!node.has_surfels || node.flatness > kMinFlatness)) {
+        if (q.cut_solid_angle > 0.0f && node.clusterable) {
             Vec3f e = node.bounds.extent();
             float R = 0.5f * length(e);
             float d = length(node.bounds.centroid() - ray.o);
             if (d > 1.5f * R && kPi * R * R < q.cut_solid_angle * d * d) {
-                if (node.bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) {
-                    pending.push_back({t0, t1, vis.node, true});
-                    std::push_heap(pending.begin(), pending.end());
-                }
+                if (node.bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) pending.push({t0, t1, vis.node, true});
                 continue;
             }
         }
@@ -389,10 +428,8 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
                 if (item & kLvoxelBit) {
                     if (!q.lvoxels) continue;
                     uint32_t li = item & ~kLvoxelBit;
-                    if (intersect_lvoxel((*lvoxels_)[li].box(), ray, inv_d, t_opaque, t0, t1)) {
-                        pending.push_back({t0, t1, li, false});
-                        std::push_heap(pending.begin(), pending.end());
-                    }
+                    if (intersect_lvoxel((*lvoxels_)[li].box(), ray, inv_d, t_opaque, t0, t1))
+                        pending.push({t0, t1, li, false});
                     continue;
                 }
                 const Surfel &s = (*surfels_)[item];
@@ -409,19 +446,11 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
             continue;
         }
         for (uint32_t ci = node.first; ci < node.first + node.count; ++ci) {
-            if (nodes_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) {
-                visits.push_back({t0, ci});
-                std::push_heap(visits.begin(), visits.end());
-            }
+            if (hot_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, ci});
         }
     }
     // Whatever still waits lies in front of the opaque hit (or the ray left the cloud).
-    while (!pending.empty() && !done) {
-        std::pop_heap(pending.begin(), pending.end());
-        Pending p = pending.back();
-        pending.pop_back();
-        composite(p);
-    }
+    while (!pending.empty() && !done) composite(pending.pop());
     if (done) {
         r.T = RGB(0.0f);
         return r;
@@ -437,12 +466,12 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
 }
 
 const Lvoxel *PointOctree::lvoxel_at(const Vec3f &p) const {
-    if (nodes_.empty() || !nodes_[0].bounds.contains(p)) return nullptr;
+    if (hot_.empty() || !hot_[0].bounds.contains(p)) return nullptr;
     uint32_t stack[64 * 8];
     int top = 0;
     stack[top++] = 0;
     while (top > 0) {
-        const OctreeNode &node = nodes_[stack[--top]];
+        const TraversalNode &node = hot_[stack[--top]];
         if (node.leaf) {
             for (uint32_t i = node.first; i < node.first + node.count; ++i) {
                 uint32_t item = items_[i];
@@ -453,7 +482,7 @@ const Lvoxel *PointOctree::lvoxel_at(const Vec3f &p) const {
             continue;
         }
         for (uint32_t ci = node.first; ci < node.first + node.count; ++ci)
-            if (nodes_[ci].bounds.contains(p) && top < 64 * 8) stack[top++] = ci;
+            if (hot_[ci].bounds.contains(p) && top < 64 * 8) stack[top++] = ci;
     }
     return nullptr;
 }

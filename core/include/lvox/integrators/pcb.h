@@ -15,6 +15,7 @@
 
 #include "lvox/integrator.h"
 #include "lvox/integrators/direct.h"
+#include "lvox/pointcloud/gather_cache.h"
 #include "lvox/pointcloud/octree.h"
 
 namespace lvox {
@@ -24,6 +25,7 @@ struct PcbSettings {
     int pass_spp = 1;             // camera samples per pixel in each progressive pass
     double time_budget = 0.0;     // seconds; 0: none
     int gather_samples = 128;     // hemisphere rays per surface point
+    int gather_spacing = 1;       // gather once per this many pixels (per axis) and interpolate; 1: every pixel
     int volume_gather_samples = 16;  // sphere rays per march step (pcbex)
     float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
     float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii
@@ -91,6 +93,8 @@ class PcbIntegrator : public Integrator {
     std::vector<Surfel> surfels_;
     std::vector<Lvoxel> lvoxels_;
     PointOctree octree_;
+    GatherCache gather_cache_;
+    RayCounters cache_counters_;
     LvoxelStats lvoxel_stats_;
     bool ready_ = false;
 };

@@ -39,6 +39,16 @@ struct OctreeNode {
     RGB emission{0.0f};       // lvoxel sigma_s * S averaged over `bounds`
 };
 
+// What traversal reads of a node, kept apart from the aggregates (32 bytes: a ray visiting a node's
+// children touches one or two cache lines, not eight big nodes).
+struct TraversalNode {
+    Bounds3f bounds;
+    uint32_t first = 0;
+    uint16_t count = 0;
+    uint8_t leaf = 0;
+    uint8_t clusterable = 0;  // an inner node whose aggregate may stand for it (flat or volume-only)
+};
+
 // How one gather ray is cast.
 struct CloudQuery {
     float surfel_tmin = 0.0f;       // surfels nearer than this are skipped (the near field was traced exactly)
@@ -70,7 +80,10 @@ class PointOctree {
     const Lvoxel *lvoxel_at(const Vec3f &p) const;
 
     size_t node_count() const { return nodes_.size(); }
-    size_t bytes() const { return nodes_.capacity() * sizeof(OctreeNode) + items_.capacity() * sizeof(uint32_t); }
+    size_t bytes() const {
+        return nodes_.capacity() * sizeof(OctreeNode) + hot_.capacity() * sizeof(TraversalNode) +
+               items_.capacity() * sizeof(uint32_t);
+    }
     int depth() const { return depth_; }
     const std::vector<OctreeNode> &nodes() const { return nodes_; }
     const std::vector<uint32_t> &items() const { return items_; }
@@ -80,7 +93,9 @@ class PointOctree {
     const std::vector<Surfel> *surfels_ = nullptr;
     const std::vector<Lvoxel> *lvoxels_ = nullptr;
     std::vector<OctreeNode> nodes_;
+    std::vector<TraversalNode> hot_;
     std::vector<uint32_t> items_;
+    void make_traversal_nodes();
     int depth_ = 0;
 };
 

@@ -1,0 +1,43 @@
+// Gathers shared between neighbouring pixels: the indirect light at the surfaces the camera sees is
+// gathered once per k x k block corner (on the film) and interpolated bilinearly in between, from the
+// corners that lie on the same surface (normals within 25 degrees, within a fraction of a block's
+// footprint of the corner's tangent plane). Pixels with no such corner gather themselves. This is
+// the irradiance interpolation of production PBGI, done on the film: it trades the per-pixel noise of
+// 128-ray gathers for a smooth field, at k^2 times fewer gather rays.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include "lvox/integrator.h"
+
+namespace lvox {
+
+struct GatherRecord {
+    Vec3f p, n;        // the surface point and its normal facing the camera
+    RGB E{0.0f};       // gathered indirect irradiance / pi (what albedo multiplies)
+    float footprint = 0;  // world size of one pixel there
+    bool valid = false;
+};
+
+class GatherCache {
+  public:
+    // gather(p, n, rng) returns the indirect irradiance / pi at a surface point.
+    using GatherFn = std::function<RGB(const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &counters)>;
+
+    void build(const Scene &scene, const PreprocessContext &ctx, int spacing, const GatherFn &gather,
+               RayCounters &counters);
+    bool empty() const { return records_.empty(); }
+    size_t size() const { return records_.size(); }
+    size_t bytes() const { return records_.capacity() * sizeof(GatherRecord); }
+    // Interpolated irradiance / pi at the camera ray's hit p (normal n, facing the camera); false when
+    // no corner of the pixel's block lies on the same surface.
+    bool lookup(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n, RGB &E) const;
+
+  private:
+    int spacing_ = 1, gx_ = 0, gy_ = 0, width_ = 1, height_ = 1;
+    float pixel_angle_ = 0;
+    std::vector<GatherRecord> records_;
+};
+
+}  // namespace lvox

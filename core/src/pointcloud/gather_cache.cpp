@@ -1,0 +1,71 @@
+#include "lvox/pointcloud/gather_cache.h"
+
+#include <cmath>
+
+#include "lvox/parallel.h"
+
+namespace lvox {
+
+void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int spacing, const GatherFn &gather,
+                        RayCounters &counters) {
+    spacing_ = spacing;
+    width_ = ctx.width;
+    height_ = ctx.height;
+    gx_ = width_ / spacing + 2;
+    gy_ = height_ / spacing + 2;
+    pixel_angle_ = 2.0f * scene.camera().tan_half_fov() / float(height_);
+    records_.assign(size_t(gx_) * gy_, GatherRecord{});
+    std::vector<RayCounters> per_row(gy_);
+    parallel_for(size_t(gy_), ctx.threads, 1, [&](size_t b, size_t e) {
+        for (size_t j = b; j < e; ++j) {
+            if (ctx.cancelled()) return;
+            for (int i = 0; i < gx_; ++i) {
+                // The corner's film position; the camera ray there finds the surface it stands for.
+                float x = std::min(float(i * spacing_), float(width_)), y = std::min(float(j * spacing_), float(height_));
+                Ray ray = scene.camera().generate_ray(x, y, width_, height_);
+                SurfaceInteraction si = scene.intersect(ray);
+                if (!si.valid()) continue;
+                if (max_component(scene.materials()[si.material].albedo) <= 0.0f) continue;
+                GatherRecord &r = records_[j * size_t(gx_) + i];
+                Vec3f wo = -ray.d;
+                r.n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
+                r.p = si.p;
+                r.footprint = si.t * pixel_angle_;
+                PCG32 rng(mix64(ctx.seed ^ 0x6a09e667f3bcc908ull), j * size_t(gx_) + i);
+                r.E = gather(scene.offset_point(si.p, si.ng, wo), r.n, rng, per_row[j]);
+                r.valid = true;
+            }
+        }
+    });
+    for (const RayCounters &c : per_row) counters.add(c);
+}
+
+bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n, RGB &E) const {
+    if (records_.empty()) return false;
+    float x, y;
+    if (!scene.camera().project(camera_ray.d, width_, height_, x, y)) return false;
+    float fx = x / float(spacing_), fy = y / float(spacing_);
+    int i0 = std::clamp(int(std::floor(fx)), 0, gx_ - 2), j0 = std::clamp(int(std::floor(fy)), 0, gy_ - 2);
+    float u = std::clamp(fx - float(i0), 0.0f, 1.0f), v = std::clamp(fy - float(j0), 0.0f, 1.0f);
+    constexpr float kMinCos = 0.906f;  // 25 degrees
+    const float footprint = length(p - camera_ray.o) * pixel_angle_;
+    const float max_plane = 0.5f * float(spacing_) * footprint;  // off the corner's tangent plane
+    const float max_dist = 2.0f * float(spacing_) * footprint;
+    RGB sum(0.0f);
+    float wsum = 0.0f;
+    for (int c = 0; c < 4; ++c) {
+        int di = c & 1, dj = c >> 1;
+        const GatherRecord &r = records_[size_t(j0 + dj) * gx_ + (i0 + di)];
+        if (!r.valid || dot(r.n, n) < kMinCos) continue;
+        Vec3f d = p - r.p;
+        if (std::fabs(dot(d, r.n)) > max_plane || dot(d, d) > max_dist * max_dist) continue;
+        float w = (di ? u : 1.0f - u) * (dj ? v : 1.0f - v) + 1e-4f;
+        sum += r.E * w;
+        wsum += w;
+    }
+    if (!(wsum > 0.0f)) return false;
+    E = sum * (1.0f / wsum);
+    return true;
+}
+
+}  // namespace lvox
