@@ -77,6 +77,8 @@ const FieldTable<PcbSettings> &pcb_fields() {
         {"thesis_eq41", field(&P::thesis_eq41, "the thesis' estimator (K_vol + Tr K_amb/(atten t^2)) N.w instead of the consistent one")},
         {"thesis_attenuation", field(&P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)")},
         {"volume_direct", field(&P::volume_direct, "direct light in media: 'shadow' rays or the lvoxel 'cache' (pcbex)")},
+        {"volume_indirect", field(&P::volume_indirect,
+                                  "indirect light in media: 'gather' at each march step (the thesis) or the lazily gathered lvoxel 'cache' (pcbex)")},
         {"step_size", field(&P::step_size, "camera-ray marching step [voxels]")},
         {"shadow_step_size", field(&P::shadow_step_size, "shadow-ray marching step [voxels]")},
         {"light_samples", field(&P::light_samples, "area-light samples per camera hit")},

@@ -69,7 +69,7 @@ def test_a_homogeneous_sphere_transmits_by_the_analytic_chord():
     scene.add_medium(hu, tf, w)
     scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
     scene.build()
-    cloud = _core.PointCloud(scene, "pcbex", {}, 8, 8, seed=2)
+    cloud = _core.PointCloud(scene, "pcbex", {"lvoxel_split": 0.05}, 8, 8, seed=2)
     b = np.linspace(0, 16, 17) + 0.37  # off the lvoxel faces (a ray along a face sees one side's mean)
     o = np.stack([np.full_like(b, -60.0), b, np.zeros_like(b)], 1)
     d = np.tile([1.0, 0.0, 0.0], (len(b), 1))
@@ -238,7 +238,8 @@ def test_pcb_error_against_mc_falls_as_the_cloud_and_the_gather_get_denser():
     errors = []
     for radius, gather in [(24.0, 8), (8.0, 32), (2.5, 256)]:
         img = _core.render(scene, "pcb", {"spp": 8, "light_samples": 8, "surfel_radius": radius,
-                                          "gather_samples": gather}, w, h, seed=3, threads=2)["image"]
+                                          "gather_samples": gather, "gather_spacing": 1}, w, h, seed=3,
+                           threads=2)["image"]
         errors.append(_rel_mse(img, ref))
     assert errors[0] > errors[1] > errors[2], errors
     assert errors[2] < 0.6 * errors[0], errors
@@ -259,7 +260,7 @@ def test_pcbex_beats_pcb_where_a_volume_casts_coloured_light_on_a_wall():
     wd, ht = 24, 18
     ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, wd, ht, seed=7,
                        threads=2)["image"]
-    common = {"spp": 8, "light_samples": 4, "gather_samples": 64, "surfel_radius": 5.0}
+    common = {"spp": 8, "light_samples": 4, "gather_samples": 64, "surfel_radius": 5.0, "gather_spacing": 1}
     pcb = _core.render(scene, "pcb", common, wd, ht, seed=3, threads=2)["image"]
     pcbex = _core.render(scene, "pcbex", common, wd, ht, seed=3, threads=2)["image"]
     e_pcb, e_pcbex = _rel_mse(pcb, ref), _rel_mse(pcbex, ref)
@@ -267,6 +268,41 @@ def test_pcbex_beats_pcb_where_a_volume_casts_coloured_light_on_a_wall():
     # The green the cloud throws is there in pcbex, missing in pcb.
     green = lambda im: float((im[..., 1] - im[..., 0]).mean())  # noqa: E731
     assert abs(green(pcbex) - green(ref)) < abs(green(pcb) - green(ref))
+
+
+def test_shared_gathers_cost_far_fewer_rays_for_about_the_same_error():
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    scene.build()
+    w, h = 64, 48
+    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, w, h, seed=9, threads=2)["image"]
+    common = {"spp": 4, "gather_samples": 64, "surfel_radius": 3.0}
+    every = _core.render(scene, "pcb", {**common, "gather_spacing": 1}, w, h, seed=3, threads=2)
+    shared = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=2)
+    rays_every = every["stats"]["cloud_rays"]
+    rays_shared = shared["stats"]["cloud_rays"] + shared["stats"]["integrator"]["gather_cache_rays"]
+    assert rays_shared < rays_every / 6, (rays_shared, rays_every)
+    e_every, e_shared = _rel_mse(every["image"], ref), _rel_mse(shared["image"], ref)
+    assert e_shared < 2.0 * e_every, (e_shared, e_every)  # measured 1.5x at 1/14 of the rays
+    assert shared["stats"]["integrator"]["gather_records"] == (w // 4 + 2) * (h // 4 + 2)
+
+
+def test_the_lvoxel_indirect_cache_agrees_with_gathering_at_every_step():
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    hu = np.zeros((16, 16, 16), np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 1.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 0.05)
+    w = np.diag([4.0, 4.0, 4.0, 1.0])
+    w[:3, 3] = [-30, -60, -30]
+    scene.add_medium(hu, tf, w)
+    scene.build()
+    common = {"spp": 4, "gather_samples": 32, "surfel_radius": 5.0, "gather_spacing": 1}
+    a = _core.render(scene, "pcbex", {**common, "volume_indirect": "gather"}, 24, 18, seed=2, threads=2)["image"]
+    b = _core.render(scene, "pcbex", {**common, "volume_indirect": "cache"}, 24, 18, seed=2, threads=2)["image"]
+    c = _core.render(scene, "pcbex", {**common, "volume_indirect": "cache"}, 24, 18, seed=2, threads=1)["image"]
+    np.testing.assert_array_equal(b, c)  # lazily filled, yet the same on any thread count
+    assert _rel_mse(a, b) < 0.01 and abs(a.mean() - b.mean()) < 0.02 * a.mean()
 
 
 def test_thesis_estimator_is_available_and_differs_from_the_consistent_one():

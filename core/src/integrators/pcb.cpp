@@ -21,6 +21,8 @@ void PcbSettings::validate() const {
     if (!(thesis_attenuation > 0.0f)) fail("thesis_attenuation must be > 0");
     if (volume_direct != "shadow" && volume_direct != "cache")
         fail("volume_direct must be one of: shadow, cache; got '" + volume_direct + "'");
+    if (volume_indirect != "gather" && volume_indirect != "cache")
+        fail("volume_indirect must be one of: gather, cache; got '" + volume_indirect + "'");
     if (surfel_sampler != "uniform" && surfel_sampler != "view")
         fail("surfel_sampler must be one of: uniform, view; got '" + surfel_sampler + "'");
     surfels().validate();
@@ -92,6 +94,9 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     if (with_lvoxels_ && !ctx.cancelled())
         lvoxels_ = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &lvoxel_stats_);
     phases.emplace_back("lvoxel_sampling", seconds_since(t1));
+    indirect_ready_.reset(new std::atomic<uint8_t>[lvoxels_.size()]);
+    indirect_value_.reset(new std::atomic<float>[3 * lvoxels_.size()]);
+    for (size_t i = 0; i < lvoxels_.size(); ++i) indirect_ready_[i].store(0, std::memory_order_relaxed);
     auto t2 = std::chrono::steady_clock::now();
     if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads);
     phases.emplace_back("octree_build", seconds_since(t2));
@@ -225,6 +230,29 @@ RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f
     return sum * (1.0f / float(n));
 }
 
+RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &counters) const {
+    if (indirect_ready_[i].load(std::memory_order_acquire))
+        return {indirect_value_[3 * i].load(std::memory_order_relaxed), indirect_value_[3 * i + 1].load(std::memory_order_relaxed),
+                indirect_value_[3 * i + 2].load(std::memory_order_relaxed)};
+    // 8 x n stratified directions over the sphere from the lvoxel's centre (isotropic phase).
+    const int n = 8 * settings_.volume_gather_samples;
+    const int nz = std::max(1, int(std::sqrt(double(n) / 2.0))), nphi = std::max(1, n / nz);
+    const float cut = settings_.cluster_cut * (4.0f * kPi / float(nz * nphi));
+    PCG32 rng(mix64(ctx_.seed ^ 0xbb67ae8584caa73bull), i);
+    const Vec3f p = lvoxels_[i].center;
+    RGB sum(0.0f);
+    for (int a = 0; a < nz; ++a)
+        for (int b = 0; b < nphi; ++b) {
+            float u1 = (float(a) + rng.next_float()) / float(nz), u2 = (float(b) + rng.next_float()) / float(nphi);
+            Vec3f wi = sample_hg(Vec3f(0, 0, 1), 0.0f, u1, u2);
+            sum += cast(scene, p, wi, cut, rng, counters).L();
+        }
+    RGB L = sum * (1.0f / float(nz * nphi));
+    for (int c = 0; c < 3; ++c) indirect_value_[3 * i + c].store(L[c], std::memory_order_relaxed);
+    indirect_ready_[i].store(1, std::memory_order_release);
+    return L;
+}
+
 PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const {
     if (!ready_) throw std::logic_error("pcb integrator used before preprocess()");
     PixelSample out;
@@ -234,6 +262,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
     float depth = si.valid() ? si.t : 0.0f;
     bool depth_set = false;
     const bool cache = settings_.volume_direct == "cache" && with_lvoxels_;
+    const bool indirect_cache = settings_.volume_indirect == "cache" && with_lvoxels_;
 
     // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
     if (scene.has_media()) {
@@ -272,13 +301,17 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                         float g = medium ? medium->phase_g() : 0.0f;
                         Vec3f ps = ray.at(t_step + s);
                         RGB Ls(0.0f);
+                        const Lvoxel *lv = (cache || indirect_cache) ? octree_.lvoxel_at(ps) : nullptr;
                         if (cache) {
-                            if (const Lvoxel *lv = octree_.lvoxel_at(ps)) Ls = lv->S;
+                            if (lv) Ls = lv->S;
                         } else {
                             Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
                         }
                         out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                        if (with_lvoxels_) {
+                        if (indirect_cache) {
+                            if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - lvoxels_.data()), counters) *
+                                             (1.0f / p_light);
+                        } else if (with_lvoxels_) {
                             float p_gather = std::min(1.0f, wmax / kGatherThreshold);
                             if (p_gather >= 1.0f || rng.next_float() < p_gather) {
                                 RGB Li = gather_volume(scene, ps, ray.d, g, sphere, rng, counters);

@@ -20,8 +20,10 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
         for (size_t j = b; j < e; ++j) {
             if (ctx.cancelled()) return;
             for (int i = 0; i < gx_; ++i) {
-                // The corner's film position; the camera ray there finds the surface it stands for.
-                float x = std::min(float(i * spacing_), float(width_)), y = std::min(float(j * spacing_), float(height_));
+                // The corner's film position (a pixel centre: never the exact middle of the film, where
+                // symmetric scenes put seams); the camera ray there finds the surface it stands for.
+                float x = std::min(float(i * spacing_) + 0.5f, float(width_)),
+                      y = std::min(float(j * spacing_) + 0.5f, float(height_));
                 Ray ray = scene.camera().generate_ray(x, y, width_, height_);
                 SurfaceInteraction si = scene.intersect(ray);
                 if (!si.valid()) continue;
@@ -34,6 +36,7 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
                 PCG32 rng(mix64(ctx.seed ^ 0x6a09e667f3bcc908ull), j * size_t(gx_) + i);
                 r.E = gather(scene.offset_point(si.p, si.ng, wo), r.n, rng, per_row[j]);
                 r.valid = true;
+
             }
         }
     });
@@ -44,7 +47,7 @@ bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f 
     if (records_.empty()) return false;
     float x, y;
     if (!scene.camera().project(camera_ray.d, width_, height_, x, y)) return false;
-    float fx = x / float(spacing_), fy = y / float(spacing_);
+    float fx = (x - 0.5f) / float(spacing_), fy = (y - 0.5f) / float(spacing_);
     int i0 = std::clamp(int(std::floor(fx)), 0, gx_ - 2), j0 = std::clamp(int(std::floor(fy)), 0, gy_ - 2);
     float u = std::clamp(fx - float(i0), 0.0f, 1.0f), v = std::clamp(fy - float(j0), 0.0f, 1.0f);
     constexpr float kMinCos = 0.906f;  // 25 degrees

@@ -21,18 +21,21 @@
 namespace lvox {
 
 struct PcbSettings {
-    int spp = 1;                  // camera samples per pixel
+    int spp = 4;                  // camera samples per pixel (anti-aliasing; the gathers are shared)
     int pass_spp = 1;             // camera samples per pixel in each progressive pass
     double time_budget = 0.0;     // seconds; 0: none
     int gather_samples = 128;     // hemisphere rays per surface point
-    int gather_spacing = 1;       // gather once per this many pixels (per axis) and interpolate; 1: every pixel
-    int volume_gather_samples = 16;  // sphere rays per march step (pcbex)
+    int gather_spacing = 4;       // gather once per this many pixels (per axis) and interpolate; 1: every pixel (the thesis)
+    int volume_gather_samples = 4;   // sphere rays per march step (pcbex; the thesis: 16)
     float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
     float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii
     bool thesis_eq41 = false;     // the thesis' estimator: (K_vol + Tr K_amb / (atten t^2)) (N.w)
     float thesis_attenuation = 1.0f;  // its `atten`
     std::string volume_direct = "shadow";  // direct light in media: "shadow" rays or the lvoxel "cache"
-    float step_size = 1.0f;       // camera-ray march step [voxels]
+    // Indirect light in media: "gather" at every march step (the thesis), or "cache": gathered once per
+    // lvoxel (8 x volume_gather_samples rays from its centre, when a camera ray first needs it).
+    std::string volume_indirect = "gather";
+    float step_size = 2.0f;       // camera-ray march step [voxels]
     float shadow_step_size = 1.0f;  // shadow-ray march step [voxels]
     int light_samples = 1;        // area-light samples at camera hits
     float min_transmittance = 1e-3f;
@@ -49,7 +52,7 @@ struct PcbSettings {
     float lvoxel_min_size = 1.0f;
     bool lvoxel_adaptive = true;
     int lvoxel_samples = 16;
-    float lvoxel_split = 0.1f;
+    float lvoxel_split = 0.5f;
     float lvoxel_max_optical_size = 2.0f;
     int lvoxel_light_samples = 4;
 
@@ -85,8 +88,14 @@ class PcbIntegrator : public Integrator {
     RGB gather_volume(const Scene &scene, const Vec3f &p, const Vec3f &dir, float g, SphereSampler &sampler,
                       PCG32 &rng, RayCounters &counters) const;
 
+    // The lazily gathered indirect in-scattered radiance of lvoxel i (volume_indirect = "cache"); the
+    // value depends on i and the seed only, so whichever thread computes it first, the image is the same.
+    RGB lvoxel_indirect(const Scene &scene, size_t i, RayCounters &counters) const;
+
     PcbSettings settings_;
     bool with_lvoxels_;
+    mutable std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready_;
+    mutable std::unique_ptr<std::atomic<float>[]> indirect_value_;
     SurfelSettings surfel_settings_;
     DirectIntegrator direct_;
     PreprocessContext ctx_;
