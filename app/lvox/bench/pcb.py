@@ -27,6 +27,36 @@ def _integrator_seconds(r) -> float:
     return sum(v for k, v in r.stats["phase_seconds"].items() if k not in ("load", "build"))
 
 
+THESIS_SETTINGS = {"spp": 1, "gather_spacing": 1, "volume_gather_samples": 16, "step_size": 1.0,
+                   "lvoxel_adaptive": False, "cluster_cut": 0.0}
+
+
+def lvoxel_scaling(width: int = 64, height: int = 48) -> list[dict]:
+    """Lvoxel count and bytes against the occupied voxels of the bunny at 64^3, 128^3 and 256^3 (the
+    point cloud of the atrium scene built at each downsampling of the CT).
+
+    Examples
+    --------
+    >>> rows = lvoxel_scaling(16, 12)
+    >>> [r["downsample"] for r in rows]
+    [4, 2, 1]
+    """
+    from lvox import _core
+    from lvox._assemble import assemble
+
+    rows = []
+    for downsample in (4, 2, 1):
+        assembled = assemble(scenes.atrium_bunny(width, height, downsample=downsample))
+        cloud = _core.PointCloud(assembled.core, "pcbex", {}, width, height, seed=1)
+        st = cloud.stats
+        rows.append({"downsample": downsample, "voxels": int(sum(v.hu.size for v in assembled.volumes)),
+                     "occupied_voxels": int(st["occupied_voxels"]), "lvoxels": int(st["lvoxels"]),
+                     "surfels": int(st["surfels"]), "bytes_lvoxels": int(st["bytes_lvoxels"]),
+                     "bytes_point_cloud": int(st["bytes_point_cloud"]),
+                     "lvoxel_share_of_bytes": st["bytes_lvoxels"] / st["bytes_point_cloud"]})
+    return rows
+
+
 def _reference(scene, spp: int, folder: Path) -> tuple[np.ndarray, dict]:
     """A long ``mc`` render at the PCB depth, as the mean of two independent halves (whose
     difference gives its own noise level); cached on disk under a hash of the scene and settings."""
@@ -103,7 +133,7 @@ def run(out_dir: str | os.PathLike = "bench-pcb", *, width: int = 640, height: i
     >>> with tempfile.TemporaryDirectory() as d:
     ...     res = run(d, width=24, height=18, quick=True, reference_spp=16)
     >>> sorted(res["ladders"])
-    ['mc', 'pcb', 'pcbex']
+    ['mc', 'pcb', 'pcbex', 'pcbex-thesis']
     """
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -119,6 +149,10 @@ def run(out_dir: str | os.PathLike = "bench-pcb", *, width: int = 640, height: i
     for name in ("pcb", "pcbex"):
         for g in gathers:
             ladders[name].append(_measure(scene, name, reference, folder, f"{name}-{g}g", gather_samples=g))
+    # The thesis' own settings: one camera ray per pixel, a gather at every pixel, a fixed lvoxel
+    # grid, 16 sphere rays per march step, no far-field clusters.
+    ladders["pcbex-thesis"] = [_measure(scene, "pcbex", reference, folder, "pcbex-thesis", **THESIS_SETTINGS,
+                                        gather_samples=gathers[-2])]
     results = {"scene": "atrium_bunny", "width": width, "height": height, "downsample": downsample,
                "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} CPUs",
                "reference": ref_info, "ladders": ladders}
@@ -133,6 +167,7 @@ def run(out_dir: str | os.PathLike = "bench-pcb", *, width: int = 640, height: i
             entry[f"speedup_{metric}"] = t_mc / row["seconds"]
         speedups.append(entry)
     results["speedup"] = speedups
+    results["lvoxel_scaling"] = lvoxel_scaling(width, height) if not quick else []
     write_text(folder / "results.json", json.dumps(results, indent=1))
     write_text(folder / "summary.txt", summary(results) + "\n")
     _chart(results, folder / "chart.png")
@@ -161,6 +196,10 @@ def summary(results: dict) -> str:
             points = f"{pc['surfels']}s+{pc['lvoxels']}lv" if pc else ""
             lines.append(f"{name:8} {setting:>18} {r['seconds']:9.2f} {r['flip']:7.4f} {100 * r['flip_share']:5.1f}%"
                          f" {r['relmse']:8.4f} {points:>16}")
+    for row in results.get("lvoxel_scaling", []):
+        lines.append(f"bunny /{row['downsample']}: {row['occupied_voxels']:,} occupied of {row['voxels']:,} voxels -> "
+                     f"{row['lvoxels']:,} lvoxels ({100 * row['lvoxel_share_of_bytes']:.1f}% of the point cloud's "
+                     f"{row['bytes_point_cloud'] / 2**20:.1f} MiB)")
     for s in results["speedup"]:
         lines.append(f"pcbex {s['gather_samples']} gathers: {s['pcbex_seconds']:.2f} s; mc needs "
                      f"{s['mc_seconds_flip']:.1f} s for its FLIP ({s['speedup_flip']:.2f}x) and "

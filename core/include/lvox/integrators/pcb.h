@@ -52,7 +52,7 @@ struct PcbSettings {
     float lvoxel_min_size = 1.0f;
     bool lvoxel_adaptive = true;
     int lvoxel_samples = 16;
-    float lvoxel_split = 0.5f;
+    float lvoxel_split = 1.0f;
     float lvoxel_max_optical_size = 2.0f;
     int lvoxel_light_samples = 4;
 

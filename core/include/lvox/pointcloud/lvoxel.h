@@ -41,7 +41,7 @@ struct LvoxelSettings {
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
     bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
     int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
-    float split_threshold = 0.5f;   // split while sigma_t may vary by more than this optical depth across the box
+    float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
     int light_samples = 4;    // area-light samples when caching the direct light
 
