@@ -63,6 +63,7 @@ if(LVOX_BUILD_TESTS)
   add_executable(lvox_core_tests
     tests/dda_test.cpp
     tests/geometry_test.cpp
+    tests/octree_test.cpp
     tests/rng_test.cpp
     tests/transfer_function_test.cpp
   )

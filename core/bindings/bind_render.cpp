@@ -182,6 +182,7 @@ py::dict stats_to_dict(const RenderStats &st) {
     d["cloud_cluster_hits"] = st.counters.cloud_cluster_hits;
     d["cloud_leaf_hits"] = st.counters.cloud_leaf_hits;
     d["near_field_rays"] = st.counters.near_field_rays;
+    d["gather_fallbacks"] = st.counters.gather_fallbacks;
     py::dict integ;
     for (const auto &p : st.integrator) integ[py::str(p.first)] = p.second;
     d["integrator"] = integ;

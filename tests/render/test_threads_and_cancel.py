@@ -97,3 +97,23 @@ def test_exception_in_progress_callback_propagates_and_stops(small_demo):
 
     with pytest.raises(RuntimeError, match="from the callback"):
         lvox.render(small_demo, progress=progress, **_slow_render_kwargs())
+
+
+@pytest.mark.parametrize("integrator", ["pcb", "pcbex"])
+def test_point_based_renders_cancel_promptly_even_while_building_their_cloud(small_demo, integrator):
+    # A dense cloud takes a while to build: the caller's thread must stay free to poll while it is
+    # built (on a render thread), and a cancel must reach the building too.
+    cancel = threading.Event()
+    polls, started = [], []
+
+    def progress(fraction):
+        polls.append(fraction)
+        if not started:  # the render (its preprocessing first) is under way: cancel 0.2 s later
+            started.append(time.monotonic())
+            threading.Timer(0.2, cancel.set).start()
+
+    with pytest.raises(lvox.RenderCancelled):
+        lvox.render(small_demo, integrator, cancel=cancel, progress=progress, width=320, height=240, spp=64,
+                    surfel_radius=0.6, threads=2)
+    assert polls[0] == 0.0 and started
+    assert time.monotonic() - started[0] - 0.2 < 2.0

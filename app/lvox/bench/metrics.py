@@ -55,7 +55,12 @@ def flip(image: np.ndarray, reference: np.ndarray, *, exposure: float = 0.0, thr
     >>> mean, share
     (0.0, 0.0)
     """
-    import flip_evaluator
+    try:
+        import flip_evaluator
+    except ImportError:
+        from lvox.errors import LvoxError
+
+        raise LvoxError("FLIP needs the flip-evaluator package: pip install 'lvox[bench]'") from None
 
     from lvox.io.image import to_display
 

@@ -34,7 +34,9 @@ struct RayCounters {
     uint64_t cloud_cluster_hits = 0;  // octree nodes used whole (far field)
     uint64_t cloud_leaf_hits = 0;     // single surfels and lvoxels
     uint64_t near_field_rays = 0;
+    uint64_t gather_fallbacks = 0;    // camera hits no shared gather covered, gathered on their own
     void add(const RayCounters &o) {
+        gather_fallbacks += o.gather_fallbacks;
         cloud_rays += o.cloud_rays;
         cloud_cluster_hits += o.cloud_cluster_hits;
         cloud_leaf_hits += o.cloud_leaf_hits;

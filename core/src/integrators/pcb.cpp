@@ -98,7 +98,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     indirect_value_.reset(new std::atomic<float>[3 * lvoxels_.size()]);
     for (size_t i = 0; i < lvoxels_.size(); ++i) indirect_ready_[i].store(0, std::memory_order_relaxed);
     auto t2 = std::chrono::steady_clock::now();
-    if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads);
+    if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads, 8, ctx.cancel);
     phases.emplace_back("octree_build", seconds_since(t2));
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation).
@@ -308,7 +308,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                             Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
                         }
                         out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                        if (indirect_cache) {
+                        if (indirect_cache && std::fabs(g) < 1e-3f) {
                             if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - lvoxels_.data()), counters) *
                                              (1.0f / p_light);
                         } else if (with_lvoxels_) {
@@ -346,7 +346,11 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                 Vec3f p = scene.offset_point(si.p, si.ng, wo);
                 Lo += m.albedo * direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
                 RGB E;
-                if (!gather_cache_.lookup(scene, ray, si.p, n, E)) E = gather_surface(scene, p, n, rng, counters);
+                if (!gather_cache_.lookup(scene, ray, si.p, n, E)) {
+                    if (!gather_cache_.empty()) counters.gather_fallbacks++;
+                    E = gather_surface(scene, p, n, rng, counters);
+                    gather_cache_.remember(scene, ray, si.p, n, E);
+                }
                 Lo += m.albedo * E;
             }
             out.L += T * Lo;

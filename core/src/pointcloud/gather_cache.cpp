@@ -15,6 +15,7 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
     gy_ = height_ / spacing + 2;
     pixel_angle_ = 2.0f * scene.camera().tan_half_fov() / float(height_);
     records_.assign(size_t(gx_) * gy_, GatherRecord{});
+    pixel_records_.assign(size_t(width_) * height_, GatherRecord{});
     std::vector<RayCounters> per_row(gy_);
     parallel_for(size_t(gy_), ctx.threads, 1, [&](size_t b, size_t e) {
         for (size_t j = b; j < e; ++j) {
@@ -43,6 +44,23 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
     for (const RayCounters &c : per_row) counters.add(c);
 }
 
+bool GatherCache::accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const {
+    constexpr float kMinCos = 0.906f;  // 25 degrees
+    if (!r.valid || dot(r.n, n) < kMinCos) return false;
+    const float max_plane = 0.5f * float(spacing_) * footprint;  // off the record's tangent plane
+    const float max_dist = 2.0f * float(spacing_) * footprint;
+    Vec3f d = p - r.p;
+    return std::fabs(dot(d, r.n)) <= max_plane && dot(d, d) <= max_dist * max_dist;
+}
+
+long GatherCache::pixel_of(const Scene &scene, const Ray &camera_ray) const {
+    float x, y;
+    if (!scene.camera().project(camera_ray.d, width_, height_, x, y)) return -1;
+    int px = int(std::floor(x)), py = int(std::floor(y));
+    if (px < 0 || py < 0 || px >= width_ || py >= height_) return -1;
+    return long(py) * width_ + px;
+}
+
 bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n, RGB &E) const {
     if (records_.empty()) return false;
     float x, y;
@@ -50,25 +68,39 @@ bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f 
     float fx = (x - 0.5f) / float(spacing_), fy = (y - 0.5f) / float(spacing_);
     int i0 = std::clamp(int(std::floor(fx)), 0, gx_ - 2), j0 = std::clamp(int(std::floor(fy)), 0, gy_ - 2);
     float u = std::clamp(fx - float(i0), 0.0f, 1.0f), v = std::clamp(fy - float(j0), 0.0f, 1.0f);
-    constexpr float kMinCos = 0.906f;  // 25 degrees
     const float footprint = length(p - camera_ray.o) * pixel_angle_;
-    const float max_plane = 0.5f * float(spacing_) * footprint;  // off the corner's tangent plane
-    const float max_dist = 2.0f * float(spacing_) * footprint;
     RGB sum(0.0f);
     float wsum = 0.0f;
     for (int c = 0; c < 4; ++c) {
         int di = c & 1, dj = c >> 1;
         const GatherRecord &r = records_[size_t(j0 + dj) * gx_ + (i0 + di)];
-        if (!r.valid || dot(r.n, n) < kMinCos) continue;
-        Vec3f d = p - r.p;
-        if (std::fabs(dot(d, r.n)) > max_plane || dot(d, d) > max_dist * max_dist) continue;
+        if (!accepts(r, p, n, footprint)) continue;
         float w = (di ? u : 1.0f - u) * (dj ? v : 1.0f - v) + 1e-4f;
         sum += r.E * w;
         wsum += w;
     }
-    if (!(wsum > 0.0f)) return false;
-    E = sum * (1.0f / wsum);
-    return true;
+    if (wsum > 0.0f) {
+        E = sum * (1.0f / wsum);
+        return true;
+    }
+    long pix = pixel_of(scene, camera_ray);
+    if (pix >= 0 && accepts(pixel_records_[size_t(pix)], p, n, footprint / float(spacing_))) {
+        E = pixel_records_[size_t(pix)].E;
+        return true;
+    }
+    return false;
 }
 
+void GatherCache::remember(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n,
+                           const RGB &E) const {
+    if (pixel_records_.empty()) return;
+    long pix = pixel_of(scene, camera_ray);
+    if (pix < 0 || pixel_records_[size_t(pix)].valid) return;
+    GatherRecord &r = pixel_records_[size_t(pix)];
+    r.p = p;
+    r.n = n;
+    r.E = E;
+    r.footprint = length(p - camera_ray.o) * pixel_angle_;
+    r.valid = true;
+}
 }  // namespace lvox

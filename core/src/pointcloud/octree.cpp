@@ -48,6 +48,7 @@ struct Builder {
     const std::vector<Surfel> &surfels;
     const std::vector<Lvoxel> &lvoxels;
     int max_leaf;
+    const std::atomic<bool> *cancel = nullptr;
     std::vector<OctreeNode> nodes;
     std::vector<uint32_t> items;
     std::vector<Sums> sums;
@@ -84,7 +85,8 @@ struct Builder {
     // Builds node `at` (already allocated) over el[0, n) inside the cube (c, half).
     void build(uint32_t at, Element *el, size_t n, Vec3f c, float half, int d) {
         depth = std::max(depth, d);
-        if (n <= size_t(max_leaf) || d >= 24) {
+        bool stop = n > 4096 && cancel && cancel->load(std::memory_order_relaxed);
+        if (n <= size_t(max_leaf) || d >= 24 || stop) {
             OctreeNode &node = nodes[at];
             Sums sum;
             node.leaf = 1;
@@ -209,7 +211,7 @@ class SmallHeap {
 }  // namespace
 
 void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lvoxel> &lvoxels, int threads,
-                        int max_leaf) {
+                        int max_leaf, const std::atomic<bool> *cancel) {
     surfels_ = &surfels;
     lvoxels_ = &lvoxels;
     nodes_.clear();
@@ -234,7 +236,7 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     Vec3f c = centers.centroid();
     float half = 0.5f * max_component(centers.extent()) * 1.0001f + 1e-6f;
 
-    Builder root{surfels, lvoxels, max_leaf, {}, {}, {}, 0};
+    Builder root{surfels, lvoxels, max_leaf, cancel, {}, {}, {}, 0};
     root.nodes.resize(1);
     root.sums.resize(1);
     if (n <= size_t(max_leaf)) {
@@ -262,7 +264,7 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     for (int o = 0; o < 8; ++o)
         if (count[o]) octs.push_back(o);
     std::vector<Builder> subs;
-    for (size_t s = 0; s < octs.size(); ++s) subs.push_back(Builder{surfels, lvoxels, max_leaf, {}, {}, {}, 0});
+    for (size_t s = 0; s < octs.size(); ++s) subs.push_back(Builder{surfels, lvoxels, max_leaf, cancel, {}, {}, {}, 0});
     float h = 0.5f * half;
     parallel_for(octs.size(), threads, 1, [&](size_t b, size_t e) {
         for (size_t s = b; s < e; ++s) {
@@ -303,6 +305,10 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     root.combine(0);
     nodes_ = std::move(root.nodes);
     depth_ = root.depth;
+    if (cancel && cancel->load()) {
+        nodes_.clear();
+        items_.clear();
+    }
     make_traversal_nodes();
 }
 

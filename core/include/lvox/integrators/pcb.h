@@ -33,8 +33,9 @@ struct PcbSettings {
     float thesis_attenuation = 1.0f;  // its `atten`
     std::string volume_direct = "shadow";  // direct light in media: "shadow" rays or the lvoxel "cache"
     // Indirect light in media: "gather" at every march step (the thesis), or "cache": gathered once per
-    // lvoxel (8 x volume_gather_samples rays from its centre, when a camera ray first needs it).
-    std::string volume_indirect = "gather";
+    // lvoxel (8 x volume_gather_samples rays from its centre, when a camera ray first needs it). The
+    // cache is isotropic: media with a Henyey-Greenstein g != 0 are gathered per step either way.
+    std::string volume_indirect = "cache";
     float step_size = 2.0f;       // camera-ray march step [voxels]
     float shadow_step_size = 1.0f;  // shadow-ray march step [voxels]
     int light_samples = 1;        // area-light samples at camera hits

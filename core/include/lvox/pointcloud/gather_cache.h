@@ -33,11 +33,18 @@ class GatherCache {
     // Interpolated irradiance / pi at the camera ray's hit p (normal n, facing the camera); false when
     // no corner of the pixel's block lies on the same surface.
     bool lookup(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n, RGB &E) const;
+    // A pixel's own gather, kept for its later samples (edges, where no corner fits, gather once per
+    // pixel rather than once per sample). Only the thread rendering the pixel's tile touches it, and
+    // passes are separated by a barrier, so this needs no lock and stays deterministic.
+    void remember(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n, const RGB &E) const;
 
   private:
     int spacing_ = 1, gx_ = 0, gy_ = 0, width_ = 1, height_ = 1;
     float pixel_angle_ = 0;
     std::vector<GatherRecord> records_;
+    mutable std::vector<GatherRecord> pixel_records_;
+    bool accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const;
+    long pixel_of(const Scene &scene, const Ray &camera_ray) const;
 };
 
 }  // namespace lvox

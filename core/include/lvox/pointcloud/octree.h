@@ -72,8 +72,9 @@ class PointOctree {
     PointOctree() = default;
     // Builds over the given elements (kept by reference: they must outlive the tree). Parallel over
     // the root's octants; the tree is the same for any thread count.
+    // `cancel`, when given and set, cuts the build short (the tree is then unusable and left empty).
     void build(const std::vector<Surfel> &surfels, const std::vector<Lvoxel> &lvoxels, int threads,
-               int max_leaf = 8);
+               int max_leaf = 8, const std::atomic<bool> *cancel = nullptr);
 
     CloudResult trace(const Ray &ray, const CloudQuery &query, RayCounters &counters) const;
     // The lvoxel containing p, or nullptr.
