@@ -10,7 +10,8 @@ from __future__ import annotations
 def demo_scene_dict(width: int = 320, height: int = 240) -> dict:
     """The demo: a CT head phantom on a pedestal in a Cornell room, under the ceiling's quad light.
 
-    The head (Shepp-Logan-style, 112^3 voxels of 2 mm) stands upright and faces the camera; its
+    Rendered with global illumination (pcbex). The head (Shepp-Logan-style, 112^3 voxels of 2 mm)
+    stands upright and faces the camera; its
     translucent skin and opaque skull come from the ``skin_and_bone`` transfer-function preset.
 
     Examples
@@ -56,6 +57,6 @@ def demo_scene_dict(width: int = 320, height: int = 240) -> dict:
                 "transfer_function": "skin_and_bone",
             }
         ],
-        "integrator": {"name": "direct", "settings": {"spp": 32}},
+        "integrator": {"name": "pcbex", "settings": {}},
         "seed": 7,
     }
