@@ -131,6 +131,7 @@ def test_opaque_surface_behind_medium_is_attenuated():
 
 def test_all_outputs_finite_on_the_demo_scene_at_low_resolution():
     from lvox.demo import demo_scene
+
     r = lvox.render(demo_scene(), "direct", width=40, height=30, spp=2)
     for name, array in [("image", r.image), *r.aovs.items()]:
         assert np.isfinite(array).all(), name

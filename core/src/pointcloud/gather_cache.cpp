@@ -66,19 +66,24 @@ bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f 
     float x, y;
     if (!scene.camera().project(camera_ray.d, width_, height_, x, y)) return false;
     float fx = (x - 0.5f) / float(spacing_), fy = (y - 0.5f) / float(spacing_);
-    int i0 = std::clamp(int(std::floor(fx)), 0, gx_ - 2), j0 = std::clamp(int(std::floor(fy)), 0, gy_ - 2);
-    float u = std::clamp(fx - float(i0), 0.0f, 1.0f), v = std::clamp(fy - float(j0), 0.0f, 1.0f);
     const float footprint = length(p - camera_ray.o) * pixel_angle_;
+    // A tent of radius `kRadius` cells over the records around the pixel: wider than bilinear, so
+    // that each pixel averages several records' noise (indirect light varies slowly on a surface).
+    constexpr float kRadius = 2.0f;
+    const int i_lo = std::max(0, int(std::floor(fx - kRadius)) + 1), i_hi = std::min(gx_ - 1, int(std::floor(fx + kRadius)));
+    const int j_lo = std::max(0, int(std::floor(fy - kRadius)) + 1), j_hi = std::min(gy_ - 1, int(std::floor(fy + kRadius)));
     RGB sum(0.0f);
     float wsum = 0.0f;
-    for (int c = 0; c < 4; ++c) {
-        int di = c & 1, dj = c >> 1;
-        const GatherRecord &r = records_[size_t(j0 + dj) * gx_ + (i0 + di)];
-        if (!accepts(r, p, n, footprint)) continue;
-        float w = (di ? u : 1.0f - u) * (dj ? v : 1.0f - v) + 1e-4f;
-        sum += r.E * w;
-        wsum += w;
-    }
+    for (int j = j_lo; j <= j_hi; ++j)
+        for (int i = i_lo; i <= i_hi; ++i) {
+            float w = std::max(0.0f, 1.0f - std::fabs(fx - float(i)) / kRadius) *
+                      std::max(0.0f, 1.0f - std::fabs(fy - float(j)) / kRadius);
+            if (!(w > 0.0f)) continue;
+            const GatherRecord &r = records_[size_t(j) * gx_ + i];
+            if (!accepts(r, p, n, footprint)) continue;
+            sum += r.E * w;
+            wsum += w;
+        }
     if (wsum > 0.0f) {
         E = sum * (1.0f / wsum);
         return true;
