@@ -81,15 +81,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--series", metavar="UID", help="DICOM: the series to describe (default: the one lvox loads)")
 
     p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
-    p.add_argument("target", choices=["mc", "load", "pcb"],
+    p.add_argument("target", nargs="?", choices=["mc", "load", "pcb"],
                    help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3; "
                         "load: loading the shared real scans against plain pydicom/numpy; "
                         "pcb: pcb and pcbex against mc on the bunny CT in the atrium (error, time, memory)")
-    p.add_argument("--width", type=int, default=640, help="pcb: film width (default 640, the thesis' size)")
-    p.add_argument("--height", type=int, default=480, help="pcb: film height (default 480)")
+    p.add_argument("--width", type=int, help="pcb and presets: film width (pcb: 640, the thesis' size)")
+    p.add_argument("--height", type=int, help="pcb and presets: film height (pcb: 480)")
     p.add_argument("--reference-spp", type=int, default=1024, help="pcb: samples per pixel of the mc reference")
     p.add_argument("--downsample", type=int, default=1, help="pcb: downsample the bunny CT (2: 128^3, 4: 64^3)")
-    p.add_argument("--out", default=None, help="output folder (default: bench-TARGET)")
+    p.add_argument("--preset", choices=["smoke", "thesis", "stability"],
+                   help="a matrix of scenes x integrators x quality ladders against mc, with charts and an HTML "
+                        "report: smoke (tiny, CI), thesis (the thesis' tables 5.1/5.2), stability (failure cases); "
+                        "interrupted runs resume")
+    p.add_argument("--out", default=None, help="output folder (default: bench-TARGET or bench-PRESET)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
     return parser
@@ -329,17 +333,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "bench":
             if args.repeats < 1:
                 raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
-            out = args.out or f"bench-{args.target}"
-            if args.target == "load":
+            if (args.target is None) == (args.preset is None):
+                raise SettingsError("lvox bench needs a target (mc, load, pcb) or --preset NAME, not both")
+            out = args.out or f"bench-{args.target or args.preset}"
+            if args.preset:
+                from lvox.bench.matrix import run_preset
+                from lvox.bench.presets import preset
+
+                for v in (args.width, args.height):
+                    if v is not None and v < 1:
+                        raise SettingsError("--width and --height must be >= 1")
+                res = run_preset(preset(args.preset, width=args.width, height=args.height, folder=out), out)
+                print(f"wrote {Path(out) / 'report.html'} ({len(res['runs']) + len(res['flicker'])} runs)")
+            elif args.target == "load":
                 from lvox.bench import load as bench_load
 
                 bench_load.run(out, repeats=args.repeats)
             elif args.target == "pcb":
                 from lvox.bench import pcb as bench_pcb
 
-                if args.width < 1 or args.height < 1 or args.reference_spp < 2 or args.downsample < 1:
+                width, height = args.width or 640, args.height or 480
+                if width < 1 or height < 1 or args.reference_spp < 2 or args.downsample < 1:
                     raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
-                res = bench_pcb.run(out, width=args.width, height=args.height, quick=args.quick,
+                res = bench_pcb.run(out, width=width, height=height, quick=args.quick,
                                     reference_spp=args.reference_spp, downsample=args.downsample)
                 print(bench_pcb.summary(res))
             else:

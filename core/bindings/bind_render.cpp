@@ -69,7 +69,8 @@ const FieldTable<PcbSettings> &pcb_fields() {
         {"time_budget", field(&P::time_budget, "seconds after which no new pass starts (0: none)")},
         {"gather_samples", field(&P::gather_samples, "stratified hemisphere rays cast into the cloud per surface hit")},
         {"gather_spacing", field(&P::gather_spacing,
-                                 "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel)")},
+                                 "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel; "
+                                 "0: one per 120 film rows, up to 4)")},
         {"volume_gather_samples", field(&P::volume_gather_samples, "sphere rays per march step in media (pcbex)")},
         {"cluster_cut", field(&P::cluster_cut,
                               "octree nodes under this fraction of one gather ray's solid angle are used whole; 0: never")},

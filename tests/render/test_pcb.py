@@ -191,6 +191,29 @@ def test_a_crease_lit_from_outside_stays_dark_inside(angle):
         assert np.median(img) == 0.0
 
 
+@pytest.mark.parametrize("angle", [90.0, 45.0])
+def test_a_wall_through_a_floor_lit_from_below_leaks_nothing_above(angle):
+    # The wall crosses the floor: its discs just below the floor are lit and reach above it. Seen from
+    # above, nothing may be lit (the gather must not take their light for the wall's upper part).
+    scene = _core.Scene()
+    L = 200.0
+    _quad(scene, [-L, 0, -L / 2], [0, 0, L], [2 * L, 0, 0])  # the floor y = 0
+    a = math.radians(angle)
+    _quad(scene, [-L * math.cos(a), -L * math.sin(a), -L / 2], [2 * L * math.cos(a), 2 * L * math.sin(a), 0],
+          [0, 0, L])  # the wall, through the floor along z
+    scene.add_point_light([L / 2, -150, 0], [5e6] * 3)
+    b = a / 2
+    eye = [0.9 * L * math.cos(b), 0.9 * L * math.sin(b), 0]
+    scene.set_camera(eye, [0, 0, 0], [0, 0, 1], 30)
+    scene.build()
+    mc = _core.render(scene, "mc", {"spp": 128, "max_depth": 2, "pass_spp": 64}, 24, 16, seed=1, threads=2)
+    assert mc["image"].mean() < 0.01
+    for name in ("pcb", "pcbex"):
+        out = _core.render(scene, name, {"spp": 4, "gather_samples": 64}, 24, 16, seed=1, threads=2)
+        sigma = math.sqrt(mc["variance"].sum() + out["variance"].sum()) / out["image"].size
+        assert out["image"].mean() <= mc["image"].mean() + 5 * sigma + 1e-4, (name, out["image"].mean(), sigma)
+
+
 def test_a_closed_box_lit_from_outside_stays_dark_inside():
     scene = _core.Scene()
     h = 50.0

@@ -14,7 +14,7 @@ void PcbSettings::validate() const {
     if (pass_spp < 1) fail("pass_spp must be >= 1");
     if (!(time_budget >= 0.0)) fail("time_budget must be >= 0 seconds");
     if (gather_samples < 1 || gather_samples > 65536) fail("gather_samples must be in [1, 65536]");
-    if (gather_spacing < 1 || gather_spacing > 64) fail("gather_spacing must be in [1, 64] pixels");
+    if (gather_spacing < 0 || gather_spacing > 64) fail("gather_spacing must be in [0, 64] pixels (0: by the film)");
     if (volume_gather_samples < 1 || volume_gather_samples > 4096) fail("volume_gather_samples must be in [1, 4096]");
     if (!(cluster_cut >= 0.0f && cluster_cut <= 100.0f)) fail("cluster_cut must be in [0, 100] (0: no clusters)");
     if (!(near_field >= 0.0f && near_field <= 1000.0f)) fail("near_field must be in [0, 1000] surfel radii");
@@ -102,9 +102,10 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     phases.emplace_back("octree_build", seconds_since(t2));
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation).
-    if (settings_.gather_spacing > 1 && !ctx.cancelled()) {
+    const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 120, 1, 4);
+    if (spacing > 1 && !ctx.cancelled()) {
         auto t3 = std::chrono::steady_clock::now();
-        gather_cache_.build(scene, ctx_, settings_.gather_spacing,
+        gather_cache_.build(scene, ctx_, spacing,
                             [&](const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &c) {
                                 return gather_surface(scene, p, n, rng, c);
                             },
@@ -151,6 +152,24 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
         if (near.valid()) q.tmax = near.t;
     }
     CloudResult r = octree_.trace(Ray{p, dir}, q, counters);
+    // A disc that pokes through another surface (at a crease, or where a wall crosses a floor) shows
+    // the light of its centre's side on the other side too: when geometry separates the hit from
+    // the disc's centre, the hit point is lit exactly instead.
+    if (!near.valid() && r.surfel != UINT32_MAX) {
+        const Surfel &s = surfels_[r.surfel];
+        Vec3f side = dot(s.n, dir) < 0.0f ? s.n : -s.n;  // the side the ray sees
+        Vec3f hit = p + dir * r.t_surface;
+        float eps = 1e-3f * s.radius;
+        Vec3f from = s.p + side * eps;
+        counters.shadow_rays++;
+        if (scene.occluded(Ray{from, hit + side * eps - from}, 1.0f - 1e-4f)) {
+            const Material &m = scene.materials()[s.material];
+            r.L_surface = max_component(m.albedo) > 0.0f
+                              ? m.albedo * direct_.direct_light(scene, scene.offset_point(hit, s.n, side), side, side,
+                                                                true, 0.0f, rng, counters)
+                              : RGB(0.0f);
+        }
+    }
     if (near.valid()) {
         const Material &m = scene.materials()[near.material];
         RGB L(0.0f);

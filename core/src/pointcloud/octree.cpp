@@ -466,6 +466,7 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
         r.L_surface = surfel_front ? s.L_front : s.L_back;
         r.hit_surface = true;
         r.t_surface = t_opaque;
+        r.surfel = surfel_hit;
         counters.cloud_leaf_hits++;
     }
     return r;

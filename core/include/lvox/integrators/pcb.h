@@ -25,7 +25,9 @@ struct PcbSettings {
     int pass_spp = 1;             // camera samples per pixel in each progressive pass
     double time_budget = 0.0;     // seconds; 0: none
     int gather_samples = 128;     // hemisphere rays per surface point
-    int gather_spacing = 4;       // gather once per this many pixels (per axis) and interpolate; 1: every pixel (the thesis)
+    // Gather once per this many pixels (per axis) and interpolate; 1: every pixel (the thesis);
+    // 0: by the film, one per 120 rows up to 4 (so 4 at 480 rows, 2 at 240, 1 below 240).
+    int gather_spacing = 0;
     int volume_gather_samples = 4;   // sphere rays per march step (pcbex; the thesis: 16)
     float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
     float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii

@@ -64,6 +64,7 @@ struct CloudResult {
     RGB L_surface{0.0f};  // radiance of the opaque surfel that ended the ray (not attenuated)
     float t_surface = kInfinity;
     bool hit_surface = false;
+    uint32_t surfel = UINT32_MAX;  // the surfel that ended the ray, if one did
     RGB L() const { return L_volume + T * L_surface; }
 };
 

@@ -1,0 +1,256 @@
+"""``lvox bench --preset NAME``: a matrix of scenes x integrators x quality ladders, each run measured
+against a converged ``mc`` reference of the same scene and depth, written into one folder: every run
+as JSON (and all of them as CSV), the images and their FLIP maps, charts, and one HTML report.
+
+Completed runs are kept under ``runs/``: an interrupted matrix resumes where it stopped. References
+are cached under ``references/``, keyed by a hash of the scene and their settings."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import resource
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import lvox
+from lvox.bench.metrics import flip, relative_mse, time_to_error
+from lvox.io.atomic import write_text
+from lvox.io.image import write_image
+from lvox.render import PCB_MATCHING_DEPTH
+
+
+@dataclass
+class BenchScene:
+    """One scene of a preset: how to build it, its reference, and the runs to measure on it."""
+
+    name: str
+    build: Callable[[], "lvox.Scene"]
+    runs: list[tuple[str, str, dict]]  # (label, integrator, settings); the label names the ladder
+    reference_spp: int = 1024
+    depth: int = PCB_MATCHING_DEPTH
+    note: str = ""
+    frames: int = 0  # > 0: a camera dolly of this many frames, scored by temporal std (flicker)
+    dolly: Callable[[int], "lvox.Scene"] | None = None
+
+
+@dataclass
+class Preset:
+    name: str
+    scenes: list[BenchScene]
+    description: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def _key(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _integrator_seconds(r) -> float:
+    return sum(v for k, v in r.stats["phase_seconds"].items() if k not in ("load", "build"))
+
+
+def reference(scene, spp: int, depth: int, folder: Path) -> tuple[np.ndarray, dict]:
+    """A long ``mc`` render (the mean of two independent halves, whose difference gives its own
+    noise level), cached in ``folder`` under a hash of the scene, spp and depth.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from lvox.bench import scenes
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     img, info = reference(scenes.demo(8, 6), 4, 2, Path(d))
+    >>> img.shape, info["spp"]
+    ((6, 8, 3), 4)
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    key = _key([scene.to_dict(), spp, depth])
+    cache = folder / f"reference-{key}.npz"
+    if cache.is_file():
+        data = np.load(cache)
+        return data["image"], json.loads(str(data["info"]))
+    halves, seconds, alpha = [], 0.0, None
+    for seed in (1001, 2002):
+        r = lvox.render(scene, "mc", seed=seed, spp=max(1, spp // 2), pass_spp=min(16, max(1, spp // 2)),
+                        max_depth=depth)
+        halves.append(r.image)
+        alpha = r.aovs["alpha"]
+        seconds += _integrator_seconds(r)
+    image = 0.5 * (halves[0] + halves[1])
+    half_flip, _, _ = flip(halves[0], halves[1])
+    info = {"spp": spp, "depth": depth, "seconds": seconds, "key": key,
+            "noise_relmse": relative_mse(halves[0], halves[1]) / 4.0, "halves_flip": half_flip,
+            "visible_pixels": int((alpha > 0).sum())}
+    tmp = cache.with_name(cache.stem + ".tmp.npz")
+    np.savez(tmp, image=image, info=json.dumps(info))
+    os.replace(tmp, cache)
+    return image, info
+
+
+def _measure(bs: BenchScene, scene, label: str, integrator: str, settings: dict, ref: np.ndarray,
+             folder: Path, run_id: str) -> dict:
+    r = lvox.render(scene, integrator, seed=7, **settings)
+    finite = bool(np.isfinite(r.image).all())
+    image = np.nan_to_num(r.image, nan=0.0, posinf=0.0, neginf=0.0)
+    mean, share, error_map = flip(image, ref)
+    write_image(folder / "images" / f"{run_id}.png", image)
+    write_image(folder / "images" / f"{run_id}-flip.png", np.repeat(error_map[..., None], 3, axis=2))
+    row = {"scene": bs.name, "label": label, "integrator": integrator, "settings": settings,
+           "seconds": _integrator_seconds(r), "phase_seconds": r.stats["phase_seconds"],
+           "flip": mean, "flip_share": share, "relmse": relative_mse(image, ref), "finite": finite,
+           "image": f"images/{run_id}.png", "flip_map": f"images/{run_id}-flip.png",
+           "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+           "voxels": r.stats.get("voxels", 0), "bytes": r.stats.get("bytes", {})}
+    if "point_cloud" in r.stats:
+        row["point_cloud"] = r.stats["point_cloud"]
+        row["cloud_rays"] = r.stats["cloud_rays"]
+        row["cluster_share"] = r.stats["cluster_share"]
+    return row
+
+
+def _flicker(bs: BenchScene, label: str, integrator: str, settings: dict) -> dict:
+    """Per-pixel temporal standard deviation over a slow dolly (the true image barely changes)."""
+    frames, seconds = [], 0.0
+    for k in range(bs.frames):
+        r = lvox.render(bs.dolly(k), integrator, seed=7, **settings)
+        frames.append(np.minimum(r.image, 1.0))
+        seconds += _integrator_seconds(r)
+    stack = np.stack(frames)
+    return {"scene": bs.name, "label": label, "integrator": integrator, "settings": settings,
+            "frames": bs.frames, "seconds": seconds, "temporal_std": float(stack.std(axis=0).mean()),
+            "finite": bool(np.isfinite(stack).all())}
+
+
+class _Progress:
+    def __init__(self, total: int, stream=sys.stderr):
+        self.total, self.done, self.stream, self.start = total, 0, stream, time.monotonic()
+
+    def step(self, what: str, skipped: bool = False) -> None:
+        self.done += 1
+        width = 30
+        filled = int(width * self.done / max(1, self.total))
+        bar = "#" * filled + "-" * (width - filled)
+        tail = "kept from an earlier run" if skipped else f"{time.monotonic() - self.start:.0f} s"
+        print(f"\r[{bar}] {self.done}/{self.total} {what[:60]:60} {tail}", end="", file=self.stream, flush=True)
+        if self.done == self.total:
+            print(file=self.stream)
+
+
+def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = True) -> dict:
+    """Runs every scene and run of ``preset`` into ``out_dir`` (resuming), then writes results.json,
+    results.csv, the charts and report.html. Returns the results.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from lvox.bench.presets import preset
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     res = run_preset(preset("smoke", width=16, height=12), d, progress=False)
+    >>> sorted({r["integrator"] for r in res["runs"]})
+    ['mc', 'pcb', 'pcbex']
+    """
+    folder = Path(out_dir)
+    (folder / "runs").mkdir(parents=True, exist_ok=True)
+    (folder / "images").mkdir(exist_ok=True)
+    total = sum(len(bs.runs) for bs in preset.scenes)
+    bar = _Progress(total) if progress else None
+    runs, references, flicker = [], {}, []
+    for bs in preset.scenes:
+        scene = bs.build()
+        if bs.frames:
+            for label, integrator, settings in bs.runs:
+                run_id = _key([bs.name, label, integrator, settings, bs.frames, "flicker"])
+                path = folder / "runs" / f"{run_id}.json"
+                kept = path.is_file()
+                row = json.loads(path.read_text()) if kept else _flicker(bs, label, integrator, settings)
+                if not kept:
+                    write_text(path, json.dumps(row))
+                flicker.append(row)
+                if bar:
+                    bar.step(f"{bs.name} {label}", kept)
+            continue
+        ref, info = reference(scene, bs.reference_spp, bs.depth, folder / "references")
+        write_image(folder / "images" / f"{bs.name}-reference.png", ref)
+        info["note"] = bs.note
+        references[bs.name] = info
+        for label, integrator, settings in bs.runs:
+            run_id = _key([info["key"], label, integrator, settings])
+            path = folder / "runs" / f"{run_id}.json"
+            kept = path.is_file()
+            if kept:
+                row = json.loads(path.read_text())
+            else:
+                row = _measure(bs, scene, label, integrator, settings, ref, folder, run_id)
+                write_text(path, json.dumps(row))
+            runs.append(row)
+            if bar:
+                bar.step(f"{bs.name} {label} {integrator} {settings}", kept)
+    results = {"preset": preset.name, "description": preset.description, "machine": _machine(),
+               "references": references, "runs": runs, "flicker": flicker,
+               "equal_error": equal_error(runs), **preset.extra}
+    write_text(folder / "results.json", json.dumps(results, indent=1))
+    write_text(folder / "results.csv", _csv(runs))
+    from lvox.bench import report
+
+    report.write(results, folder)
+    return results
+
+
+def _machine() -> str:
+    import platform
+
+    return f"{platform.node()} {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+
+
+def equal_error(runs: list[dict]) -> list[dict]:
+    """For each scene and each rung of the pcb/pcbex ladders: the time ``mc`` needs for the same
+    error (interpolated on its ladder, log-log) over the rung's time.
+
+    Examples
+    --------
+    >>> rows = [{"scene": "s", "label": "mc", "integrator": "mc", "seconds": t, "flip": e, "relmse": e}
+    ...         for t, e in [(1, 0.4), (4, 0.1)]]
+    >>> rows.append({"scene": "s", "label": "pcbex", "integrator": "pcbex", "seconds": 0.5, "flip": 0.2,
+    ...              "relmse": 0.2, "settings": {}})
+    >>> round(equal_error(rows)[0]["speedup_flip"], 2)
+    4.0
+    """
+    out = []
+    for scene in sorted({r["scene"] for r in runs}):
+        mc = sorted((r for r in runs if r["scene"] == scene and r["label"] == "mc"), key=lambda r: r["seconds"])
+        if len(mc) < 2:
+            continue
+        for r in runs:
+            if r["scene"] != scene or r["integrator"] not in ("pcb", "pcbex"):
+                continue
+            entry = {"scene": scene, "label": r["label"], "integrator": r["integrator"],
+                     "settings": r.get("settings", {}), "seconds": r["seconds"]}
+            for metric in ("flip", "relmse"):
+                t_mc = time_to_error([m["seconds"] for m in mc], [m[metric] for m in mc], r[metric])
+                entry[f"mc_seconds_{metric}"] = t_mc
+                entry[f"speedup_{metric}"] = t_mc / r["seconds"] if r["seconds"] > 0 else float("nan")
+            out.append(entry)
+    return out
+
+
+def _csv(runs: list[dict]) -> str:
+    buf = io.StringIO()
+    cols = ["scene", "label", "integrator", "settings", "seconds", "flip", "flip_share", "relmse", "finite",
+            "peak_rss_bytes", "surfels", "lvoxels", "bytes_point_cloud", "bytes_lvoxels", "phase_seconds"]
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for r in runs:
+        pc = r.get("point_cloud", {})
+        w.writerow([r["scene"], r["label"], r["integrator"], json.dumps(r["settings"]), f"{r['seconds']:.4f}",
+                    f"{r['flip']:.5f}", f"{r['flip_share']:.5f}", f"{r['relmse']:.6f}", r["finite"],
+                    r["peak_rss_bytes"], pc.get("surfels", ""), pc.get("lvoxels", ""),
+                    pc.get("bytes_point_cloud", ""), pc.get("bytes_lvoxels", ""), json.dumps(r["phase_seconds"])])
+    return buf.getvalue()

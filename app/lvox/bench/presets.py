@@ -1,0 +1,248 @@
+"""The bench presets: ``smoke`` (tiny, for CI), ``thesis`` (the thesis' Tables 5.1 and 5.2: the
+bunny and the head CT in the atrium at 64^3, 128^3, 256^3) and ``stability`` (scenes where point-based
+methods are known to fail, each against ``mc``)."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+from lvox.bench import scenes
+from lvox.bench.matrix import BenchScene, Preset
+from lvox.scene import Scene
+
+PRESETS = ("smoke", "thesis", "stability")
+
+#: The thesis' Tables 5.1 and 5.2 (i5 3 GHz): seconds and pdiff share of differing pixels.
+THESIS_TABLE = {
+    "bunny": {64: (3229, 348, 5.8, 433, 2.1), 128: (3297, 348, 5.6, 402, 2.4), 256: (3674, 348, 9.6, 417, 3.8)},
+    "head": {64: (10150, 348, 14.2, 756, 3.7), 128: (15811, 348, 14.4, 755, 4.2), 256: (31373, 348, 14.2, 864, 4.3)},
+}
+
+
+def _ladders(mc_spps, gathers, pcb=True, extra=()):
+    runs = [("mc", "mc", {"spp": s, "pass_spp": min(s, 16), "max_depth": 2}) for s in mc_spps]
+    if pcb:
+        runs += [("pcb", "pcb", {"gather_samples": g}) for g in gathers]
+    runs += [("pcbex", "pcbex", {"gather_samples": g}) for g in gathers]
+    return runs + list(extra)
+
+
+def smoke(width: int = 40, height: int = 30) -> Preset:
+    """Tiny sizes and a few runs: the demo scene, an mc ladder and one rung each of pcb and pcbex.
+
+    Examples
+    --------
+    >>> [bs.name for bs in smoke().scenes]
+    ['demo']
+    """
+    return Preset("smoke", [BenchScene("demo", lambda: scenes.demo(width, height),
+                                       _ladders([4, 16, 64], [16]) + [("pcbex", "pcbex", {"gather_samples": 64})],
+                                       reference_spp=256, note="The demo scene at a tiny size (CI).")],
+                  "CI's smoke test: does every part of the bench run, and are its numbers sane.")
+
+
+def atrium_head(width: int = 640, height: int = 480, downsample: int = 2) -> Scene:
+    """The real head CT (``../shared/data/vhf_head_ct``) standing in the atrium, lit by the sun.
+
+    Examples
+    --------
+    >>> atrium_head(16, 12, 8).volumes[0].name
+    'head'
+    """
+    d = scenes.atrium_bunny(width, height).to_dict()
+    folder = scenes.SHARED_DATA / "vhf_head_ct"
+    if folder.is_dir():
+        # Patient LPS: +z superior. Stand it up (z -> +y, anterior -y -> +z) on the floor, centred.
+        d["volumes"] = [{"name": "head", "source": {"kind": "file", "path": str(folder), "downsample": downsample},
+                         "transform": {"rotate": [-90.0, 0.0, 0.0], "translate": [-256.0, -1500.0, -256.0]},
+                         "transfer_function": "skin_and_bone"}]
+    else:
+        d["volumes"][0]["name"] = "head"
+    d["camera"] = {"position": [-420.0, 170.0, 60.0], "look_at": [0.0, 110.0, 0.0], "up": [0, 1, 0], "fov_y": 40.0}
+    return Scene.from_dict(d)
+
+
+def thesis(width: int = 640, height: int = 480) -> Preset:
+    """The thesis' tables: the bunny (64^3, 128^3, 256^3 from the 256x256x180 scan) and the head CT
+    (64^3, 128^3, 256^3 in-plane from 512^2 x 234) in the atrium; mc, pcb and pcbex at 128 gathers.
+
+    Examples
+    --------
+    >>> [bs.name for bs in thesis(16, 12).scenes][:2]
+    ['bunny-64', 'bunny-128']
+    """
+    runs = _ladders([16, 64, 256], [128])
+    out = []
+    for size, ds in ((64, 4), (128, 2), (256, 1)):
+        out.append(BenchScene(f"bunny-{size}", (lambda ds=ds: scenes.atrium_bunny(width, height, downsample=ds)), runs,
+                              note=f"The bunny CT downsampled {ds}x ({256 // ds} voxels across) in the atrium."))
+    for size, ds in ((64, 8), (128, 4), (256, 2)):
+        out.append(BenchScene(f"head-{size}", (lambda ds=ds: atrium_head(width, height, ds)), runs,
+                              note=f"The head CT downsampled {ds}x ({512 // ds} voxels across) in the atrium."))
+    return Preset("thesis", out, "The thesis' Tables 5.1 and 5.2, reproduced on this machine.",
+                  {"thesis_numbers": THESIS_TABLE})
+
+
+# ----------------------------------------------------------------------------- stability scenes
+
+def _room(width, height, **over) -> dict:
+    from datasets_synthetic.scenes import demo_scene_dict
+
+    d = demo_scene_dict(width, height)
+    d["volumes"] = []
+    d["meshes"] = d["meshes"][:1]
+    d.update(over)
+    return d
+
+
+def _slab_room(width, height, thickness: float) -> dict:
+    """A closed room of six slabs of the given thickness, lit from outside, seen from inside."""
+    h, t = 100.0, thickness
+    slabs = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            size = [2 * h + 2 * t] * 3
+            size[axis] = t
+            center = [0.0, 0.0, 0.0]
+            center[axis] = sign * (h + t / 2)
+            slabs.append({"name": f"slab{axis}{sign}", "source": {"kind": "generator", "name": "box",
+                                                                   "params": {"size": size, "center": center}}})
+    return {"lvox_scene": 1, "film": {"width": width, "height": height},
+            "camera": {"position": [0.0, 0.0, 60.0], "look_at": [20.0, 10.0, -100.0], "fov_y": 90.0},
+            "lights": [{"type": "point", "position": [40.0, 260.0, 30.0], "intensity": 4e6}],
+            "meshes": slabs}
+
+
+def _crease(width, height, angle: float) -> dict:
+    import math
+
+    a = math.radians(angle)
+    eye = [180 * math.cos(a / 2), 180 * math.sin(a / 2), 0.0]
+    return {"lvox_scene": 1, "film": {"width": width, "height": height},
+            "camera": {"position": eye, "look_at": [0.0, 0.0, 0.0], "up": [0, 0, 1], "fov_y": 20.0},
+            "lights": [{"type": "point", "position": [100.0, -150.0, 0.0], "intensity": 5e6}],
+            "meshes": [{"name": "a", "source": {"kind": "generator", "name": "quad", "params": {"size": [410.0, 200.0]}},
+                        "transform": {"translate": [200.0, 0.0, 0.0]}},
+                       {"name": "b", "source": {"kind": "generator", "name": "quad", "params": {"size": [400.0, 200.0]}},
+                        "transform": {"rotate": [0.0, 0.0, angle], "translate": [0.0, 0.0, 0.0]}}]}
+
+
+def _medium(name, params, tf, translate, generator="homogeneous_box"):
+    return {"name": name, "source": {"kind": "generator", "name": generator, "params": params},
+            "transform": {"translate": translate}, "transfer_function": tf}
+
+
+def _fog(scale):
+    return {"name": "fog", "opacity": [[-2000, 1.0], [4000, 1.0]], "color": [[0, 0.9, 0.9, 0.9]],
+            "density_scale": scale}
+
+
+def _degenerate_mesh(folder: Path) -> str:
+    """An OBJ with a degenerate (zero-area) triangle, a repeated vertex and long slivers."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "degenerate.obj"
+    lines = ["v -100 0 -100", "v 100 0 -100", "v 100 0 100", "v -100 0 100",  # a floor
+             "v 0 50 0", "v 0 50 0", "v 1 50 0",                            # zero-area triangle
+             "v -80 1 -60", "v 80 1.001 -60", "v 80 1 -59.999",                # slivers
+             "v -80 40 0", "v 80 40 0.0001", "v -80 40.0001 0.0002",
+             "f 1 3 2", "f 1 4 3", "f 5 6 7", "f 8 9 10", "f 11 12 13"]
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
+def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Preset:
+    """Scenes where point-based methods are known to fail, each rendered by direct, pcb and pcbex and
+    measured against mc (and a short mc ladder for scale); a dolly for flicker.
+
+    Examples
+    --------
+    >>> len(stability(8, 6).scenes) > 10
+    True
+    """
+    w, h = width, height
+    runs = [("mc", "mc", {"spp": 8, "max_depth": 2}), ("mc", "mc", {"spp": 64, "pass_spp": 16, "max_depth": 2}),
+            ("direct", "direct", {"spp": 16}), ("pcb", "pcb", {"gather_samples": 64}),
+            ("pcbex", "pcbex", {"gather_samples": 64})]
+    room = _room(w, h)
+    defs = []
+    for t in (0.5, 1.0, 2.0, 4.0):  # in surfel radii of 2 mm
+        defs.append((f"thin-wall-{t:g}r", _slab_room(w, h, 2.0 * t), "A closed room of slabs lit from outside: "
+                     "everything inside must stay black (surfel radius 2 mm).", {"surfel_radius": 2.0}))
+    for angle in (90, 45, 15):
+        defs.append((f"crease-{angle}", _crease(w, h, angle), "Two planes meeting at an edge, lit from outside: "
+                     "the inside must stay dark.", {}))
+    grazing = copy.deepcopy(room)
+    grazing["lights"] = [{"type": "directional", "direction": [1.0, -0.08, -0.2], "intensity": 3.0}]
+    defs.append(("grazing-light", grazing, "The sun at 85 degrees from the vertical.", {}))
+    inside = _room(w, h, volumes=[_medium("fog", {"size": [20, 20, 20], "spacing": [10, 10, 10]}, _fog(0.004),
+                                          [0.0, 200.0, -40.0])])
+    inside["lights"] = [{"type": "point", "position": [0.0, 300.0, -40.0], "intensity": 3e5}]
+    defs.append(("light-inside-volume", inside, "A point light inside a fog.", {}))
+    cam_in = _room(w, h, volumes=[_medium("fog", {"size": [30, 30, 30], "spacing": [20, 20, 20]}, _fog(0.002),
+                                          [0.0, 275.0, 0.0])])
+    cam_in["camera"] = {"position": [0.0, 275.0, 200.0], "look_at": [0.0, 240.0, -200.0], "fov_y": 60.0}
+    defs.append(("camera-inside-volume", cam_in, "The camera inside a fog filling the room.", {}))
+    for name, scale, note in (("dense-medium", 5.0, "sigma_t x voxel = 50: nearly opaque."),
+                              ("thin-medium", 0.0002, "sigma_t x voxel = 0.002: nearly clear.")):
+        defs.append((name, _room(w, h, volumes=[_medium("m", {"size": [16, 16, 16], "spacing": [10, 10, 10]},
+                                                        _fog(scale), [0.0, 180.0, -40.0])]), note, {}))
+    hf = {"name": "comb", "opacity": [[k * 100.0 + d, v] for k in range(-10, 21) for d, v in ((0, 0), (20, 1), (40, 0))],
+          "color": [[0, 0.9, 0.6, 0.5]], "density_scale": 0.05}
+    defs.append(("high-frequency-tf", _room(w, h, volumes=[_medium(
+        "wedge", {"steps": [-500, 0, 200, 500, 1000, 2000], "step_size": [8, 32, 32], "spacing": [4, 4, 4]}, hf,
+        [0.0, 150.0, -40.0], "step_wedge")]), "A comb-shaped transfer function on a step wedge.", {}))
+    defs.append(("one-voxel-volume", _room(w, h, volumes=[_medium("v", {"size": [1, 1, 1], "spacing": [60, 60, 60]},
+                                                                  _fog(0.02), [0.0, 200.0, -40.0])]),
+                 "A volume of a single voxel.", {}))
+    empty = {"name": "empty", "opacity": [[-2000, 0.0], [4000, 0.0]], "color": [[0, 1, 1, 1]], "density_scale": 1.0}
+    defs.append(("empty-volume", _room(w, h, volumes=[_medium("v", {"size": [16, 16, 16], "spacing": [10, 10, 10]},
+                                                              empty, [0.0, 200.0, -40.0])]),
+                 "A transfer function of zero opacity: the image must equal the empty room's.", {}))
+    defs.append(("anisotropic-spacing", _room(w, h, volumes=[_medium(
+        "shell", {"size": [200, 200, 20], "spacing": [0.6, 0.6, 10.0], "outer_radius": 55.0, "thickness": 8.0},
+        "skin_and_bone", [0.0, 150.0, -100.0], "sphere_shell")]), "Voxels of 0.6 x 0.6 x 10 mm.", {}))
+    degenerate = _room(w, h)
+    degenerate["meshes"] = degenerate["meshes"] + [{"name": "bad", "source": {
+        "kind": "file", "path": _degenerate_mesh(Path(folder) / "inputs")}, "transform": {"translate": [0, 1, 0]}}]
+    defs.append(("degenerate-triangles", degenerate, "Zero-area and sliver triangles on the floor.", {}))
+    out = []
+    for name, d, note, extra in defs:
+        scene_runs = [(label, integ, {**s, **extra} if integ in ("pcb", "pcbex") else s) for label, integ, s in runs]
+        out.append(BenchScene(name, (lambda d=d: Scene.from_dict(d)), scene_runs, reference_spp=512, note=note))
+
+    # Flicker: a slow dolly of 100 frames (0.2 mm each) through the demo room.
+    demo = scenes.demo(w, h).to_dict()
+
+    def dolly(k, demo=demo):
+        d = copy.deepcopy(demo)
+        d["camera"]["position"][2] -= 0.2 * k
+        return Scene.from_dict(d)
+
+    out.append(BenchScene("dolly", lambda: dolly(0), [
+        ("mc 16 spp", "mc", {"spp": 16, "max_depth": 2}),
+        ("pcbex uniform surfels", "pcbex", {"gather_samples": 64}),
+        ("pcbex view surfels (thesis)", "pcbex", {"gather_samples": 64, "surfel_sampler": "view"})],
+        frames=100, dolly=dolly, note="Per-pixel temporal std over a 100-frame dolly of 20 mm."))
+    return Preset("stability", out, "Where point-based methods are known to fail, against mc; every output "
+                  "must be finite.")
+
+
+def preset(name: str, *, width: int | None = None, height: int | None = None, folder: str | Path = ".") -> Preset:
+    """A preset by name (``smoke``, ``thesis``, ``stability``), optionally at another film size.
+
+    Examples
+    --------
+    >>> preset("smoke", width=8, height=6).name
+    'smoke'
+    """
+    from lvox.errors import SettingsError
+
+    size = {k: v for k, v in (("width", width), ("height", height)) if v is not None}
+    if name == "smoke":
+        return smoke(**size)
+    if name == "thesis":
+        return thesis(**size)
+    if name == "stability":
+        return stability(**size, folder=folder)
+    raise SettingsError(f"unknown bench preset {name!r}; presets: {', '.join(PRESETS)}")
