@@ -130,8 +130,9 @@ def _flicker(bs: BenchScene, label: str, integrator: str, settings: dict) -> dic
 
 
 class _Progress:
-    def __init__(self, total: int, stream=sys.stderr):
-        self.total, self.done, self.stream, self.start = total, 0, stream, time.monotonic()
+    def __init__(self, total: int, stream=None):
+        self.total, self.done, self.start = total, 0, time.monotonic()
+        self.stream = stream or sys.stderr  # looked up now, so that redirections since import apply
 
     def step(self, what: str, skipped: bool = False) -> None:
         self.done += 1

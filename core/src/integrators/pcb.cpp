@@ -153,8 +153,9 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
     }
     CloudResult r = octree_.trace(Ray{p, dir}, q, counters);
     // A disc that pokes through another surface (at a crease, or where a wall crosses a floor) shows
-    // the light of its centre's side on the other side too: when geometry separates the hit from
-    // the disc's centre, the hit point is lit exactly instead.
+    // the light of its centre's side on the other side too. When geometry separates the hit from the
+    // disc's centre, the ray is traced against the triangles instead and what it really meets first
+    // is lit exactly (usually the disc's own plane there; at a corner, the wall the cloud let it through).
     if (!near.valid() && r.surfel != UINT32_MAX) {
         const Surfel &s = surfels_[r.surfel];
         Vec3f side = dot(s.n, dir) < 0.0f ? s.n : -s.n;  // the side the ray sees
@@ -163,11 +164,16 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
         Vec3f from = s.p + side * eps;
         counters.shadow_rays++;
         if (scene.occluded(Ray{from, hit + side * eps - from}, 1.0f - 1e-4f)) {
-            const Material &m = scene.materials()[s.material];
-            r.L_surface = max_component(m.albedo) > 0.0f
-                              ? m.albedo * direct_.direct_light(scene, scene.offset_point(hit, s.n, side), side, side,
-                                                                true, 0.0f, rng, counters)
-                              : RGB(0.0f);
+            SurfaceInteraction exact = scene.intersect(Ray{p, dir}, r.t_surface + 2.0f * s.radius);
+            RGB L(0.0f);
+            if (exact.valid()) {
+                const Material &m = scene.materials()[exact.material];
+                Vec3f n = dot(exact.ng, dir) < 0.0f ? exact.ng : -exact.ng;
+                if (max_component(m.albedo) > 0.0f)
+                    L = m.albedo * direct_.direct_light(scene, scene.offset_point(exact.p, exact.ng, n), n, n, true,
+                                                        0.0f, rng, counters);
+            }
+            r.L_surface = L;
         }
     }
     if (near.valid()) {
