@@ -197,10 +197,13 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
     results = {"preset": preset.name, "description": preset.description, "machine": _machine(),
                "references": references, "runs": runs, "flicker": flicker,
                "equal_error": equal_error(runs), **preset.extra}
-    write_text(folder / "results.json", json.dumps(results, indent=1))
-    write_text(folder / "results.csv", _csv(runs))
     from lvox.bench import report
 
+    if "thesis_numbers" in results:
+        results["thesis_table_markdown"], results["thesis_table_html"] = report.thesis_table(results)
+        write_text(folder / "thesis-table.md", results["thesis_table_markdown"] + "\n")
+    write_text(folder / "results.json", json.dumps(results, indent=1))
+    write_text(folder / "results.csv", _csv(runs))
     report.write(results, folder)
     return results
 
@@ -235,7 +238,11 @@ def equal_error(runs: list[dict]) -> list[dict]:
             entry = {"scene": scene, "label": r["label"], "integrator": r["integrator"],
                      "settings": r.get("settings", {}), "seconds": r["seconds"]}
             for metric in ("flip", "relmse"):
-                t_mc = time_to_error([m["seconds"] for m in mc], [m[metric] for m in mc], r[metric])
+                errors = [m[metric] for m in mc]
+                if min(errors) <= 0.0 or r[metric] <= 0.0:  # exact (e.g. an image that must be black)
+                    entry[f"mc_seconds_{metric}"] = entry[f"speedup_{metric}"] = float("nan")
+                    continue
+                t_mc = time_to_error([m["seconds"] for m in mc], errors, r[metric])
                 entry[f"mc_seconds_{metric}"] = t_mc
                 entry[f"speedup_{metric}"] = t_mc / r["seconds"] if r["seconds"] > 0 else float("nan")
             out.append(entry)

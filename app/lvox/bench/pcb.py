@@ -4,12 +4,10 @@ of the same depth, time, point-cloud size, and the time ``mc`` needs to reach th
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import platform
 import resource
-import time
 from pathlib import Path
 
 import numpy as np
@@ -58,29 +56,10 @@ def lvoxel_scaling(width: int = 64, height: int = 48) -> list[dict]:
 
 
 def _reference(scene, spp: int, folder: Path) -> tuple[np.ndarray, dict]:
-    """A long ``mc`` render at the PCB depth, as the mean of two independent halves (whose
-    difference gives its own noise level); cached on disk under a hash of the scene and settings."""
-    key = hashlib.sha256(json.dumps([scene.to_dict(), spp, PCB_MATCHING_DEPTH], sort_keys=True,
-                                    default=str).encode()).hexdigest()[:16]
-    cache = folder / f"reference-{key}.npz"
-    if cache.is_file():
-        data = np.load(cache)
-        return data["image"], json.loads(str(data["info"]))
-    halves, seconds = [], 0.0
-    for seed in (1001, 2002):
-        r = lvox.render(scene, "mc", seed=seed, spp=spp // 2, pass_spp=16, max_depth=PCB_MATCHING_DEPTH)
-        halves.append(r.image)
-        seconds += _integrator_seconds(r)
-    image = 0.5 * (halves[0] + halves[1])
-    half_flip, _, _ = flip(halves[0], halves[1])
-    info = {"spp": spp, "seconds": seconds, "key": key,
-            # The reference's own error is about a quarter of the halves' relMSE to each other (and
-            # FLIP between the halves bounds the FLIP floor from above).
-            "noise_relmse": relative_mse(halves[0], halves[1]) / 4.0, "halves_flip": half_flip}
-    tmp = cache.with_suffix(".tmp.npz")
-    np.savez(tmp, image=image, info=json.dumps(info))
-    os.replace(tmp, cache)
-    return image, info
+    """The cached long ``mc`` render at the PCB depth (see :func:`lvox.bench.matrix.reference`)."""
+    from lvox.bench.matrix import reference
+
+    return reference(scene, spp, PCB_MATCHING_DEPTH, folder)
 
 
 def _measure(scene, integrator: str, reference: np.ndarray, folder: Path, tag: str, **settings) -> dict:

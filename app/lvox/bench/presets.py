@@ -53,13 +53,14 @@ def atrium_head(width: int = 640, height: int = 480, downsample: int = 2) -> Sce
     d = scenes.atrium_bunny(width, height).to_dict()
     folder = scenes.SHARED_DATA / "vhf_head_ct"
     if folder.is_dir():
-        # Patient LPS: +z superior. Stand it up (z -> +y, anterior -y -> +z) on the floor, centred.
+        # Patient LPS: +z superior. Stand it up on the floor (z -> +y), centred, facing the camera at -x
+        # (anterior -y -> -x): world = (y, z, x) + translate.
         d["volumes"] = [{"name": "head", "source": {"kind": "file", "path": str(folder), "downsample": downsample},
-                         "transform": {"rotate": [-90.0, 0.0, 0.0], "translate": [-256.0, -1500.0, -256.0]},
+                         "transform": {"rotate": [-90.0, -90.0, 0.0], "translate": [-256.0, -1500.0, -256.0]},
                          "transfer_function": "skin_and_bone"}]
     else:
         d["volumes"][0]["name"] = "head"
-    d["camera"] = {"position": [-420.0, 170.0, 60.0], "look_at": [0.0, 110.0, 0.0], "up": [0, 1, 0], "fov_y": 40.0}
+    d["camera"] = {"position": [-470.0, 170.0, 90.0], "look_at": [0.0, 120.0, 0.0], "up": [0, 1, 0], "fov_y": 40.0}
     return Scene.from_dict(d)
 
 
@@ -204,12 +205,18 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
         "skin_and_bone", [0.0, 150.0, -100.0], "sphere_shell")]), "Voxels of 0.6 x 0.6 x 10 mm.", {}))
     degenerate = _room(w, h)
     degenerate["meshes"] = degenerate["meshes"] + [{"name": "bad", "source": {
-        "kind": "file", "path": _degenerate_mesh(Path(folder) / "inputs")}, "transform": {"translate": [0, 1, 0]}}]
+        "kind": "file", "path": str(Path(folder) / "inputs" / "degenerate.obj")}, "transform": {"translate": [0, 1, 0]}}]
     defs.append(("degenerate-triangles", degenerate, "Zero-area and sliver triangles on the floor.", {}))
     out = []
     for name, d, note, extra in defs:
         scene_runs = [(label, integ, {**s, **extra} if integ in ("pcb", "pcbex") else s) for label, integ, s in runs]
-        out.append(BenchScene(name, (lambda d=d: Scene.from_dict(d)), scene_runs, reference_spp=512, note=note))
+
+        def build(d=d, name=name):
+            if name == "degenerate-triangles":  # its mesh file is written when the scene is first built
+                _degenerate_mesh(Path(folder) / "inputs")
+            return Scene.from_dict(d)
+
+        out.append(BenchScene(name, build, scene_runs, reference_spp=512, note=note))
 
     # Flicker: a slow dolly of 100 frames (0.2 mm each) through the demo room.
     demo = scenes.demo(w, h).to_dict()

@@ -105,6 +105,7 @@ def write(results: dict, folder: Path) -> Path:
     for extra in ("thesis_table_html",):
         if extra in results:
             parts.append(results[extra])
+    parts.append(summary_html(results))
     for scene in scenes:
         error_chart(results, scene, folder / f"chart-{scene}.png")
         cost_chart(results, scene, folder / f"cost-{scene}.png")
@@ -153,3 +154,86 @@ def write(results: dict, folder: Path) -> Path:
     path = folder / "report.html"
     write_text(path, page)
     return path
+
+
+def thesis_table(results: dict) -> tuple[str, str]:
+    """The thesis' Tables 5.1/5.2 layout from a ``thesis`` preset run: per volume and size, the rows
+    Monte Carlo (mc at its largest spp), traditional PCB (pcb) and extended PCB (pcbex), with time,
+    image delta (share of pixels with FLIP > 0.1), point-cloud memory, the thesis' own numbers beside,
+    and the time mc needs for pcbex's error. Returns (markdown, html).
+
+    Examples
+    --------
+    >>> md, _ = thesis_table({"runs": [], "equal_error": [], "thesis_numbers": {}})
+    >>> md.splitlines()[0].startswith("| scene")
+    True
+    """
+    thesis = results.get("thesis_numbers", {})
+    head = ("| scene | method | time (s) | FLIP > 0.1 | mean FLIP | point cloud (MiB) | lvoxels (MiB) | "
+            "thesis time (s) | thesis pdiff | mc time for pcbex's FLIP |")
+    lines = [head, "|" + "---|" * 10]
+    for scene in dict.fromkeys(r["scene"] for r in results["runs"]):
+        volume, _, size = scene.partition("-")
+        ref = thesis.get(volume, {}).get(int(size) if size.isdigit() else size) or \
+            thesis.get(volume, {}).get(size)
+        rows = [r for r in results["runs"] if r["scene"] == scene]
+        mc = max((r for r in rows if r["label"] == "mc"), key=lambda r: r["settings"].get("spp", 0), default=None)
+        eq = {e["integrator"]: e for e in results.get("equal_error", []) if e["scene"] == scene}
+        for label, run, t_ref, p_ref in (("Monte Carlo", mc, ref and ref[0], None),
+                                         ("traditional PCB", next((r for r in rows if r["label"] == "pcb"), None),
+                                          ref and ref[1], ref and ref[2]),
+                                         ("extended PCB", next((r for r in rows if r["label"] == "pcbex"), None),
+                                          ref and ref[3], ref and ref[4])):
+            if run is None:
+                continue
+            pc = run.get("point_cloud", {})
+            speed = ""
+            if label == "extended PCB" and "pcbex" in eq:
+                e = eq["pcbex"]
+                speed = f"{e['mc_seconds_flip']:.1f} s ({e['speedup_flip']:.1f}x)"
+            name = label + (f" ({run['settings'].get('spp')} spp)" if run["integrator"] == "mc" else "")
+            lines.append(f"| {scene} | {name} | {run['seconds']:.1f} | {100 * run['flip_share']:.1f}% | "
+                         f"{run['flip']:.4f} | {pc.get('bytes_point_cloud', 0) / 2**20:.1f} | "
+                         f"{pc.get('bytes_lvoxels', 0) / 2**20:.2f} | {t_ref if t_ref is not None else ''} | "
+                         f"{'' if p_ref is None else f'{p_ref}%'} | {speed} |")
+    md = "\n".join(lines)
+    rows_html = []
+    for i, line in enumerate(lines):
+        if i == 1:
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        tag = "th" if i == 0 else "td"
+        rows_html.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
+    page = ("<h2>The thesis' tables 5.1 and 5.2, reproduced</h2><table border=1 cellspacing=0 cellpadding=3>"
+            + "".join(rows_html) + "</table>")
+    return md, page
+
+
+def summary_html(results: dict) -> str:
+    """One line per scene: every output finite or not, and the mean FLIP of each ladder's last rung,
+    with pcb/pcbex marked where they are more than twice mc's (the regime where a method fails).
+
+    Examples
+    --------
+    >>> summary_html({"runs": []}).startswith("<h2>")
+    True
+    """
+    labels = list(dict.fromkeys(r["label"] for r in results["runs"]))
+    out = ["<h2>Summary</h2><table border=1 cellspacing=0 cellpadding=3><tr><th>scene</th><th>all finite</th>"
+           + "".join(f"<th>{html.escape(l)}</th>" for l in labels) + "</tr>"]
+    for scene in dict.fromkeys(r["scene"] for r in results["runs"]):
+        rows = [r for r in results["runs"] if r["scene"] == scene]
+        best = {l: min((r["flip"] for r in rows if r["label"] == l), default=None) for l in labels}
+        mc = best.get("mc")
+        cells = []
+        for l in labels:
+            v = best[l]
+            if v is None:
+                cells.append("<td></td>")
+                continue
+            fails = l in ("pcb", "pcbex") and mc is not None and v > 2 * mc + 0.005
+            cells.append(f"<td>{'<b>' if fails else ''}{v:.3f}{' (fails here)</b>' if fails else ''}</td>")
+        finite = all(r["finite"] for r in rows)
+        out.append(f"<tr><td>{html.escape(scene)}</td><td>{'yes' if finite else '<b>NO</b>'}</td>{''.join(cells)}</tr>")
+    out.append("</table><p>Mean FLIP of each ladder's best rung; pcb/pcbex in bold where above twice mc's.</p>")
+    return "".join(out)
