@@ -19,7 +19,11 @@ def test_every_stability_scene_renders_finite_with_every_integrator(bench_scene,
     scene = bs.build()
     for name, settings in (("mc", {"spp": 2, "max_depth": 2}), ("direct", {"spp": 2}),
                            ("pcb", {"gather_samples": 4}), ("pcbex", {"gather_samples": 4})):
-        r = lvox.render(scene, name, seed=1, **settings)
+        if bs.name == "degenerate-triangles":  # loading it, lvox says what it dropped
+            with pytest.warns(lvox.errors.LvoxWarning, match="degenerate"):
+                r = lvox.render(scene, name, seed=1, **settings)
+        else:
+            r = lvox.render(scene, name, seed=1, **settings)
         assert np.isfinite(r.image).all(), (bs.name, name)
         assert r.image.min() >= 0.0
 

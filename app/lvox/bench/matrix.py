@@ -30,7 +30,15 @@ from lvox.render import PCB_MATCHING_DEPTH
 
 @dataclass
 class BenchScene:
-    """One scene of a preset: how to build it, its reference, and the runs to measure on it."""
+    """One scene of a preset: how to build it, its reference, and the runs to measure on it.
+
+    Examples
+    --------
+    >>> from lvox.bench import scenes
+    >>> bs = BenchScene("demo", lambda: scenes.demo(8, 6), [("mc", "mc", {"spp": 4})])
+    >>> bs.reference_spp, bs.depth
+    (1024, 2)
+    """
 
     name: str
     build: Callable[[], "lvox.Scene"]
@@ -44,6 +52,14 @@ class BenchScene:
 
 @dataclass
 class Preset:
+    """A named list of bench scenes (see :mod:`lvox.bench.presets`).
+
+    Examples
+    --------
+    >>> Preset("empty", []).scenes
+    []
+    """
+
     name: str
     scenes: list[BenchScene]
     description: str = ""

@@ -59,7 +59,17 @@ def error_chart(results: dict, scene: str, path: Path) -> None:
 
 
 def cost_chart(results: dict, scene: str, path: Path) -> None:
-    """Time per phase (stacked) and memory (peak RSS, point cloud) of each run of a scene."""
+    """Time per phase (stacked) and memory (peak RSS, point cloud) of each run of a scene.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> res = {"runs": [{"scene": "s", "label": "mc", "integrator": "mc", "settings": {"spp": 4},
+    ...                  "phase_seconds": {"render": 1.0}, "peak_rss_bytes": 2**20}]}
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     cost_chart(res, "s", Path(d) / "c.png"); (Path(d) / "c.png").is_file()
+    True
+    """
     plt = _plt()
     rows = [r for r in results["runs"] if r["scene"] == scene]
     if not rows:
@@ -95,7 +105,15 @@ def _short(settings: dict) -> str:
 
 
 def write(results: dict, folder: Path) -> Path:
-    """Charts for every scene and report.html in ``folder``; returns the report's path."""
+    """Charts for every scene and report.html in ``folder``; returns the report's path.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     write({"preset": "p", "machine": "m", "runs": [], "references": {}}, Path(d)).name
+    'report.html'
+    """
     scenes = list(dict.fromkeys(r["scene"] for r in results["runs"]))
     parts = [f"<h1>lvox bench: {html.escape(results['preset'])}</h1>",
              f"<p>{html.escape(results.get('description', ''))}</p>",

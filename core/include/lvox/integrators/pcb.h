@@ -38,7 +38,7 @@ struct PcbSettings {
     // lvoxel (8 x volume_gather_samples rays from its centre, when a camera ray first needs it). The
     // cache is isotropic: media with a Henyey-Greenstein g != 0 are gathered per step either way.
     std::string volume_indirect = "cache";
-    float step_size = 2.0f;       // camera-ray march step [voxels]
+    float step_size = 0.5f;       // camera-ray march step [voxels] (coarse steps bias thin shells of coarse scans)
     float shadow_step_size = 1.0f;  // shadow-ray march step [voxels]
     int light_samples = 1;        // area-light samples at camera hits
     float min_transmittance = 1e-3f;
