@@ -13,7 +13,7 @@ from pathlib import Path
 from lvox.io.atomic import write_text
 
 #: Where the shared real scans live, relative to the repository root.
-SHARED_DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
+from lvox.bench.scenes import SHARED_DATA  # noqa: E402  (one rule for where the shared scans are)
 
 
 def _median_seconds(fn, repeats: int) -> float:

@@ -31,7 +31,7 @@ def ct_head(width: int = 256, height: int = 256) -> Scene:
     """
     from datasets_synthetic.scenes import demo_scene_dict
 
-    folder = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "vhf_head_ct"
+    folder = SHARED_DATA / "vhf_head_ct"
     if folder.is_dir():
         # Patient LPS coordinates of that series: x 0..512 mm, y 0..512 mm, z 1500..1734 mm, face toward -y.
         return Scene.from_dict({
@@ -72,7 +72,21 @@ def mitsuba_shared(width: int = 64, height: int = 48) -> Scene:
     return Scene.from_dict(d)
 
 
-SHARED_DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
+def _shared_data() -> Path:
+    """The project's shared real scans: ``$LVOX_SHARED_DATA``, else ``../shared/data`` beside the source
+    tree (an editable install) or beside the working directory (a checkout running an installed lvox)."""
+    import os
+
+    if os.environ.get("LVOX_SHARED_DATA"):
+        return Path(os.environ["LVOX_SHARED_DATA"])
+    for root in (Path(__file__).resolve().parents[3], Path.cwd()):
+        candidate = (root / ".." / "shared" / "data").resolve()
+        if candidate.is_dir():
+            return candidate
+    return (Path.cwd() / ".." / "shared" / "data").resolve()
+
+
+SHARED_DATA = _shared_data()
 BUNNY_RAW = SHARED_DATA / "stanford_bunny_ct_half" / "bunny_256x256x180_int16be.raw"
 
 #: The terracotta of the bunny CT (HU 1100-1400) made a translucent orange shell; the scanner table
