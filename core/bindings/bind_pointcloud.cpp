@@ -134,7 +134,8 @@ void bind_pointcloud(py::module_ &m) {
                     PCG32 rng(seed, i);
                     CloudResult r;
                     if (near_field) {
-                        r = h.integrator->cast(*h.scene, p, dir, cluster_cut, rng, counters);
+                        r = h.integrator->cast(*h.scene, p, dir, cluster_cut, h.integrator->near_distance(*h.scene, p), rng,
+                                                counters);
                     } else {
                         CloudQuery q;
                         q.cut_solid_angle = cluster_cut;

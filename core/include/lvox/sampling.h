@@ -1,6 +1,7 @@
 // Sampling routines: directions on the hemisphere and sphere, the Henyey-Greenstein phase function.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 #include "lvox/vecmath.h"
@@ -34,6 +35,21 @@ inline Vec3f sample_hg(const Vec3f &forward, float g, float u1, float u2) {
     Vec3f t, b;
     coordinate_system(forward, t, b);
     return t * (sin_theta * std::cos(phi)) + b * (sin_theta * std::sin(phi)) + forward * cos_theta;
+}
+
+// A point s in [0, dt] of a ray-marching step, drawn in proportion to the transmittance inside the
+// step for the channel-mean sigma_t, and the per-channel weight T sigma_t e^{-sigma_t s} / pdf(s):
+// lighting the step at s is then exact for a step of constant sigma_t whatever the light does across it.
+struct StepPoint {
+    float s;
+    RGB weight;
+};
+inline StepPoint sample_step_point(const RGB &T, const RGB &sigma_t, float dt, float u) {
+    float sigma_bar = (sigma_t.x + sigma_t.y + sigma_t.z) / 3.0f;
+    float e_bar = -std::expm1(-sigma_bar * dt);
+    float s = std::clamp(-std::log1p(-u * e_bar) / sigma_bar, 0.0f, dt);
+    float pdf_s = sigma_bar * std::exp(-sigma_bar * s) / e_bar;
+    return {s, T * sigma_t * exp(-sigma_t * s) * (1.0f / pdf_s)};
 }
 
 // Power heuristic (beta = 2) of Veach for two strategies with one sample each.

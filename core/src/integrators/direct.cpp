@@ -1,5 +1,7 @@
 #include "lvox/integrators/direct.h"
 
+#include "lvox/sampling.h"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -107,15 +109,10 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
                     constexpr float kLightThreshold = 0.02f;
                     float p_light = std::min(1.0f, wmax / kLightThreshold);
                     if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
-                        // Light the step at a point s drawn in proportion to the transmittance
-                        // inside it (for the mean sigma_t), reweighted per channel: exact for a
-                        // step of constant sigma_t whatever the light does across it.
-                        float sigma_bar = (ms.sigma_t.x + ms.sigma_t.y + ms.sigma_t.z) / 3.0f;
-                        float e_bar = -std::expm1(-sigma_bar * dt);
-                        float s = -std::log1p(-rng.next_float() * e_bar) / sigma_bar;
-                        s = std::clamp(s, 0.0f, dt);
-                        float pdf_s = sigma_bar * std::exp(-sigma_bar * s) / e_bar;
-                        RGB w_s = T * ms.sigma_t * exp(-ms.sigma_t * s) * (1.0f / pdf_s);
+                        // Light the step at a point drawn in proportion to its transmittance.
+                        StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
+                        const float s = sp.s;
+                        const RGB &w_s = sp.weight;
                         const GridMedium *medium = scene.scattering_medium(mrays, t, rng.next_float());
                         float g = medium ? medium->phase_g() : 0.0f;
                         RGB Ls = direct_light(scene, ray.at(t_step + s), Vec3f(0.0f), -ray.d, false, g, rng, counters);

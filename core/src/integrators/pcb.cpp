@@ -75,7 +75,9 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 }  // namespace
 
 PcbIntegrator::PcbIntegrator(const PcbSettings &settings, bool with_lvoxels)
-    : settings_(validated(settings)), with_lvoxels_(with_lvoxels), surfel_settings_(settings.surfels()),
+    : settings_(validated(settings)), with_lvoxels_(with_lvoxels),
+      direct_cache_(with_lvoxels && settings.volume_direct == "cache"),
+      indirect_cache_(with_lvoxels && settings.volume_indirect == "cache"), surfel_settings_(settings.surfels()),
       direct_(settings.direct()) {}
 
 std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scene &scene,
@@ -135,8 +137,12 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
     };
 }
 
-CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, PCG32 &rng,
-                                RayCounters &counters) const {
+float PcbIntegrator::near_distance(const Scene &scene, const Vec3f &p) const {
+    return settings_.near_field * surfel_target_radius(scene, surfel_settings_, ctx_, p);
+}
+
+CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, float t_near,
+                                PCG32 &rng, RayCounters &counters) const {
     CloudQuery q;
     q.cut_solid_angle = cut;
     q.lvoxels = with_lvoxels_;
@@ -144,8 +150,7 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
     // Near field: discs next to the origin would leak or over-occlude at creases, so the first
     // few surfel radii are traced against the triangles, and a surface found there is lit exactly.
     SurfaceInteraction near;
-    if (settings_.near_field > 0.0f) {
-        float t_near = settings_.near_field * surfel_target_radius(scene, surfel_settings_, ctx_, p);
+    if (t_near > 0.0f) {
         q.surfel_tmin = t_near;
         near = scene.intersect(Ray{p, dir}, t_near);
         counters.near_field_rays++;
@@ -196,6 +201,7 @@ RGB PcbIntegrator::gather_surface(const Scene &scene, const Vec3f &p, const Vec3
     const int N = settings_.gather_samples;
     const int nx = std::max(1, int(std::sqrt(double(N)))), ny = N / nx, strat = nx * ny;
     const float cut = settings_.cluster_cut * (2.0f * kPi / float(N));
+    const float t_near = near_distance(scene, p);
     RGB sum(0.0f);
     for (int k = 0; k < N; ++k) {
         float u1, u2;
@@ -208,7 +214,7 @@ RGB PcbIntegrator::gather_surface(const Scene &scene, const Vec3f &p, const Vec3
         }
         // Cosine-weighted: the estimator of E/pi is the plain mean of the radiances.
         Vec3f wi = sample_cosine_hemisphere(n, std::min(u1, 0.99999994f), u2);
-        CloudResult r = cast(scene, p, wi, cut, rng, counters);
+        CloudResult r = cast(scene, p, wi, cut, t_near, rng, counters);
         if (!settings_.thesis_eq41) {
             sum += r.L();
         } else {
@@ -241,6 +247,7 @@ RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f
     const int n = settings_.volume_gather_samples;
     const int sub = sampler.order[sampler.step++ % 8];
     const float cut = settings_.cluster_cut * (4.0f * kPi / float(8 * n));
+    const float t_near = near_distance(scene, p);
     RGB sum(0.0f);
     for (int i = 0; i < n; ++i) {
         int j = (3 * i + sub) % 8;
@@ -250,7 +257,7 @@ RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f
         u2 -= std::floor(u2);
         // Phase-function sampling: the in-scattered radiance is the plain mean.
         Vec3f wi = sample_hg(dir, g, u1, u2);
-        sum += cast(scene, p, wi, cut, rng, counters).L();
+        sum += cast(scene, p, wi, cut, t_near, rng, counters).L();
     }
     return sum * (1.0f / float(n));
 }
@@ -265,12 +272,13 @@ RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &co
     const float cut = settings_.cluster_cut * (4.0f * kPi / float(nz * nphi));
     PCG32 rng(mix64(ctx_.seed ^ 0xbb67ae8584caa73bull), i);
     const Vec3f p = lvoxels_[i].center;
+    const float t_near = near_distance(scene, p);
     RGB sum(0.0f);
     for (int a = 0; a < nz; ++a)
         for (int b = 0; b < nphi; ++b) {
             float u1 = (float(a) + rng.next_float()) / float(nz), u2 = (float(b) + rng.next_float()) / float(nphi);
             Vec3f wi = sample_hg(Vec3f(0, 0, 1), 0.0f, u1, u2);
-            sum += cast(scene, p, wi, cut, rng, counters).L();
+            sum += cast(scene, p, wi, cut, t_near, rng, counters).L();
         }
     RGB L = sum * (1.0f / float(nz * nphi));
     for (int c = 0; c < 3; ++c) indirect_value_[3 * i + c].store(L[c], std::memory_order_relaxed);
@@ -286,8 +294,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
     RGB T(1.0f);
     float depth = si.valid() ? si.t : 0.0f;
     bool depth_set = false;
-    const bool cache = settings_.volume_direct == "cache" && with_lvoxels_;
-    const bool indirect_cache = settings_.volume_indirect == "cache" && with_lvoxels_;
+    const bool cache = direct_cache_, indirect_cache = indirect_cache_;
 
     // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
     if (scene.has_media()) {
@@ -317,11 +324,9 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                     float p_light = std::min(1.0f, wmax / kLightThreshold);
                     if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
                         // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
-                        float sigma_bar = (ms.sigma_t.x + ms.sigma_t.y + ms.sigma_t.z) / 3.0f;
-                        float e_bar = -std::expm1(-sigma_bar * dt);
-                        float s = std::clamp(-std::log1p(-rng.next_float() * e_bar) / sigma_bar, 0.0f, dt);
-                        float pdf_s = sigma_bar * std::exp(-sigma_bar * s) / e_bar;
-                        RGB w_s = T * ms.sigma_t * exp(-ms.sigma_t * s) * (1.0f / pdf_s);
+                        StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
+                        const float s = sp.s;
+                        const RGB &w_s = sp.weight;
                         const GridMedium *medium = scene.scattering_medium(mrays, t_step + s, rng.next_float());
                         float g = medium ? medium->phase_g() : 0.0f;
                         Vec3f ps = ray.at(t_step + s);

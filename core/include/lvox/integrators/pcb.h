@@ -80,9 +80,12 @@ class PcbIntegrator : public Integrator {
     const std::vector<Surfel> &surfels() const { return surfels_; }
     const std::vector<Lvoxel> &lvoxels() const { return lvoxels_; }
     const PointOctree &octree() const { return octree_; }
-    // One gather ray from p: exact near field, then the cloud. Public for tests and debug views.
-    CloudResult cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, PCG32 &rng,
+    // One gather ray from p: exact near field up to t_near (0: none), then the cloud. Public for tests
+    // and debug views.
+    CloudResult cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, float t_near, PCG32 &rng,
                      RayCounters &counters) const;
+    // How far gather rays from p are traced exactly: near_field surfel radii there.
+    float near_distance(const Scene &scene, const Vec3f &p) const;
     // Indirect irradiance / pi at a surface point (what albedo multiplies): the gather.
     RGB gather_surface(const Scene &scene, const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &counters) const;
 
@@ -97,6 +100,7 @@ class PcbIntegrator : public Integrator {
 
     PcbSettings settings_;
     bool with_lvoxels_;
+    bool direct_cache_, indirect_cache_;  // volume_direct / volume_indirect == "cache" (pcbex only)
     mutable std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready_;
     mutable std::unique_ptr<std::atomic<float>[]> indirect_value_;
     SurfelSettings surfel_settings_;
