@@ -42,6 +42,8 @@ def _public_objects(module):
                 for attr, member in vars(obj).items():
                     if attr.startswith("_") or attr.startswith("model_"):  # pydantic's own hooks
                         continue
+                    if attr.endswith("Event") and module.__name__.startswith("lvox.gui."):  # Qt's event handlers
+                        continue
                     fn = member.__func__ if isinstance(member, (classmethod, staticmethod)) else member
                     fn = fn.fget if isinstance(fn, property) else fn
                     if inspect.isfunction(fn):

@@ -80,18 +80,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", metavar="PATH", help="scene file (.json), or a data file or folder")
     p.add_argument("--series", metavar="UID", help="DICOM: the series to describe (default: the one lvox loads)")
 
+    p = sub.add_parser("gui", help="the desktop app: slices, transfer-function editor, 3D preview, GI renders")
+    p.add_argument("path", metavar="PATH", nargs="?", help="a DICOM folder, a volume or mesh file, or a scene file")
+
     p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
-    p.add_argument("target", nargs="?", choices=["mc", "load", "pcb"],
+    p.add_argument("target", nargs="?", choices=["mc", "load", "pcb", "gui"],
                    help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3; "
                         "load: loading the shared real scans against plain pydicom/numpy; "
-                        "pcb: pcb and pcbex against mc on the bunny CT in the atrium (error, time, memory)")
+                        "pcb: the atrium preset (every pcb/pcbex quality ladder against mc on the bunny CT in the "
+                        "atrium), with its size, downsampling and reference spp set here; gui: the app's "
+                        "responsiveness on the shared head CT (or --scan PATH)")
+    p.add_argument("--scan", help="gui: the scan to open (default: ../shared/data/vhf_head_ct)")
     p.add_argument("--width", type=int, help="pcb and presets: film width (pcb: 640, the thesis' size)")
     p.add_argument("--height", type=int, help="pcb and presets: film height (pcb: 480)")
     p.add_argument("--reference-spp", type=int, default=1024, help="pcb: samples per pixel of the mc reference")
     p.add_argument("--downsample", type=int, default=1, help="pcb: downsample the bunny CT (2: 128^3, 4: 64^3)")
-    p.add_argument("--preset", choices=["smoke", "thesis", "stability"],
+    p.add_argument("--preset", choices=["smoke", "atrium", "thesis", "stability"],
                    help="a matrix of scenes x integrators x quality ladders against mc, with charts and an HTML "
-                        "report: smoke (tiny, CI), thesis (the thesis' tables 5.1/5.2), stability (failure cases); "
+                        "report: smoke (tiny, CI), atrium (every ladder on the bunny in the atrium), thesis (the "
+                        "thesis' tables 5.1/5.2), stability (failure cases); "
                         "interrupted runs resume")
     p.add_argument("--out", default=None, help="output folder (default: bench-TARGET or bench-PRESET)")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
@@ -328,13 +335,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
                            save_scene=args.save_scene)
+        if args.command == "gui":
+            try:
+                from lvox.gui.app import main as gui_main
+            except ImportError as e:
+                raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
+            return gui_main([args.path] if args.path else [])
         if args.command == "info":
             return _info(args.path, args.series)
         if args.command == "bench":
             if args.repeats < 1:
                 raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
             if (args.target is None) == (args.preset is None):
-                raise SettingsError("lvox bench needs a target (mc, load, pcb) or --preset NAME, not both")
+                raise SettingsError("lvox bench needs a target (mc, load, pcb, gui) or --preset NAME, not both")
             out = args.out or f"bench-{args.target or args.preset}"
             if args.preset:
                 from lvox.bench.matrix import run_preset
@@ -349,15 +362,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 from lvox.bench import load as bench_load
 
                 bench_load.run(out, repeats=args.repeats)
+            elif args.target == "gui":
+                try:
+                    from lvox.gui import bench as bench_gui
+                except ImportError as e:
+                    raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
+                from lvox.bench.scenes import SHARED_DATA
+
+                res = bench_gui.run(args.scan or SHARED_DATA / "vhf_head_ct", out, repeats=args.repeats)
+                print(bench_gui.summary(res))
             elif args.target == "pcb":
-                from lvox.bench import pcb as bench_pcb
+                from lvox.bench.matrix import run_preset
+                from lvox.bench.presets import atrium
 
                 width, height = args.width or 640, args.height or 480
                 if width < 1 or height < 1 or args.reference_spp < 2 or args.downsample < 1:
                     raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
-                res = bench_pcb.run(out, width=width, height=height, quick=args.quick,
-                                    reference_spp=args.reference_spp, downsample=args.downsample)
-                print(bench_pcb.summary(res))
+                res = run_preset(atrium(width, height, args.downsample, args.reference_spp), out)
+                print(f"wrote {Path(out) / 'report.html'} ({len(res['runs'])} runs)")
             else:
                 from lvox.bench import mc
 

@@ -75,3 +75,75 @@ def test_bench_refuses_an_unknown_preset_and_a_missing_target(tmp_path, capsys):
     assert main(["bench", "--out", str(tmp_path / "y")]) == 1
     assert "needs a target" in capsys.readouterr().err
     assert not (tmp_path / "y").exists()
+
+
+def test_smoke_has_every_quality_ladder_and_hdr_flip(smoke_run):
+    res = json.loads((smoke_run / "results.json").read_text())
+    labels = {r["label"] for r in res["runs"]}
+    assert {"pcbex surfel radius", "pcb surfel radius", "pcbex lvoxel size (fixed grid)", "pcbex cluster cut",
+            "pcb cluster cut"} <= labels
+    for r in res["runs"]:
+        assert math.isfinite(r["hdr_flip"]) and 0 <= r["hdr_flip"] <= 1, r
+    mc = sorted((r for r in res["runs"] if r["label"] == "mc"), key=lambda r: r["settings"]["spp"])
+    assert mc[0]["hdr_flip"] > mc[-1]["hdr_flip"]
+    # The point cloud follows its settings: smaller surfels are more surfels, smaller lvoxels more lvoxels.
+    surf = sorted((r for r in res["runs"] if r["label"] == "pcbex surfel radius"),
+                  key=lambda r: -r["settings"]["surfel_radius"])
+    assert surf[0]["point_cloud"]["surfels"] < surf[-1]["point_cloud"]["surfels"]
+    lv = sorted((r for r in res["runs"] if r["label"] == "pcbex lvoxel size (fixed grid)"),
+                key=lambda r: -r["settings"]["lvoxel_size"])
+    assert lv[0]["point_cloud"]["lvoxels"] < lv[-1]["point_cloud"]["lvoxels"]
+    assert (smoke_run / "cloud-demo.png").is_file()
+    assert "What the point cloud costs" in (smoke_run / "report.html").read_text()
+
+
+def test_smoke_mitsuba_line_agrees_with_mc(smoke_run):
+    pytest.importorskip("mitsuba")
+    res = json.loads((smoke_run / "results.json").read_text())
+    mitsuba = [r for r in res["runs"] if r["integrator"] == "mitsuba"]
+    skipped = [s for s in res["skipped"] if s["label"] == "mitsuba"]
+    assert mitsuba or skipped
+    if mitsuba:
+        # An independent path tracer at 16 spp: its error against lvox's reference is that of lvox's own
+        # 16 spp (within a factor of 2), far below the 4 spp rung; a mistranslated scene would not be.
+        mc16 = next(r for r in res["runs"] if r["label"] == "mc" and r["settings"]["spp"] == 16)
+        mc4 = next(r for r in res["runs"] if r["label"] == "mc" and r["settings"]["spp"] == 4)
+        assert mitsuba[0]["relmse"] < 2 * mc16["relmse"] < mc4["relmse"]
+
+
+def test_verdicts_use_mc_and_the_control_scene():
+    from lvox.bench.report import summary_html, verdicts
+
+    rows = [{"scene": s, "label": l, "integrator": l, "flip": e, "finite": True}
+            for s, l, e in [("room", "mc", 0.03), ("room", "pcb", 0.07), ("edge", "mc", 0.03), ("edge", "pcb", 0.08),
+                            ("fog", "mc", 0.03), ("fog", "pcb", 0.3), ("black", "mc", 0.0), ("black", "pcb", 0.0)]]
+    v = verdicts({"runs": rows, "control": "room"})
+    assert v["edge"]["pcb"][0] == "as control"  # its usual bias, as in the plain room
+    assert v["fog"]["pcb"][0] == "fails"
+    assert v["black"]["pcb"][0] == "exact"
+    assert v["room"]["pcb"][0] == "fails"  # the control itself is judged against mc alone
+    assert "<b>0.300 fails</b>" in summary_html({"runs": rows, "control": "room"})
+
+
+def test_hdr_flip_survives_black_and_sparse_references():
+    from lvox.bench.metrics import hdr_flip
+
+    black = np.zeros((16, 16, 3), np.float32)
+    sparse = black.copy()
+    sparse[3, 3] = 5.0
+    assert hdr_flip(black, black) == 0.0
+    assert 0 < hdr_flip(black + 0.2, black) <= 1
+    assert 0 < hdr_flip(black, sparse) <= 1
+    assert hdr_flip(sparse, sparse) == 0.0
+
+
+def test_the_atrium_preset_has_every_ladder_and_the_thesis_row():
+    from lvox.bench.presets import THESIS_SETTINGS, atrium
+
+    bs = atrium(16, 12).scenes[0]
+    labels = [label for label, _, _ in bs.runs]
+    for ladder, count in (("mc", 4), ("pcb", 4), ("pcbex", 4), ("pcbex surfel radius", 3),
+                          ("pcbex lvoxel size (fixed grid)", 4), ("pcbex cluster cut", 4)):
+        assert labels.count(ladder) == count, ladder
+    thesis = [s for label, _, s in bs.runs if label == "pcbex, the thesis' settings"]
+    assert thesis and all(thesis[0][k] == v for k, v in THESIS_SETTINGS.items())

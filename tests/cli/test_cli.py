@@ -456,7 +456,14 @@ def test_missing_scene_and_missing_mesh_file_are_named(tmp_path):
     assert listing(tmp_path) == ["scene.json"]
 
 
-@pytest.mark.parametrize("args", [[], ["frobnicate"], ["render", "scene.json"], ["render", "-o", "x.exr"],
+def test_no_command_is_a_usage_error_for_the_console_script(capsys):
+    # `lvox` alone prints usage; `python -m lvox` alone opens the app (tests/gui/test_app_start.py).
+    with pytest.raises(SystemExit) as e:
+        main([])
+    assert e.value.code == 2 and "usage: lvox" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args", [["frobnicate"], ["render", "scene.json"], ["render", "-o", "x.exr"],
                                   ["render", "scene.json", "-o", "x.exr", "--spp", "many"]])
 def test_bad_usage_exits_2(tmp_path, args):
     write_scene(tmp_path)

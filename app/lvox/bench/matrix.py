@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 import lvox
-from lvox.bench.metrics import flip, relative_mse, time_to_error
+from lvox.bench.metrics import flip, hdr_flip, relative_mse, time_to_error
 from lvox.io.atomic import write_text
 from lvox.io.image import write_image
 from lvox.render import PCB_MATCHING_DEPTH
@@ -111,24 +111,57 @@ def reference(scene, spp: int, depth: int, folder: Path) -> tuple[np.ndarray, di
     return image, info
 
 
+class Unavailable(Exception):
+    """A run that cannot happen here (e.g. Mitsuba is not installed, or cannot express the scene).
+
+    Examples
+    --------
+    >>> str(Unavailable("Mitsuba 3 is not installed"))
+    'Mitsuba 3 is not installed'
+    """
+
+
+def _render(scene, integrator: str, settings: dict) -> tuple[np.ndarray, dict]:
+    """The image and stats of one run. ``mitsuba`` is Mitsuba 3's volpath (see
+    :mod:`lvox.bench.mitsuba_peer`), timed whole: scene translation, JIT and render."""
+    if integrator != "mitsuba":
+        r = lvox.render(scene, integrator, seed=7, **settings)
+        return r.image, r.stats
+    try:
+        from lvox.bench.mitsuba_peer import render_mitsuba
+        import mitsuba  # noqa: F401
+    except ImportError:
+        raise Unavailable("Mitsuba 3 is not installed (pip install mitsuba)") from None
+    from lvox.errors import SettingsError
+
+    start = time.perf_counter()
+    try:
+        image = render_mitsuba(scene, spp=int(settings["spp"]), max_depth=int(settings["max_depth"]), seed=7)
+    except SettingsError as e:
+        raise Unavailable(f"Mitsuba cannot express this scene: {e}") from None
+    seconds = time.perf_counter() - start
+    return image, {"phase_seconds": {"render": seconds}}
+
+
 def _measure(bs: BenchScene, scene, label: str, integrator: str, settings: dict, ref: np.ndarray,
              folder: Path, run_id: str) -> dict:
-    r = lvox.render(scene, integrator, seed=7, **settings)
-    finite = bool(np.isfinite(r.image).all())
-    image = np.nan_to_num(r.image, nan=0.0, posinf=0.0, neginf=0.0)
+    raw, stats = _render(scene, integrator, settings)
+    finite = bool(np.isfinite(raw).all())
+    image = np.nan_to_num(raw, nan=0.0, posinf=0.0, neginf=0.0)
     mean, share, error_map = flip(image, ref)
     write_image(folder / "images" / f"{run_id}.png", image)
     write_image(folder / "images" / f"{run_id}-flip.png", np.repeat(error_map[..., None], 3, axis=2))
     row = {"scene": bs.name, "label": label, "integrator": integrator, "settings": settings,
-           "seconds": _integrator_seconds(r), "phase_seconds": r.stats["phase_seconds"],
-           "flip": mean, "flip_share": share, "relmse": relative_mse(image, ref), "finite": finite,
+           "seconds": sum(v for k, v in stats["phase_seconds"].items() if k not in ("load", "build")),
+           "phase_seconds": stats["phase_seconds"], "flip": mean, "flip_share": share,
+           "hdr_flip": hdr_flip(image, ref), "relmse": relative_mse(image, ref), "finite": finite,
            "image": f"images/{run_id}.png", "flip_map": f"images/{run_id}-flip.png",
            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-           "voxels": r.stats.get("voxels", 0), "bytes": r.stats.get("bytes", {})}
-    if "point_cloud" in r.stats:
-        row["point_cloud"] = r.stats["point_cloud"]
-        row["cloud_rays"] = r.stats["cloud_rays"]
-        row["cluster_share"] = r.stats["cluster_share"]
+           "voxels": stats.get("voxels", 0), "bytes": stats.get("bytes", {})}
+    if "point_cloud" in stats:
+        row["point_cloud"] = stats["point_cloud"]
+        row["cloud_rays"] = stats["cloud_rays"]
+        row["cluster_share"] = stats["cluster_share"]
     return row
 
 
@@ -171,7 +204,7 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
     >>> from lvox.bench.presets import preset
     >>> with tempfile.TemporaryDirectory() as d:
     ...     res = run_preset(preset("smoke", width=16, height=12), d, progress=False)
-    >>> sorted({r["integrator"] for r in res["runs"]})
+    >>> sorted({r["integrator"] for r in res["runs"]} - {"mitsuba"})  # mitsuba where installed
     ['mc', 'pcb', 'pcbex']
     """
     folder = Path(out_dir)
@@ -179,7 +212,7 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
     (folder / "images").mkdir(exist_ok=True)
     total = sum(len(bs.runs) for bs in preset.scenes)
     bar = _Progress(total) if progress else None
-    runs, references, flicker = [], {}, []
+    runs, references, flicker, skipped = [], {}, [], []
     for bs in preset.scenes:
         scene = bs.build()
         if bs.frames:
@@ -205,13 +238,19 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
             if kept:
                 row = json.loads(path.read_text())
             else:
-                row = _measure(bs, scene, label, integrator, settings, ref, folder, run_id)
+                try:
+                    row = _measure(bs, scene, label, integrator, settings, ref, folder, run_id)
+                except Unavailable as e:
+                    skipped.append({"scene": bs.name, "label": label, "settings": settings, "why": str(e)})
+                    if bar:
+                        bar.step(f"{bs.name} {label}: skipped")
+                    continue
                 write_text(path, json.dumps(row))
             runs.append(row)
             if bar:
                 bar.step(f"{bs.name} {label} {integrator} {settings}", kept)
     results = {"preset": preset.name, "description": preset.description, "machine": _machine(),
-               "references": references, "runs": runs, "flicker": flicker,
+               "references": references, "runs": runs, "flicker": flicker, "skipped": skipped,
                "equal_error": equal_error(runs), **preset.extra}
     from lvox.bench import report
 
@@ -267,14 +306,15 @@ def equal_error(runs: list[dict]) -> list[dict]:
 
 def _csv(runs: list[dict]) -> str:
     buf = io.StringIO()
-    cols = ["scene", "label", "integrator", "settings", "seconds", "flip", "flip_share", "relmse", "finite",
+    cols = ["scene", "label", "integrator", "settings", "seconds", "flip", "flip_share", "hdr_flip", "relmse", "finite",
             "peak_rss_bytes", "surfels", "lvoxels", "bytes_point_cloud", "bytes_lvoxels", "phase_seconds"]
     w = csv.writer(buf)
     w.writerow(cols)
     for r in runs:
         pc = r.get("point_cloud", {})
         w.writerow([r["scene"], r["label"], r["integrator"], json.dumps(r["settings"]), f"{r['seconds']:.4f}",
-                    f"{r['flip']:.5f}", f"{r['flip_share']:.5f}", f"{r['relmse']:.6f}", r["finite"],
+                    f"{r['flip']:.5f}", f"{r['flip_share']:.5f}", f"{r.get('hdr_flip', float('nan')):.5f}",
+                    f"{r['relmse']:.6f}", r["finite"],
                     r["peak_rss_bytes"], pc.get("surfels", ""), pc.get("lvoxels", ""),
                     pc.get("bytes_point_cloud", ""), pc.get("bytes_lvoxels", ""), json.dumps(r["phase_seconds"])])
     return buf.getvalue()

@@ -71,3 +71,36 @@ def flip(image: np.ndarray, reference: np.ndarray, *, exposure: float = 0.0, thr
     if error_map.ndim == 3:
         error_map = error_map[..., 0]
     return float(mean), float((error_map > threshold).mean()), error_map
+
+
+def hdr_flip(image: np.ndarray, reference: np.ndarray) -> float:
+    """Mean HDR-FLIP of linear images: FLIP over the range of exposures the reference needs (its
+    median to its maximum, ACES tone mapping), so that errors in highlights and shadows both count.
+
+    flip-evaluator derives that range from the reference's median and maximum luminance and ends the
+    process when the range is empty; references that are black, or black at the median (a few lit
+    pixels), get an explicit range instead: 4 stops up from the exposure that maps the maximum to 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = np.full((8, 8, 3), 0.2, np.float32)
+    >>> hdr_flip(ref, ref)
+    0.0
+    >>> hdr_flip(np.zeros_like(ref), np.zeros_like(ref))
+    0.0
+    """
+    import flip_evaluator
+
+    ref = np.ascontiguousarray(np.clip(np.nan_to_num(reference), 0.0, None), np.float32)
+    test = np.ascontiguousarray(np.clip(np.nan_to_num(image), 0.0, None), np.float32)
+    luminance = ref @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    peak = float(max(luminance.max(), (test @ np.array([0.2126, 0.7152, 0.0722], np.float32)).max()))
+    if peak <= 0.0:
+        return 0.0
+    params = {}
+    if float(np.median(luminance)) <= 0.0 or float(luminance.max()) <= float(np.median(luminance)):
+        start = float(np.log2(1.0 / peak))
+        params = {"startExposure": start, "stopExposure": start + 4.0, "numExposures": 5}
+    _, mean, _ = flip_evaluator.evaluate(ref, test, "HDR", inputsRGB=False, applyMagma=False, parameters=params)
+    return float(mean)

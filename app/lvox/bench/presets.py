@@ -1,4 +1,5 @@
-"""The bench presets: ``smoke`` (tiny, for CI), ``thesis`` (the thesis' Tables 5.1 and 5.2: the
+"""The bench presets: ``smoke`` (tiny, for CI), ``atrium`` (every quality ladder on the bunny CT in the
+atrium at 640x480, with the thesis' own settings as one more row), ``thesis`` (the thesis' Tables 5.1 and 5.2: the
 bunny and the head CT in the atrium at 64^3, 128^3, 256^3) and ``stability`` (scenes where point-based
 methods are known to fail, each against ``mc``)."""
 
@@ -11,12 +12,35 @@ from lvox.bench import scenes
 from lvox.bench.matrix import BenchScene, Preset
 from lvox.scene import Scene
 
-PRESETS = ("smoke", "thesis", "stability")
+PRESETS = ("smoke", "atrium", "thesis", "stability")
 
 #: The thesis' Tables 5.1 and 5.2 (i5 3 GHz): seconds and pdiff share of differing pixels.
 THESIS_TABLE = {
     "bunny": {64: (3229, 348, 5.8, 433, 2.1), 128: (3297, 348, 5.6, 402, 2.4), 256: (3674, 348, 9.6, 417, 3.8)},
     "head": {64: (10150, 348, 14.2, 756, 3.7), 128: (15811, 348, 14.4, 755, 4.2), 256: (31373, 348, 14.2, 864, 4.3)},
+}
+
+
+#: What each stability scene showed about where the methods fail, in the run of 2026-12-14 at 48x36
+#: (README, "Where the methods fail"); the report prints it beside that scene's numbers.
+STABILITY_LIMITS: dict[str, str] = {
+    "room": "The control: pcb and pcbex at 64 gathers and 4 spp sit at FLIP 0.059 here, against mc's 0.030 at "
+            "64 spp; their error elsewhere is judged against this.",
+    "thin-wall-0.5r": "Exact for every method: surfels keep each side's radiance and the near field traces the "
+                      "triangles, so no light leaks through walls down to half a surfel radius thick.",
+    "crease-45": "pcb and pcbex leak a few lit pixels along the inside of the edge (FLIP 0.022 against mc's 0.013): "
+                 "discs of the lit face that reach past the edge beyond the near-field distance.",
+    "grazing-light": "direct misses the bounce light (by design); pcb and pcbex match mc.",
+    "light-inside-volume": "pcb leaves the fog out of the point cloud (by design): the fog around the light gets no "
+                           "indirect light (FLIP 0.16 against pcbex's 0.06).",
+    "camera-inside-volume": "pcb fails here by design (FLIP 0.35): seen from inside the fog, everything lacks the "
+                            "fog's in-scattered indirect light, which only pcbex's lvoxels carry (0.053).",
+    "dense-medium": "pcb and pcbex are 1.3x their usual error. With sigma_t x voxel = 50 every lvoxel is optically "
+                    "thick: the light cached at its centre is self-shadowed, so the block's face gets 0.00 where mc "
+                    "gives 0.01, and the block's contact shadow on the floor is noisier. volume_indirect=gather "
+                    "(per-step gathers) recovers the face.",
+    "degenerate-triangles": "Zero-area triangles are dropped when the scene is built and slivers render like the "
+                            "floor they lie on: every method is at its control error.",
 }
 
 
@@ -28,18 +52,59 @@ def _ladders(mc_spps, gathers, pcb=True, extra=()):
     return runs + list(extra)
 
 
+#: The thesis' own pcbex settings: one camera ray per pixel, a gather at every pixel, a fixed lvoxel
+#: grid, 16 sphere rays per march step, no far-field clusters.
+THESIS_SETTINGS = {"spp": 1, "gather_spacing": 1, "volume_gather_samples": 16, "step_size": 1.0,
+                   "lvoxel_adaptive": False, "cluster_cut": 0.0}
+
+
+def _quality_ladders(surfel_radii, lvoxel_sizes, cuts) -> list:
+    """pcbex ladders over surfel density, lvoxel size (a fixed grid, so the size is the size) and the
+    cut threshold, and pcb's over surfel density and the cut; every other setting at its default."""
+    runs = [("pcbex surfel radius", "pcbex", {"surfel_radius": r}) for r in surfel_radii]
+    runs += [("pcb surfel radius", "pcb", {"surfel_radius": r}) for r in surfel_radii]
+    runs += [("pcbex lvoxel size (fixed grid)", "pcbex", {"lvoxel_size": v, "lvoxel_adaptive": False})
+             for v in lvoxel_sizes]
+    runs += [("pcbex cluster cut", "pcbex", {"cluster_cut": c}) for c in cuts]
+    runs += [("pcb cluster cut", "pcb", {"cluster_cut": c}) for c in cuts]
+    return runs
+
+
 def smoke(width: int = 40, height: int = 30) -> Preset:
-    """Tiny sizes and a few runs: the demo scene, an mc ladder and one rung each of pcb and pcbex.
+    """Tiny sizes and a few runs: the demo scene, an mc ladder, a Mitsuba rung (where installed), and
+    short pcb/pcbex ladders over gathers, surfel density, lvoxel size and the cut.
 
     Examples
     --------
     >>> [bs.name for bs in smoke().scenes]
     ['demo']
     """
-    return Preset("smoke", [BenchScene("demo", lambda: scenes.demo(width, height),
-                                       _ladders([4, 16, 64], [16]) + [("pcbex", "pcbex", {"gather_samples": 64})],
-                                       reference_spp=256, note="The demo scene at a tiny size (CI).")],
+    runs = _ladders([4, 16, 64], [16, 64]) + [("mitsuba", "mitsuba", {"spp": 16, "max_depth": 2})]
+    runs += _quality_ladders([6.0, 3.0], [4.0, 2.0], [0.0, 1.0])
+    return Preset("smoke", [BenchScene("demo", lambda: scenes.demo(width, height), runs, reference_spp=256,
+                                       note="The demo scene at a tiny size (CI).")],
                   "CI's smoke test: does every part of the bench run, and are its numbers sane.")
+
+
+def atrium(width: int = 640, height: int = 480, downsample: int = 1, reference_spp: int = 1024) -> Preset:
+    """The thesis' Table 5.1 scene (the bunny CT in the atrium) with every ladder: mc over spp; pcb and
+    pcbex over gathers, surfel density and the cut; pcbex over lvoxel size; and the thesis' settings.
+
+    Examples
+    --------
+    >>> bs = atrium(16, 12).scenes[0]
+    >>> bs.name, sorted({label for label, _, _ in bs.runs})[:3]
+    ('atrium-bunny', ['mc', 'pcb', 'pcb cluster cut'])
+    """
+    runs = _ladders([4, 16, 64, 256], [32, 64, 128, 256])
+    runs += _quality_ladders([8.0, 4.0, 2.0], [8.0, 4.0, 2.0, 1.0], [0.0, 0.25, 1.0, 2.0])
+    runs.append(("pcbex, the thesis' settings", "pcbex", {**THESIS_SETTINGS, "gather_samples": 128}))
+    size = 256 // downsample
+    return Preset("atrium", [BenchScene(
+        "atrium-bunny", lambda: scenes.atrium_bunny(width, height, downsample=downsample), runs,
+        reference_spp=reference_spp,
+        note=f"The bunny CT ({size} voxels across) standing in the 59 398-triangle atrium under the sun.")],
+        "Every quality ladder on the thesis' Table 5.1 scene.")
 
 
 def atrium_head(width: int = 640, height: int = 480, downsample: int = 2) -> Scene:
@@ -166,7 +231,7 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
             ("direct", "direct", {"spp": 16}), ("pcb", "pcb", {"gather_samples": 64}),
             ("pcbex", "pcbex", {"gather_samples": 64})]
     room = _room(w, h)
-    defs = []
+    defs = [("room", room, "The room alone, lit by its quad light: each method's usual error (the control).", {})]
     for t in (0.5, 1.0, 2.0, 4.0):  # in surfel radii of 2 mm
         defs.append((f"thin-wall-{t:g}r", _slab_room(w, h, 2.0 * t), "A closed room of slabs lit from outside: "
                      "everything inside must stay black (surfel radius 2 mm).", {"surfel_radius": 2.0}))
@@ -232,7 +297,7 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
         ("pcbex view surfels (thesis)", "pcbex", {"gather_samples": 64, "surfel_sampler": "view"})],
         frames=100, dolly=dolly, note="Per-pixel temporal std over a 100-frame dolly of 20 mm."))
     return Preset("stability", out, "Where point-based methods are known to fail, against mc; every output "
-                  "must be finite.")
+                  "must be finite.", {"control": "room", "limits": STABILITY_LIMITS})
 
 
 def preset(name: str, *, width: int | None = None, height: int | None = None, folder: str | Path = ".") -> Preset:
@@ -248,6 +313,8 @@ def preset(name: str, *, width: int | None = None, height: int | None = None, fo
     size = {k: v for k, v in (("width", width), ("height", height)) if v is not None}
     if name == "smoke":
         return smoke(**size)
+    if name == "atrium":
+        return atrium(**size)
     if name == "thesis":
         return thesis(**size)
     if name == "stability":

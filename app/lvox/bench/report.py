@@ -9,7 +9,8 @@ from pathlib import Path
 
 from lvox.io.atomic import write_text
 
-COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray"}
+COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray", "mitsuba": "tab:purple"}
+METRICS = (("flip", "mean FLIP (LDR)"), ("hdr_flip", "mean HDR-FLIP"), ("relmse", "relative MSE"))
 
 
 def _plt():
@@ -35,27 +36,159 @@ def error_chart(results: dict, scene: str, path: Path) -> None:
     True
     """
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     rows = [r for r in results["runs"] if r["scene"] == scene]
-    for label in dict.fromkeys(r["label"] for r in rows):
+    styles = _ladder_styles(rows)
+    for label, style in styles.items():
         sel = sorted((r for r in rows if r["label"] == label), key=lambda r: r["seconds"])
-        color = COLORS.get(sel[0]["integrator"])
-        for ax, metric in zip(axes, ("flip", "relmse")):
-            style = "o-" if len(sel) > 1 else "s"
-            ax.loglog([r["seconds"] for r in sel], [max(r[metric], 1e-9) for r in sel], style, label=label,
-                      color=color if label == sel[0]["integrator"] else None)
+        for ax, (metric, _) in zip(axes, METRICS):
+            pts = [(r["seconds"], max(r[metric], 1e-9)) for r in sel if metric in r]
+            if pts:
+                ax.loglog(*zip(*pts), label=label, **style)
     ref = results["references"].get(scene, {})
     if "noise_relmse" in ref:
-        axes[1].axhline(ref["noise_relmse"], color="gray", ls="--", lw=1, label="reference noise")
-    for ax, name in zip(axes, ("mean FLIP (LDR)", "relative MSE")):
+        axes[2].axhline(ref["noise_relmse"], color="gray", ls="--", lw=1, label="reference noise")
+    if "halves_flip" in ref:
+        axes[0].axhline(ref["halves_flip"] / 2, color="gray", ls="--", lw=1, label="reference noise (FLIP of halves / 2)")
+    from matplotlib.ticker import NullFormatter
+
+    for ax, (_, name) in zip(axes, METRICS):
+        ax.xaxis.set_minor_formatter(NullFormatter())  # decade labels only: minor ones overlap
         ax.set_xlabel("seconds (integrator)")
         ax.set_ylabel(name)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=5, fontsize=8, frameon=False)
     fig.suptitle(f"{scene}: error against mc ({ref.get('spp', '?')} spp) vs time")
+    fig.tight_layout(rect=(0, 0.1 + 0.03 * (len(styles) // 5), 1, 1))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+_MARKERS = "os^Dvp*"
+_LINES = ("-", "--", ":", "-.")
+
+
+def _ladder_styles(rows: list[dict]) -> dict:
+    """A plot style per ladder: the integrator's colour, and a marker and line of its own within it."""
+    seen: dict = {}
+    out = {}
+    for label in dict.fromkeys(r["label"] for r in rows):
+        integrator = next(r["integrator"] for r in rows if r["label"] == label)
+        k = seen.get(integrator, 0)
+        seen[integrator] = k + 1
+        n = sum(1 for r in rows if r["label"] == label)
+        out[label] = {"color": COLORS.get(integrator), "marker": _MARKERS[k % len(_MARKERS)],
+                      "linestyle": _LINES[k % len(_LINES)] if n > 1 else "none", "markersize": 5}
+    return out
+
+
+def cloud_chart(results: dict, scene: str, path: Path) -> bool:
+    """Mean FLIP against the point cloud's size for every pcb/pcbex run of a scene, one line per
+    ladder: what each byte of surfels and lvoxels buys. Returns False when the scene has none.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> res = {"runs": [{"scene": "s", "label": "pcbex", "integrator": "pcbex", "flip": e, "seconds": 1.0,
+    ...                  "point_cloud": {"bytes_point_cloud": b}} for b, e in [(2**20, .1), (2**22, .05)]]}
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     cloud_chart(res, "s", Path(d) / "c.png")
+    True
+    """
+    rows = [r for r in results["runs"] if r["scene"] == scene and r.get("point_cloud")]
+    if not rows:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for label, style in _ladder_styles(rows).items():
+        sel = sorted((r for r in rows if r["label"] == label), key=lambda r: r["point_cloud"]["bytes_point_cloud"])
+        ax.semilogx([r["point_cloud"]["bytes_point_cloud"] / 2**20 for r in sel], [r["flip"] for r in sel],
+                    label=label, **style)
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("point cloud (MiB: surfels + lvoxels + octree)")
+    ax.set_ylabel("mean FLIP (LDR)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"{scene}: error against point-cloud size")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+    return True
+
+
+def budget_html(results: dict, scene: str) -> str:
+    """"Model no more than the scene needs": per pcb/pcbex run, surfels per visible pixel, lvoxels per
+    occupied voxel, bytes per visible pixel, and the error at that budget.
+
+    Examples
+    --------
+    >>> res = {"references": {"s": {"visible_pixels": 100}}, "runs": [{"scene": "s", "label": "pcbex",
+    ...        "integrator": "pcbex", "settings": {}, "flip": 0.1, "seconds": 1.0, "point_cloud": {
+    ...        "surfels": 400, "lvoxels": 10, "occupied_voxels": 40, "bytes_point_cloud": 5e4}}]}
+    >>> "4.00" in budget_html(res, "s")
+    True
+    """
+    rows = [r for r in results["runs"] if r["scene"] == scene and r.get("point_cloud")]
+    if not rows:
+        return ""
+    visible = results["references"].get(scene, {}).get("visible_pixels") or 0
+    out = ["<h3>What the point cloud costs</h3><p>Visible pixels (the reference's alpha &gt; 0): "
+           f"{visible}. Occupied voxels: voxels whose transfer-function opacity is not 0.</p>"
+           "<table border=1 cellspacing=0 cellpadding=3><tr><th>run</th><th>settings</th><th>surfels</th>"
+           "<th>per visible pixel</th><th>lvoxels</th><th>occupied voxels</th><th>lvoxels per occupied voxel</th>"
+           "<th>cloud MiB</th><th>bytes per visible pixel</th><th>FLIP</th><th>s</th></tr>"]
+    for r in rows:
+        pc = r["point_cloud"]
+        occupied = pc.get("occupied_voxels", 0)
+        per_px = f"{pc['surfels'] / visible:.2f}" if visible else ""
+        per_vox = f"{pc['lvoxels'] / occupied:.3f}" if occupied else ""
+        bytes_px = f"{pc['bytes_point_cloud'] / visible:.0f}" if visible else ""
+        out.append(f"<tr><td>{html.escape(r['label'])}</td><td>{html.escape(_short(r['settings']))}</td>"
+                   f"<td>{pc['surfels']:,}</td><td>{per_px}</td><td>{pc.get('lvoxels', 0):,}</td><td>{occupied:,}</td>"
+                   f"<td>{per_vox}</td><td>{pc['bytes_point_cloud'] / 2**20:.1f}</td><td>{bytes_px}</td>"
+                   f"<td>{r['flip']:.4f}</td><td>{r['seconds']:.2f}</td></tr>")
+    out.append("</table>")
+    return "".join(out)
+
+
+def verdicts(results: dict) -> dict:
+    """Per scene and ladder: ``(verdict, best FLIP, mc's best FLIP)``, where the verdict is ``exact``
+    (both 0), ``ok`` (within twice mc's error plus 0.005), or ``fails`` (the regime where the method fails).
+
+    With ``results["control"]`` naming a scene (e.g. the plain room), a ladder above twice mc's error
+    but within 1.25x of its own error on the control is ``as control``: the method's usual bias, not a
+    failure of this scene.
+
+    Examples
+    --------
+    >>> rows = [{"scene": "s", "label": l, "integrator": l, "flip": e} for l, e in [("mc", .02), ("pcb", .2)]]
+    >>> verdicts({"runs": rows})["s"]["pcb"][0]
+    'fails'
+    """
+    out: dict = {}
+    control = results.get("control")
+    baseline = {}
+    for r in results["runs"]:
+        if r["scene"] == control:
+            baseline[r["label"]] = min(baseline.get(r["label"], float("inf")), r["flip"])
+    for scene in dict.fromkeys(r["scene"] for r in results["runs"]):
+        rows = [r for r in results["runs"] if r["scene"] == scene]
+        mc = min((r["flip"] for r in rows if r["integrator"] == "mc"), default=None)
+        out[scene] = {}
+        for label in dict.fromkeys(r["label"] for r in rows):
+            best = min(r["flip"] for r in rows if r["label"] == label)
+            if mc is None:
+                verdict = ""
+            elif best == 0.0 and mc == 0.0:
+                verdict = "exact"
+            else:
+                verdict = "ok" if best <= 2 * mc + 0.005 else "fails"
+                if verdict == "fails" and scene != control and best <= 1.25 * baseline.get(label, -1.0):
+                    verdict = "as control"
+            out[scene][label] = (verdict, best, mc)
+    return out
 
 
 def cost_chart(results: dict, scene: str, path: Path) -> None:
@@ -132,19 +265,26 @@ def write(results: dict, folder: Path) -> Path:
                      f"{ref['spp']} spp at depth {ref['depth']} ({ref['seconds']:.1f} s); its own noise: relMSE "
                      f"{ref['noise_relmse']:.2g}, FLIP between its halves {ref['halves_flip']:.3f}. Visible pixels: "
                      f"{ref.get('visible_pixels', '?')}.</p>")
+        limit = results.get("limits", {}).get(scene)
+        if limit:
+            parts.append(f"<p><b>Where methods fail here:</b> {html.escape(limit)}</p>")
         parts.append(f'<img src="chart-{scene}.png"><img src="cost-{scene}.png">')
+        if cloud_chart(results, scene, folder / f"cloud-{scene}.png"):
+            parts.append(f'<img src="cloud-{scene}.png">')
         parts.append("<table border=1 cellspacing=0 cellpadding=3><tr><th>run</th><th>settings</th><th>s</th>"
-                     "<th>FLIP</th><th>&gt;0.1</th><th>relMSE</th><th>finite</th><th>surfels</th><th>lvoxels</th>"
+                     "<th>FLIP</th><th>&gt;0.1</th><th>HDR-FLIP</th><th>relMSE</th><th>finite</th><th>surfels</th><th>lvoxels</th>"
                      "<th>occupied voxels</th><th>cloud MiB</th><th>lvoxel MiB</th></tr>")
         for r in (r for r in results["runs"] if r["scene"] == scene):
             pc = r.get("point_cloud", {})
             parts.append(
                 f"<tr><td>{html.escape(r['label'])}</td><td>{html.escape(json.dumps(r['settings']))}</td>"
                 f"<td>{r['seconds']:.2f}</td><td>{r['flip']:.4f}</td><td>{100 * r['flip_share']:.1f}%</td>"
+                f"<td>{r.get('hdr_flip', float('nan')):.4f}</td>"
                 f"<td>{r['relmse']:.4g}</td><td>{'yes' if r['finite'] else '<b>NO</b>'}</td>"
                 f"<td>{pc.get('surfels', '')}</td><td>{pc.get('lvoxels', '')}</td><td>{pc.get('occupied_voxels', '')}</td>"
                 f"<td>{pc.get('bytes_point_cloud', 0) / 2**20:.1f}</td><td>{pc.get('bytes_lvoxels', 0) / 2**20:.2f}</td></tr>")
         parts.append("</table>")
+        parts.append(budget_html(results, scene))
         eq = [e for e in results.get("equal_error", []) if e["scene"] == scene]
         if eq:
             parts.append("<p>Time mc needs for the same error, over the method's time:</p><ul>")
@@ -159,6 +299,12 @@ def write(results: dict, folder: Path) -> Path:
             parts.append(f'<figure style="display:inline-block"><img src="{r["image"]}"><img src="{r["flip_map"]}">'
                          f"<figcaption>{cap}</figcaption></figure>")
         parts.append("</div>")
+    if results.get("skipped"):
+        parts.append("<h2>Runs that could not happen here</h2><ul>")
+        for k in results["skipped"]:
+            parts.append(f"<li>{html.escape(k['scene'])} {html.escape(k['label'])} "
+                         f"{html.escape(_short(k['settings']))}: {html.escape(k['why'])}</li>")
+        parts.append("</ul>")
     if results.get("flicker"):
         parts.append("<h2>Flicker along a camera dolly</h2><table border=1 cellspacing=0 cellpadding=3>"
                      "<tr><th>scene</th><th>run</th><th>frames</th><th>mean temporal std</th><th>s</th></tr>")
@@ -228,8 +374,8 @@ def thesis_table(results: dict) -> tuple[str, str]:
 
 
 def summary_html(results: dict) -> str:
-    """One line per scene: every output finite or not, and the mean FLIP of each ladder's last rung,
-    with pcb/pcbex marked where they are more than twice mc's (the regime where a method fails).
+    """One line per scene: every output finite or not, and each ladder's best mean FLIP with its
+    verdict (see :func:`verdicts`); "fails" is the regime where a method fails.
 
     Examples
     --------
@@ -237,21 +383,22 @@ def summary_html(results: dict) -> str:
     True
     """
     labels = list(dict.fromkeys(r["label"] for r in results["runs"]))
+    table = verdicts(results)
     out = ["<h2>Summary</h2><table border=1 cellspacing=0 cellpadding=3><tr><th>scene</th><th>all finite</th>"
            + "".join(f"<th>{html.escape(l)}</th>" for l in labels) + "</tr>"]
-    for scene in dict.fromkeys(r["scene"] for r in results["runs"]):
-        rows = [r for r in results["runs"] if r["scene"] == scene]
-        best = {l: min((r["flip"] for r in rows if r["label"] == l), default=None) for l in labels}
-        mc = best.get("mc")
+    for scene, per_label in table.items():
         cells = []
         for l in labels:
-            v = best[l]
-            if v is None:
+            if l not in per_label:
                 cells.append("<td></td>")
                 continue
-            fails = l in ("pcb", "pcbex") and mc is not None and v > 2 * mc + 0.005
-            cells.append(f"<td>{'<b>' if fails else ''}{v:.3f}{' (fails here)</b>' if fails else ''}</td>")
-        finite = all(r["finite"] for r in rows)
+            verdict, best, _ = per_label[l]
+            text = f"{best:.3f} {verdict}"
+            cells.append(f"<td><b>{text}</b></td>" if verdict == "fails" else f"<td>{text}</td>")
+        finite = all(r["finite"] for r in results["runs"] if r["scene"] == scene)
         out.append(f"<tr><td>{html.escape(scene)}</td><td>{'yes' if finite else '<b>NO</b>'}</td>{''.join(cells)}</tr>")
-    out.append("</table><p>Mean FLIP of each ladder's best rung; pcb/pcbex in bold where above twice mc's.</p>")
+    control = f", <i>as control</i> where within 1.25x of its own error on {results['control']}" \
+        if results.get("control") else ""
+    out.append("</table><p>Mean FLIP of each ladder's best rung; <i>fails</i> (bold) where above twice mc's "
+               f"best plus 0.005{control}; <i>exact</i> where both are 0.</p>")
     return "".join(out)

@@ -1,0 +1,127 @@
+"""``lvox bench gui``: the app's responsiveness on a real scan (the 234-slice head CT by default),
+measured in a real window: folder chosen -> slices shown, a transfer-function edit -> the 3D preview
+rendered, window/level and slice scrolling -> redrawn, Render pressed -> the first coarse image.
+Medians of several repeats; printed and written as JSON."""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+from lvox.io.atomic import write_text
+
+
+def _median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(1000.0 * (time.perf_counter() - start))
+    return statistics.median(times)
+
+
+def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repeats: int = 5) -> dict:
+    """Measures the app on the scan at ``path``; returns and writes ``gui.json`` in ``out_dir``.
+
+    Examples
+    --------
+    >>> run.__doc__.split()[0]
+    'Measures'
+    """
+    from PySide6.QtWidgets import QApplication
+
+    from lvox.gui import qapp
+    from lvox.gui.main_window import MainWindow
+    from lvox.transfer import TransferFunction
+
+    app = qapp()
+    window = MainWindow()
+    window.resize(1400, 900)
+    window.show()
+    QApplication.processEvents()
+
+    # Folder chosen -> the three slice views painted.
+    start = time.perf_counter()
+    if not window.open_path(path):
+        raise RuntimeError(window.last_error)
+    for view in window.slice_views.values():
+        view.repaint()
+    open_ms = 1000.0 * (time.perf_counter() - start)
+
+    # A transfer-function edit -> the preview's lookup tables updated and the frame rendered.
+    session = window.session
+    tf = session.transfer_function
+    k = max(range(len(tf.opacity)), key=lambda i: tf.opacity[i][1])
+    toggle = [0.5, 0.9]
+
+    def edit():
+        pts = [tuple(p) for p in session.transfer_function.opacity]
+        toggle.reverse()
+        pts[k] = (pts[k][0], toggle[0])
+        session.set_transfer_function(TransferFunction(**{**tf.model_dump(), "opacity": pts}), record=False)
+        window.preview.view.render()  # the preview renders synchronously (auto_update is off)
+        QApplication.processEvents()
+
+    tf_ms = _median_ms(edit, repeats)
+
+    # Window/level drag step and slice scroll -> the views repainted.
+    levels = [40.0, 60.0]
+
+    def window_level():
+        levels.reverse()
+        session.set_window(400.0, levels[0])
+        for view in window.slice_views.values():
+            view.repaint()
+
+    wl_ms = _median_ms(window_level, repeats)
+    axial = window.slice_views["axial"]
+    step = [1]
+
+    def scroll():
+        step[0] = -step[0]
+        axial.set_index(axial.index + step[0])
+        axial.repaint()
+
+    scroll_ms = _median_ms(scroll, repeats)
+
+    # Render pressed -> the first (coarse) image shown.
+    window.tabs.setCurrentIndex(1)
+    panel = window.render_panel
+    start = time.perf_counter()
+    panel.start()
+    while panel.view.qimage is None and panel.task.status == "running":
+        QApplication.processEvents()
+        time.sleep(0.005)
+    first_ms = 1000.0 * (time.perf_counter() - start)
+    panel.cancel()
+    panel.task.wait(30)
+    results = {"path": str(path), "dims": list(session.volume.dims), "preview_note": window.preview.preview.note,
+               "open_to_slices_ms": open_ms, "tf_edit_to_preview_ms": tf_ms, "window_level_redraw_ms": wl_ms,
+               "slice_scroll_redraw_ms": scroll_ms, "render_to_first_image_ms": first_ms, "repeats": repeats,
+               "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "window_level_redraw": 30,
+                              "slice_scroll_redraw": 30, "render_to_first_image": 2000}}
+    window.preview.view.close()
+    window.close()
+    app.processEvents()
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    write_text(Path(out_dir) / "gui.json", json.dumps(results, indent=1))
+    return results
+
+
+def summary(results: dict) -> str:
+    """One line per measurement against its target.
+
+    Examples
+    --------
+    >>> print(summary({"dims": [2, 2, 2], "preview_note": "", "open_to_slices_ms": 1.0, "targets_ms":
+    ...     {"open_to_slices": 3000}, "path": "p"}).splitlines()[1])
+    open_to_slices: 1 ms (target 3000 ms): met
+    """
+    lines = [f"{results['path']} ({'x'.join(map(str, results['dims']))}) {results['preview_note']}".rstrip()]
+    for name, target in results["targets_ms"].items():
+        value = results[f"{name}_ms"]
+        lines.append(f"{name}: {value:.0f} ms (target {target} ms): {'met' if value <= target else 'NOT met'}")
+    return "\n".join(lines)

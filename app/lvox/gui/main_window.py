@@ -1,0 +1,306 @@
+"""The main window: slices and 3D preview in a 2x2 grid, the transfer-function dock, the render and
+compare tabs, menus, drag and drop, recent files, an error banner and the minute-by-minute autosave."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtWidgets import (QComboBox, QDockWidget, QFileDialog, QGridLayout, QHBoxLayout, QLabel, QMainWindow,
+                               QPushButton, QTabWidget, QToolBar, QVBoxLayout, QWidget)
+
+from lvox.errors import LvoxError
+from lvox.gui.compare_view import CompareView
+from lvox.gui.render_panel import RenderPanel
+from lvox.gui.slice_view import SliceView
+from lvox.gui.tf_panel import TransferFunctionPanel
+from lvox.model.session import Session
+from lvox.model.slices import VIEWS, SliceGeometry
+from lvox.model.user_files import add_recent, recent_files
+from lvox.model.windowing import WINDOW_PRESETS
+
+RAW_SUFFIXES = {".raw", ".bin", ".img", ".dat", ".vol"}
+AUTOSAVE_MS = 60_000
+
+
+class MainWindow(QMainWindow):
+    """The lvox app's window over one :class:`~lvox.model.session.Session`.
+
+    ``choose_series`` and ``ask_raw`` are the dialogs used when a folder holds several DICOM series
+    or a raw file has no sidecar; tests replace them with functions that answer at once.
+
+    Examples
+    --------
+    >>> from lvox.gui import qapp; app = qapp()
+    >>> w = MainWindow(preview_3d=False)
+    >>> [w.tabs.tabText(i) for i in range(w.tabs.count())]
+    ['Views', 'Render', 'Compare']
+    """
+
+    def __init__(self, session: Session | None = None, *, preview_3d: bool = True) -> None:
+        super().__init__()
+        self.session = session or Session()
+        self.setWindowTitle("lvox")
+        self.setObjectName("lvox-main")
+        self.resize(1400, 900)
+        self.setAcceptDrops(True)
+        self.choose_series = self._dialog_series
+        self.ask_raw = self._dialog_raw
+        self.last_error = ""
+
+        # Error banner (non-modal: the window stays usable).
+        self.banner = QLabel()
+        self.banner.setStyleSheet("background:#7a1f1f; color:white; padding:4px")
+        self.banner.setWordWrap(True)
+        self.banner.hide()
+        dismiss = QPushButton("×")
+        dismiss.setFixedWidth(24)
+        dismiss.clicked.connect(self.banner.hide)
+        self._banner_row = QWidget()
+        banner_row = QHBoxLayout(self._banner_row)
+        banner_row.setContentsMargins(0, 0, 0, 0)
+        banner_row.addWidget(self.banner, 1)
+        banner_row.addWidget(dismiss)
+        self._banner_row.hide()
+
+        # The views: three slices and the 3D preview.
+        self.slice_views = {v: SliceView(self.session, v) for v in VIEWS}
+        grid_box = QWidget()
+        grid = QGridLayout(grid_box)
+        grid.setContentsMargins(0, 0, 0, 0)
+        grid.setSpacing(2)
+        for (r, c), v in zip(((0, 0), (0, 1), (1, 0)), VIEWS):
+            grid.addWidget(self.slice_views[v], r, c)
+            self.slice_views[v].cursor_moved.connect(self.set_cursor)
+            self.slice_views[v].hovered.connect(lambda text: self.statusBar().showMessage(text))
+        for r in (0, 1):
+            grid.setRowStretch(r, 1)
+            grid.setColumnStretch(r, 1)
+        self.preview = None
+        if preview_3d:
+            from lvox.gui.preview_panel import PreviewPanel
+
+            self.preview = PreviewPanel(self.session, self.report_error)
+            grid.addWidget(self.preview, 1, 1)
+        self.render_panel = RenderPanel(self.session, self.report_error)
+        self.compare = CompareView()
+        compare_box = QWidget()
+        cb = QVBoxLayout(compare_box)
+        cb.addWidget(self.compare.use_buttons(self.render_panel))
+        cb.addWidget(self.compare, 1)
+        self.tabs = QTabWidget()
+        self.tabs.addTab(grid_box, "Views")
+        self.tabs.addTab(self.render_panel, "Render")
+        self.tabs.addTab(compare_box, "Compare")
+        central = QWidget()
+        col = QVBoxLayout(central)
+        col.setContentsMargins(2, 2, 2, 2)
+        col.addWidget(self._banner_row)
+        col.addWidget(self.tabs, 1)
+        self.setCentralWidget(central)
+        if self.preview is not None:
+            self.render_panel.view.pixel_clicked.connect(self.preview.show_gather)
+
+        self.tf_panel = TransferFunctionPanel(self.session, self.report_error)
+        dock = QDockWidget("Transfer function", self)
+        dock.setWidget(self.tf_panel)
+        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+
+        self._menus()
+        self.session.volume_changed.connect(self._volume_changed)
+        self.session.window_changed.connect(self._window_changed)
+        self.session.error.connect(self.report_error)
+        self.autosave_timer = QTimer(self)
+        self.autosave_timer.setInterval(AUTOSAVE_MS)
+        self.autosave_timer.timeout.connect(self.session.autosave)
+        self.autosave_timer.start()
+        self.statusBar().showMessage("Open a DICOM folder, a volume, a mesh or a scene (or drop one here).")
+
+    # ----------------------------------------------------------------------------- menus
+
+    def _menus(self) -> None:
+        file_menu = self.menuBar().addMenu("&File")
+        for text, shortcut, slot in (("&Open…", QKeySequence.StandardKey.Open, self._ask_open_file),
+                                     ("Open &DICOM folder…", None, self._ask_open_folder),
+                                     ("Add &mesh…", None, self._ask_add_mesh),
+                                     ("&Save scene…", QKeySequence.StandardKey.Save, self.render_panel._ask_save_scene),
+                                     ("Save &image…", None, self.render_panel._ask_save_image)):
+            action = QAction(text, self)
+            if shortcut is not None:
+                action.setShortcut(shortcut)
+            action.triggered.connect(slot)
+            file_menu.addAction(action)
+        self.recent_menu = file_menu.addMenu("&Recent")
+        self._fill_recent()
+        quit_action = QAction("&Quit", self)
+        quit_action.setShortcut(QKeySequence.StandardKey.Quit)
+        quit_action.triggered.connect(self.close)
+        file_menu.addAction(quit_action)
+        edit = self.menuBar().addMenu("&Edit")
+        for text, shortcut, slot in (("&Undo", QKeySequence.StandardKey.Undo, self.session.undo),
+                                     ("&Redo", QKeySequence.StandardKey.Redo, self.session.redo)):
+            action = QAction(text, self)
+            action.setShortcut(shortcut)
+            action.triggered.connect(slot)
+            edit.addAction(action)
+        bar = QToolBar("Window/level")
+        bar.addWidget(QLabel(" Window/level "))
+        self.window_presets = QComboBox()
+        self.window_presets.addItems(list(WINDOW_PRESETS))
+        self.window_presets.setCurrentText("soft tissue")
+        self.window_presets.activated.connect(lambda _: self.session.set_window(
+            *WINDOW_PRESETS[self.window_presets.currentText()]))
+        bar.addWidget(self.window_presets)
+        self.addToolBar(bar)
+
+    def _fill_recent(self) -> None:
+        self.recent_menu.clear()
+        for path in recent_files():
+            action = QAction(path, self)
+            action.triggered.connect(lambda _=False, p=path: self.open_path(p))
+            self.recent_menu.addAction(action)
+
+    # ----------------------------------------------------------------------------- opening
+
+    def report_error(self, message: str) -> None:
+        """Shows an error in the banner (and the status bar); the session is left as it was.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> w = MainWindow(preview_3d=False); w.report_error("scan.nrrd: truncated"); w.last_error
+        'scan.nrrd: truncated'
+        """
+        self.last_error = str(message)
+        self.banner.setText(self.last_error)
+        self.banner.show()
+        self._banner_row.show()
+        self.statusBar().showMessage(self.last_error, 10_000)
+
+    def open_path(self, path: str | Path) -> bool:
+        """Opens a scene, DICOM folder, volume or mesh file; True on success.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> w = MainWindow(preview_3d=False); w.open_path("no/such/scan.nrrd")
+        False
+        >>> w.last_error
+        'no/such/scan.nrrd: no such file or folder'
+        """
+        path = Path(path)
+        options = {}
+        try:
+            if path.is_dir():
+                from lvox.io.dicom import list_series
+
+                try:
+                    series = [s for s in list_series(path) if s.is_image]
+                except LvoxError:
+                    series = []
+                if len(series) > 1:
+                    uid = self.choose_series(series)
+                    if uid is None:
+                        return False
+                    options["series"] = uid
+            elif path.suffix.lower() in RAW_SUFFIXES:
+                from lvox.io.raw import read_sidecar
+
+                if read_sidecar(path) is None:
+                    raw = self.ask_raw(path)
+                    if raw is None:
+                        return False
+                    options.update(raw)
+            self.setCursor(Qt.CursorShape.WaitCursor)
+            try:
+                self.session.open(path, **options)
+            finally:
+                self.unsetCursor()
+        except (LvoxError, OSError, ValueError) as e:
+            self.report_error(str(e))
+            return False
+        self.banner.hide()
+        self._banner_row.hide()
+        add_recent(path)
+        self._fill_recent()
+        self.setWindowTitle(f"lvox: {path.name}")
+        self.statusBar().showMessage(f"opened {path}")
+        return True
+
+    def _dialog_series(self, series):
+        from lvox.gui.series_dialog import SeriesDialog
+
+        dialog = SeriesDialog(series, self)
+        return dialog.chosen_uid() if dialog.exec() else None
+
+    def _dialog_raw(self, path):
+        from lvox.gui.raw_dialog import RawDialog
+
+        dialog = RawDialog(path, self)
+        return dialog.options() if dialog.exec() else None
+
+    def _ask_open_file(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open", "", "Scenes, volumes and meshes (*.json *.nrrd *.nhdr "
+                                              "*.nii *.nii.gz *.mha *.mhd *.vti *.vtk *.raw *.bin *.img *.obj *.ply "
+                                              "*.stl *.dcm);;All files (*)")
+        if path:
+            self.open_path(path)
+
+    def _ask_open_folder(self) -> None:
+        path = QFileDialog.getExistingDirectory(self, "Open a DICOM folder")
+        if path:
+            self.open_path(path)
+
+    def _ask_add_mesh(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Add a mesh", "", "Meshes (*.obj *.ply *.stl *.vtk *.vtp)")
+        if path:
+            try:
+                self.session.add_mesh(path)
+            except (LvoxError, OSError) as e:
+                self.report_error(str(e))
+
+    def dragEnterEvent(self, event) -> None:  # noqa: N802
+        if event.mimeData().hasUrls():
+            event.acceptProposedAction()
+
+    def dropEvent(self, event) -> None:  # noqa: N802
+        urls = [u.toLocalFile() for u in event.mimeData().urls() if u.isLocalFile()]
+        if urls:
+            self.open_path(urls[0])
+
+    # ----------------------------------------------------------------------------- views
+
+    def _volume_changed(self) -> None:
+        vol = self.session.volume
+        geometry = SliceGeometry(vol.world_from_voxel, vol.hu.shape) if vol is not None else None
+        for view in self.slice_views.values():
+            view.set_geometry(geometry)
+        if vol is not None:
+            nx, ny, nz = vol.dims
+            self.set_cursor(nx // 2, ny // 2, nz // 2)
+
+    def set_cursor(self, i: int, j: int, k: int) -> None:
+        """Moves the linked crosshair of the three slice views to voxel (i, j, k).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> w = MainWindow(preview_3d=False); w.set_cursor(1, 2, 3); w.slice_views["axial"].cursor
+        (1, 2, 3)
+        """
+        for view in self.slice_views.values():
+            view.set_cursor((i, j, k))
+
+    def _window_changed(self) -> None:
+        for view in self.slice_views.values():
+            view.refresh()
+
+    def closeEvent(self, event) -> None:  # noqa: N802
+        if self.render_panel.task is not None:
+            self.render_panel.task.cancel()
+            self.render_panel.task.wait(5)
+        self.session.autosave()
+        if self.preview is not None:
+            self.preview.view.close()
+        super().closeEvent(event)

@@ -1,0 +1,254 @@
+"""The render panel: integrator, quality preset and the settings behind it, resolution; Render and
+Cancel; progress, ETA and the image as it refines (a coarse direct-light image first); the stats;
+exposure; save image and save scene. Renders run on a thread (lvox.model.render_task), polled here."""
+
+from __future__ import annotations
+
+import json
+
+from PySide6.QtCore import QTimer, Signal
+from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
+                               QLineEdit, QPlainTextEdit, QProgressBar, QPushButton, QSpinBox, QSplitter,
+                               QVBoxLayout, QWidget)
+
+from lvox.errors import LvoxError
+from lvox.gui.image_view import ImageView, display_bytes
+from lvox.model.render_settings import INTEGRATORS, QUALITY, RenderSettings
+from lvox.model.render_task import RenderTask
+
+
+class RenderPanel(QWidget):
+    """Starts, shows, cancels and saves renders of the session. ``finished(task)`` fires when a render
+    completes (the compare view listens).
+
+    Examples
+    --------
+    >>> from lvox.gui import qapp; app = qapp()
+    >>> from lvox.model.session import Session
+    >>> errors = []; panel = RenderPanel(Session(), errors.append)
+    >>> panel.integrator.currentText()
+    'pcbex'
+    """
+
+    finished = Signal(object)
+
+    def __init__(self, session, report_error, parent=None) -> None:
+        super().__init__(parent)
+        self.session, self.report_error = session, report_error
+        self.task: RenderTask | None = None
+        self.last_done: RenderTask | None = None
+        self.integrator = QComboBox()
+        self.integrator.addItems(list(INTEGRATORS))
+        self.quality = QComboBox()
+        self.quality.addItems(list(QUALITY))
+        self.width_box, self.height_box = QSpinBox(), QSpinBox()
+        for box in (self.width_box, self.height_box):
+            box.setRange(8, 8192)
+        self.overrides = QLineEdit()
+        self.overrides.setPlaceholderText('more settings as JSON, e.g. {"gather_samples": 64}')
+        self.behind = QLabel()
+        self.behind.setWordWrap(True)
+        self.exposure = QDoubleSpinBox()
+        self.exposure.setRange(-10, 10)
+        self.exposure.setSingleStep(0.25)
+        self.exposure.setSuffix(" stops")
+        self.render_button, self.cancel_button = QPushButton("Render"), QPushButton("Cancel")
+        self.save_image_button, self.save_scene_button = QPushButton("Save image…"), QPushButton("Save scene…")
+        self.progress = QProgressBar()
+        self.progress.setRange(0, 1000)
+        self.status = QLabel("idle")
+        self.stats = QPlainTextEdit()
+        self.stats.setReadOnly(True)
+        self.view = ImageView("no render yet: press Render")
+        form = QFormLayout()
+        form.addRow("Integrator", self.integrator)
+        form.addRow("Quality", self.quality)
+        size = QHBoxLayout()
+        size.addWidget(self.width_box)
+        size.addWidget(QLabel("x"))
+        size.addWidget(self.height_box)
+        form.addRow("Resolution", size)
+        form.addRow("Settings", self.overrides)
+        form.addRow("", self.behind)
+        form.addRow("Exposure", self.exposure)
+        buttons = QHBoxLayout()
+        for b in (self.render_button, self.cancel_button):
+            buttons.addWidget(b)
+        saves = QHBoxLayout()
+        for b in (self.save_image_button, self.save_scene_button):
+            saves.addWidget(b)
+        left = QWidget()
+        col = QVBoxLayout(left)
+        col.addLayout(form)
+        col.addLayout(buttons)
+        col.addWidget(self.progress)
+        col.addWidget(self.status)
+        col.addLayout(saves)
+        col.addWidget(self.stats, 1)
+        split = QSplitter()
+        split.addWidget(left)
+        split.addWidget(self.view)
+        split.setStretchFactor(1, 3)
+        layout = QVBoxLayout(self)
+        layout.addWidget(split)
+        self.timer = QTimer(self)
+        self.timer.setInterval(50)
+        self.timer.timeout.connect(self._poll)
+        for w in (self.integrator, self.quality):
+            w.currentTextChanged.connect(self._settings_edited)
+        for w in (self.width_box, self.height_box):
+            w.valueChanged.connect(self._settings_edited)
+        self.overrides.editingFinished.connect(self._settings_edited)
+        self.exposure.valueChanged.connect(self._show_image)
+        self.render_button.clicked.connect(self.start)
+        self.cancel_button.clicked.connect(self.cancel)
+        self.save_image_button.clicked.connect(self._ask_save_image)
+        self.save_scene_button.clicked.connect(self._ask_save_scene)
+        session.render_settings_changed.connect(self._sync)
+        self._sync()
+        self._update_buttons()
+
+    # ----------------------------------------------------------------------------- settings
+
+    def _sync(self) -> None:
+        r = self.session.render
+        for w, v in ((self.integrator, r.integrator), (self.quality, r.quality)):
+            w.blockSignals(True)
+            w.setCurrentText(v)
+            w.blockSignals(False)
+        for w, v in ((self.width_box, r.width), (self.height_box, r.height)):
+            w.blockSignals(True)
+            w.setValue(v)
+            w.blockSignals(False)
+        self.overrides.setText(json.dumps(r.overrides) if r.overrides else "")
+        behind = QUALITY[r.quality][r.integrator]
+        self.behind.setText("behind the preset: " + (", ".join(f"{k}={v}" for k, v in behind.items()) or "defaults"))
+
+    def _settings_edited(self, *_) -> None:
+        text = self.overrides.text().strip()
+        try:
+            overrides = json.loads(text) if text else {}
+            if not isinstance(overrides, dict):
+                raise ValueError("expected a JSON object")
+            settings = RenderSettings(self.integrator.currentText(), self.quality.currentText(),
+                                      self.width_box.value(), self.height_box.value(), overrides)
+            from lvox.render import validate_settings
+
+            validate_settings(settings.integrator, settings.settings())
+        except (ValueError, LvoxError) as e:
+            self.report_error(f"render settings: {e}")
+            return
+        self.session.set_render_settings(settings)
+
+    # ----------------------------------------------------------------------------- rendering
+
+    def start(self) -> None:
+        """Starts a render of the session with the panel's settings (cancelling one in progress).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> errors = []; panel = RenderPanel(Session(), errors.append)
+        >>> panel.start(); errors
+        ['the session has no scene yet; open a scan, mesh or scene first']
+        """
+        if self.task is not None and self.task.status == "running":
+            self.task.cancel()
+        try:
+            scene = self.session.to_scene()
+        except LvoxError as e:
+            self.report_error(str(e))
+            return
+        self.task = RenderTask(scene, self.session.render.integrator, self.session.render.settings())
+        self._shown = None
+        self.status.setText("rendering: coarse image…")
+        self.timer.start()
+        self._update_buttons()
+
+    def cancel(self) -> None:
+        """Cancels the render in progress; it stops within milliseconds.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> errors = []; panel = RenderPanel(Session(), errors.append)
+        >>> panel.cancel(); panel.task is None
+        True
+        """
+        if self.task is not None:
+            self.task.cancel()
+
+    def _poll(self) -> None:
+        t = self.task
+        if t is None:
+            self.timer.stop()
+            return
+        if t.image is not None and t.image is not self._shown:
+            self._shown = t.image
+            self._show_image()
+        self.progress.setValue(int(1000 * (t.fraction if t.stage == "final" else 0.0)))
+        if t.status == "running":
+            eta = t.eta_seconds
+            stage = "coarse preview" if t.stage == "coarse" else self.session.render.integrator
+            self.status.setText(f"rendering ({stage}): {100 * t.fraction:.0f}%"
+                                + (f", about {eta:.0f} s left" if eta is not None else ""))
+            return
+        self.timer.stop()
+        if t.status == "done":
+            self.status.setText(f"done in {t.result.total_seconds:.1f} s ({t.integrator}); first image after "
+                                f"{t.first_image_seconds:.2f} s")
+            self.stats.setPlainText(t.result.summary())
+            self.last_done = t
+            self.finished.emit(t)
+        elif t.status == "cancelled":
+            self.status.setText("cancelled")
+        else:
+            self.status.setText("failed")
+            self.report_error(f"render failed: {t.error}")
+        self._update_buttons()
+
+    def _show_image(self, *_) -> None:
+        t = self.task
+        if t is not None and t.image is not None:
+            self.view.set_bytes(display_bytes(t.image, self.exposure.value()))
+
+    def _update_buttons(self) -> None:
+        running = self.task is not None and self.task.status == "running"
+        self.cancel_button.setEnabled(running)
+        self.save_image_button.setEnabled(self.last_done is not None)
+
+    # ----------------------------------------------------------------------------- saving
+
+    def save_image(self, path: str) -> None:
+        """Saves the last finished render (EXR keeps linear values; PNG is at the panel's exposure).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> errors = []; panel = RenderPanel(Session(), errors.append)
+        >>> panel.save_image("out.png"); errors
+        ['no finished render to save']
+        """
+        if self.last_done is None:
+            self.report_error("no finished render to save")
+            return
+        try:
+            self.last_done.result.save(path, exposure=self.exposure.value())
+        except (LvoxError, OSError) as e:
+            self.report_error(str(e))
+
+    def _ask_save_image(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Save the image", "render.exr", "Images (*.exr *.png)")
+        if path:
+            self.save_image(path)
+
+    def _ask_save_scene(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Save the scene", "scene.json", "lvox scenes (*.json)")
+        if path:
+            try:
+                self.session.save(path)
+            except (LvoxError, OSError) as e:
+                self.report_error(str(e))

@@ -1,0 +1,57 @@
+"""What the render panel chooses: integrator, quality preset, resolution, and settings on top."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lvox.errors import SettingsError
+
+INTEGRATORS = ("pcbex", "pcb", "mc", "direct")
+
+#: The settings behind each quality preset, per integrator (everything else at its default).
+QUALITY: dict[str, dict[str, dict]] = {
+    "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 2},
+                "pcb": {"spp": 1, "gather_samples": 32},
+                "mc": {"spp": 8, "pass_spp": 1, "max_depth": 2},
+                "direct": {"spp": 2}},
+    "final": {"pcbex": {}, "pcb": {}, "mc": {"spp": 256, "pass_spp": 8, "max_depth": 2}, "direct": {"spp": 16}},
+}
+
+
+@dataclass
+class RenderSettings:
+    """The render panel's choice; :meth:`settings` is what goes to :func:`lvox.render`.
+
+    Examples
+    --------
+    >>> RenderSettings("mc", "preview", overrides={"spp": 4}).settings()
+    {'spp': 4, 'pass_spp': 1, 'max_depth': 2}
+    >>> RenderSettings("nope")
+    Traceback (most recent call last):
+    ...
+    lvox.errors.SettingsError: unknown integrator 'nope'; integrators: pcbex, pcb, mc, direct
+    """
+
+    integrator: str = "pcbex"
+    quality: str = "preview"
+    width: int = 320
+    height: int = 240
+    overrides: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise SettingsError(f"unknown integrator {self.integrator!r}; integrators: {', '.join(INTEGRATORS)}")
+        if self.quality not in QUALITY:
+            raise SettingsError(f"unknown quality {self.quality!r}; qualities: {', '.join(QUALITY)}")
+        if not (1 <= self.width <= 16384 and 1 <= self.height <= 16384):
+            raise SettingsError(f"width and height must be in [1, 16384], got {self.width}x{self.height}")
+
+    def settings(self) -> dict:
+        """The quality preset's settings with the overrides on top.
+
+        Examples
+        --------
+        >>> RenderSettings("pcbex", "final").settings()
+        {}
+        """
+        return {**QUALITY[self.quality][self.integrator], **self.overrides}

@@ -1,0 +1,358 @@
+"""The app's whole state: the scene, the scan shown in the slice views, the transfer function being
+edited (with undo/redo), the camera and the render settings. Views watch its events; it never
+imports Qt. It saves as an ordinary lvox scene file and loads back identically."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lvox.errors import LoadError, LvoxError, SceneError
+from lvox.model.events import Event
+from lvox.model.history import History
+from lvox.model.render_settings import RenderSettings
+from lvox.model.windowing import WINDOW_PRESETS
+from lvox.scene import Scene
+from lvox.transfer import TransferFunction
+
+
+def _looks_like_scene(path: Path) -> bool:
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return False
+    try:
+        head = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(head, dict) and "lvox_scene" in head
+
+
+def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "skin_and_bone") -> Scene:
+    """A scene that shows one scan: the camera in front of the patient (anterior, LPS -y) at a
+    distance that frames it, superior up, lit by a sun from the front and above.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lvox.volume import Volume
+    >>> v = Volume.from_spacing(np.zeros((4, 4, 4), np.int16), (1, 1, 1))
+    >>> scene_around_volume({"kind": "generator", "name": "box"}, v).camera.up
+    (0.0, 0.0, 1.0)
+    """
+    lo, hi = volume.world_bounds()
+    centre = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+    eye = centre + np.array([0.0, -2.2 * radius, 0.3 * radius])
+    return Scene.from_dict({
+        "lvox_scene": 1, "film": {"width": 320, "height": 240},
+        "camera": {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0], "fov_y": 40.0},
+        "background": [0.02, 0.02, 0.025],
+        "lights": [{"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}],
+        "volumes": [{"name": name, "source": source, "transfer_function": tf}],
+        "integrator": {"name": "pcbex"}})
+
+
+def scene_around_mesh(path: str, mesh) -> Scene:
+    """A scene that shows one mesh, framed from its front (-y) with +z up.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lvox.mesh import Mesh
+    >>> m = Mesh(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32))
+    >>> scene_around_mesh("m.obj", m).meshes[0].source.path
+    'm.obj'
+    """
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+    eye = centre + np.array([0.0, -2.8 * radius, 0.35 * radius])
+    return Scene.from_dict({
+        "lvox_scene": 1, "camera": {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0]},
+        "lights": [{"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}],
+        "meshes": [{"name": Path(path).stem, "source": {"kind": "file", "path": str(path)}}],
+        "integrator": {"name": "pcbex"}})
+
+
+class Session:
+    """The model the app's views watch.
+
+    Events: ``scene_changed()`` (a new scene or camera), ``volume_changed()`` (a new scan in the slice
+    views), ``tf_changed()`` (every transfer-function edit, undo and redo), ``window_changed()``,
+    ``render_settings_changed()``, ``error(message)`` (a failed load; the session stays as it was).
+
+    Examples
+    --------
+    >>> from lvox.bench import scenes  # doctest: +SKIP
+    >>> s = Session()
+    >>> s.scene is None, s.render.integrator
+    (True, 'pcbex')
+    """
+
+    def __init__(self) -> None:
+        self.scene: Scene | None = None
+        self.volume = None  # the first volume of the scene, loaded (lvox.volume.Volume)
+        self.tf_history: History[TransferFunction | None] = History(None)
+        self.render = RenderSettings()
+        self.window, self.level = WINDOW_PRESETS["soft tissue"]
+        self.dirty = False
+        self.scene_changed, self.volume_changed, self.tf_changed = Event(), Event(), Event()
+        self.window_changed, self.render_settings_changed, self.error = Event(), Event(), Event()
+
+    # ----------------------------------------------------------------------------- opening
+
+    def open(self, path: str | os.PathLike, **options) -> None:
+        """Opens a scene file, a DICOM folder, a volume file or a mesh (raw files take ``dims``,
+        ``dtype`` and the rest as ``options``). A failure raises and leaves the session unchanged.
+
+        Examples
+        --------
+        >>> s = Session()
+        >>> s.open("no/such/file.nrrd")
+        Traceback (most recent call last):
+        ...
+        lvox.errors.LoadError: no/such/file.nrrd: no such file or folder
+        """
+        from lvox.io.load import load
+        from lvox.mesh import Mesh
+
+        path = Path(path)
+        if not path.exists():
+            raise LoadError("no such file or folder", path=path)
+        if _looks_like_scene(path):
+            self.set_scene(Scene.load(path))
+            return
+        data = load(path, **options)
+        if isinstance(data, Mesh):
+            self.set_scene(scene_around_mesh(str(path.resolve()), data))
+            return
+        raw_keys = {"dims", "dtype", "endian", "offset", "spacing", "origin", "slope", "intercept", "order"}
+        if raw_keys & set(options):
+            source = {"kind": "raw", "path": str(path.resolve()), **{k: (list(v) if isinstance(v, tuple) else v)
+                                                                    for k, v in options.items()}}
+        else:
+            source = {"kind": "file", "path": str(path.resolve()), **options}
+        self.set_scene(scene_around_volume(source, data, name=path.stem or "volume"), volume=data)
+
+    def set_scene(self, scene: Scene, volume=None) -> None:
+        """Makes ``scene`` the session's (loading its first volume for the slice views when not given).
+
+        Examples
+        --------
+        >>> from lvox.scene import Camera
+        >>> s = Session(); s.set_scene(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))))
+        >>> s.volume is None
+        True
+        """
+        from lvox._assemble import load_volume
+
+        if volume is None and scene.volumes:
+            volume = load_volume(scene, scene.volumes[0], 0)
+        tf = scene.transfer_function(scene.volumes[0]) if scene.volumes else None
+        self.scene, self.volume = scene, volume
+        self.tf_history.reset(tf)
+        if scene.integrator.name in ("pcbex", "pcb", "mc", "direct"):
+            self.render = RenderSettings(scene.integrator.name, self.render.quality, scene.film.width,
+                                         scene.film.height, dict(scene.integrator.settings))
+        self.dirty = False
+        self.scene_changed.emit()
+        self.volume_changed.emit()
+        self.tf_changed.emit()
+        self.render_settings_changed.emit()
+
+    # ----------------------------------------------------------------------------- editing
+
+    @property
+    def transfer_function(self) -> TransferFunction | None:
+        """The transfer function of the first volume, as edited.
+
+        Examples
+        --------
+        >>> Session().transfer_function is None
+        True
+        """
+        return self.tf_history.current
+
+    def set_transfer_function(self, tf: TransferFunction, *, record: bool = True) -> None:
+        """Replaces the transfer function; ``record=False`` during a drag (the drag's end records).
+
+        Examples
+        --------
+        >>> from lvox.transfer import preset
+        >>> s = Session(); s.set_transfer_function(preset("bone")); s.transfer_function.name
+        'bone'
+        """
+        if record:
+            self.tf_history.push(tf)
+        else:
+            self.tf_history.current = tf
+        self.dirty = True
+        self.tf_changed.emit()
+
+    def commit_transfer_function(self, before: TransferFunction) -> None:
+        """Records a finished drag: undo goes back to ``before``.
+
+        Examples
+        --------
+        >>> from lvox.transfer import preset
+        >>> s = Session(); s.set_transfer_function(preset("bone"))
+        >>> s.set_transfer_function(preset("lung"), record=False); s.commit_transfer_function(preset("bone"))
+        >>> s.undo(); s.transfer_function.name
+        'bone'
+        """
+        now = self.tf_history.current
+        self.tf_history.current = before
+        self.tf_history.push(now)
+
+    def undo(self) -> None:
+        """Undoes the last transfer-function edit.
+
+        Examples
+        --------
+        >>> Session().undo()
+        """
+        if self.tf_history.can_undo:
+            self.tf_history.undo()
+            self.dirty = True
+            self.tf_changed.emit()
+
+    def redo(self) -> None:
+        """Redoes the last undone transfer-function edit.
+
+        Examples
+        --------
+        >>> Session().redo()
+        """
+        if self.tf_history.can_redo:
+            self.tf_history.redo()
+            self.dirty = True
+            self.tf_changed.emit()
+
+    def set_window(self, window: float, level: float) -> None:
+        """Window width and level of the slice views [HU].
+
+        Examples
+        --------
+        >>> s = Session(); s.set_window(80, 40); (s.window, s.level)
+        (80.0, 40.0)
+        """
+        self.window, self.level = max(1.0, float(window)), float(level)
+        self.window_changed.emit()
+
+    def set_camera(self, position, look_at, up, fov_y: float | None = None) -> None:
+        """Moves the render camera (the 3D preview's camera is this one).
+
+        Examples
+        --------
+        >>> from lvox.scene import Camera
+        >>> s = Session(); s.set_scene(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))))
+        >>> s.set_camera((0, 0, 2), (0, 0, 0), (0, 1, 0)); s.scene.camera.position
+        (0.0, 0.0, 2.0)
+        """
+        if self.scene is None:
+            return
+        cam = {"position": [float(v) for v in position], "look_at": [float(v) for v in look_at],
+               "up": [float(v) for v in up], "fov_y": float(fov_y if fov_y is not None else self.scene.camera.fov_y)}
+        data = self.scene.to_dict()
+        data["camera"] = cam
+        self._replace_scene(data)
+        self.scene_changed.emit()
+
+    def add_mesh(self, path: str | os.PathLike) -> None:
+        """Adds a mesh file to the scene (checked by loading it first; a bad file changes nothing).
+
+        Examples
+        --------
+        >>> Session().add_mesh("m.obj")
+        Traceback (most recent call last):
+        ...
+        lvox.errors.SceneError: the session has no scene yet; open a scan, mesh or scene first
+        """
+        from lvox.io.load import load
+        from lvox.mesh import Mesh
+
+        if self.scene is None:
+            raise SceneError("the session has no scene yet; open a scan, mesh or scene first")
+        mesh = load(path)
+        if not isinstance(mesh, Mesh):
+            raise LoadError("holds a volume, not a mesh; open it as a scan instead", path=path)
+        data = self.scene.to_dict()
+        data["meshes"].append({"name": Path(path).stem, "source": {"kind": "file", "path": str(Path(path).resolve())}})
+        self._replace_scene(data)
+        self.scene_changed.emit()
+
+    def set_render_settings(self, settings: RenderSettings) -> None:
+        """The render panel's choice.
+
+        Examples
+        --------
+        >>> s = Session(); s.set_render_settings(RenderSettings("mc")); s.render.integrator
+        'mc'
+        """
+        self.render = settings
+        self.dirty = True
+        self.render_settings_changed.emit()
+
+    def _replace_scene(self, data: dict) -> None:
+        old = self.scene
+        scene = Scene.from_dict(data)
+        scene._base_dir, scene._source_path = old._base_dir, old._source_path
+        self.scene = scene
+        self.dirty = True
+
+    # ----------------------------------------------------------------------------- saving
+
+    def to_scene(self) -> Scene:
+        """The session as a scene: the edited transfer function inline, the camera, the film size and
+        the integrator with the panel's settings.
+
+        Examples
+        --------
+        >>> Session().to_scene()
+        Traceback (most recent call last):
+        ...
+        lvox.errors.SceneError: the session has no scene yet; open a scan, mesh or scene first
+        """
+        if self.scene is None:
+            raise SceneError("the session has no scene yet; open a scan, mesh or scene first")
+        data = self.scene.to_dict()
+        if data["volumes"] and self.transfer_function is not None:
+            data["volumes"][0]["transfer_function"] = self.transfer_function.model_dump(mode="json")
+        data["film"] = {"width": self.render.width, "height": self.render.height}
+        data["integrator"] = {"name": self.render.integrator, "settings": self.render.settings()}
+        scene = Scene.from_dict(data)
+        scene._base_dir, scene._source_path = self.scene._base_dir, self.scene._source_path
+        return scene
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Saves the session as an lvox scene file (atomically; paths relative to its folder).
+
+        Examples
+        --------
+        >>> Session.save  # doctest: +ELLIPSIS
+        <function Session.save at ...>
+        """
+        out = self.to_scene().save(path)
+        self.dirty = False
+        return out
+
+    def autosave(self, path: str | os.PathLike | None = None) -> Path | None:
+        """Writes the session to the recovery file (nothing without a scene); errors are swallowed
+        into ``error`` so that autosave can never take the app down.
+
+        Examples
+        --------
+        >>> Session().autosave() is None
+        True
+        """
+        from lvox.model.user_files import recovery_path
+
+        if self.scene is None:
+            return None
+        try:
+            return self.to_scene().save(path or recovery_path())
+        except (LvoxError, OSError) as e:
+            self.error.emit(f"autosave failed: {e}")
+            return None

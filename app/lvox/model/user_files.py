@@ -1,0 +1,81 @@
+"""Where the app keeps its own files: recent files, the user's transfer-function presets and the
+recovery file. ``LVOX_CONFIG_DIR`` moves all of them (tests use it); otherwise they live under
+``$XDG_CONFIG_HOME/lvox`` (``~/.config/lvox``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from lvox.io.atomic import write_text
+
+
+def config_dir() -> Path:
+    """The app's folder (created on first use).
+
+    Examples
+    --------
+    >>> config_dir().name in ("lvox",) or "LVOX_CONFIG_DIR" in os.environ
+    True
+    """
+    if os.environ.get("LVOX_CONFIG_DIR"):
+        folder = Path(os.environ["LVOX_CONFIG_DIR"])
+    else:
+        folder = Path(os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config") / "lvox"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def recent_files(limit: int = 10) -> list[str]:
+    """Recently opened paths that still exist, newest first.
+
+    Examples
+    --------
+    >>> isinstance(recent_files(), list)
+    True
+    """
+    path = config_dir() / "recent.json"
+    try:
+        items = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    return [p for p in items if isinstance(p, str) and Path(p).exists()][:limit]
+
+
+def add_recent(path: str | os.PathLike, limit: int = 10) -> list[str]:
+    """Puts ``path`` first in the recent files and returns the list.
+
+    Examples
+    --------
+    >>> add_recent(".")[0] == str(Path(".").resolve())
+    True
+    """
+    p = str(Path(path).resolve())
+    items = [p] + [q for q in recent_files(limit) if q != p]
+    write_text(config_dir() / "recent.json", json.dumps(items[:limit], indent=1))
+    return items[:limit]
+
+
+def user_preset_dir() -> Path:
+    """The folder of the user's own transfer-function presets.
+
+    Examples
+    --------
+    >>> user_preset_dir().name
+    'presets'
+    """
+    folder = config_dir() / "presets"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+def recovery_path() -> Path:
+    """The autosave file: the session as a scene, rewritten every minute while the app runs.
+
+    Examples
+    --------
+    >>> recovery_path().name
+    'recovery.json'
+    """
+    return config_dir() / "recovery.json"

@@ -1,0 +1,221 @@
+"""The app in a real Qt window: opening data, slices, the transfer-function editor and the preview,
+renders (cancel, completion, save), sessions, the raw dialog and errors."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, Qt
+
+from qt_fixtures import HEAD_CT, _own_config, image_std, phantom_scene, save_screenshot, window  # noqa: F401 (fixtures)
+
+
+def _wait_render(qtbot, window, timeout=120_000):
+    qtbot.waitUntil(lambda: window.render_panel.task is not None and window.render_panel.task.status != "running",
+                    timeout=timeout)
+    qtbot.wait(100)  # one more poll of the panel's timer
+
+
+@pytest.mark.skipif(not HEAD_CT.is_dir(), reason="needs the shared head CT (../shared/data/vhf_head_ct)")
+def test_opens_the_real_head_series_and_shows_slices_and_preview(window, qtbot):
+    assert window.open_path(HEAD_CT), window.last_error
+    qtbot.wait(300)
+    vol = window.session.volume
+    assert vol.dims == (512, 512, 234)
+    axial = window.slice_views["axial"]
+    assert axial.geometry_.count("axial") == 234
+    assert axial.geometry_.labels("axial") == {"left": "R", "right": "L", "top": "A", "bottom": "P"}
+    for view in window.slice_views.values():
+        assert image_std(view.grab().toImage()) > 10, f"{view.view} looks blank"
+    assert "downsampled 2x" in window.preview.note.text()
+    assert image_std(window.preview.view.grab().toImage()) > 3
+    save_screenshot(window, "head-ct-views")
+
+
+def test_opens_a_synthetic_phantom_and_the_crosshair_links_the_views(window, qtbot, phantom_scene):
+    assert window.open_path(phantom_scene), window.last_error
+    views = window.slice_views
+    ax = views["axial"]
+    target = ax.image_rect().center().toPoint() + QPoint(10, -8)
+    ijk = ax.voxel_at(target)
+    qtbot.mouseClick(ax, Qt.MouseButton.LeftButton, pos=target)
+    assert ax.cursor == ijk
+    assert views["coronal"].cursor == ijk and views["sagittal"].cursor == ijk
+    assert views["coronal"].index == views["coronal"].geometry_.locate("coronal", ijk)[0]
+    # Scrolling moves one view's slice only.
+    before = views["sagittal"].index
+    views["sagittal"].set_index(before + 3)
+    assert views["sagittal"].index == before + 3 and views["axial"].cursor == ijk
+
+
+def test_window_level_by_drag_and_by_preset(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    ax = window.slice_views["axial"]
+    w0, l0 = window.session.window, window.session.level
+    before = ax._image.copy()
+    c = ax.image_rect().center().toPoint()
+    qtbot.mousePress(ax, Qt.MouseButton.LeftButton, pos=c)
+    qtbot.mouseMove(ax, c + QPoint(40, 20))
+    qtbot.mouseRelease(ax, Qt.MouseButton.LeftButton, pos=c + QPoint(40, 20))
+    assert window.session.window > w0 and window.session.level > l0
+    assert ax._image != before
+    window.window_presets.setCurrentText("bone")
+    window.window_presets.activated.emit(window.window_presets.currentIndex())
+    assert (window.session.window, window.session.level) == (1800.0, 400.0)
+
+
+def test_dragging_a_tf_point_changes_the_model_and_the_preview(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    editor = window.tf_panel.editor
+    tf0 = window.session.transfer_function
+    index = max(range(len(tf0.opacity)), key=lambda i: tf0.opacity[i][1])  # the most opaque point
+    start = editor.point_position(index).toPoint()
+    opacity_fn = window.preview.preview.opacity_function
+    probe = tf0.opacity[index][0]
+    before = opacity_fn.GetValue(probe)
+    end = start + QPoint(0, int(editor.curve_rect().height() * 0.5))
+    qtbot.mousePress(editor, Qt.MouseButton.LeftButton, pos=start)
+    qtbot.mouseMove(editor, end)
+    qtbot.mouseRelease(editor, Qt.MouseButton.LeftButton, pos=end)
+    tf1 = window.session.transfer_function
+    assert tf1.opacity[index][1] < tf0.opacity[index][1] - 0.2
+    assert opacity_fn.GetValue(probe) < before  # the preview's VTK opacity followed at once
+    save_screenshot(window.tf_panel, "tf-editor")
+    # One drag is one undo step.
+    window.session.undo()
+    assert window.session.transfer_function == tf0
+    window.session.redo()
+    assert window.session.transfer_function == tf1
+
+
+def test_adding_and_deleting_points_and_the_density_scale(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    editor = window.tf_panel.editor
+    n = len(window.session.transfer_function.opacity)
+    r = editor.curve_rect()
+    pos = QPoint(int(r.left() + 0.93 * r.width()), int(r.top() + 0.5 * r.height()))
+    qtbot.mouseDClick(editor, Qt.MouseButton.LeftButton, pos=pos)
+    assert len(window.session.transfer_function.opacity) == n + 1
+    added = min(range(n + 1), key=lambda i: abs(editor.point_position(i).x() - pos.x()))
+    qtbot.mouseClick(editor, Qt.MouseButton.RightButton, pos=editor.point_position(added).toPoint())
+    assert len(window.session.transfer_function.opacity) == n
+    window.tf_panel.density.setValue(0.5)
+    assert window.session.transfer_function.density_scale == 0.5
+    window.tf_panel.save_as_preset("my ct")
+    assert window.tf_panel.presets.findText("my ct (mine)") >= 0
+
+
+def test_a_render_can_be_cancelled_and_the_ui_stays_responsive(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    panel = window.render_panel
+    panel.integrator.setCurrentText("mc")
+    panel.overrides.setText('{"spp": 200000, "pass_spp": 1}')
+    panel.overrides.editingFinished.emit()
+    panel.start()
+    ticks = []
+    start = time.monotonic()
+    while time.monotonic() - start < 1.0:
+        qtbot.wait(20)
+        ticks.append(time.monotonic())
+    gaps = np.diff([start] + ticks)
+    assert gaps.max() < 0.5, f"the UI thread was blocked for {gaps.max():.2f} s"
+    assert panel.task.status == "running"
+    t0 = time.monotonic()
+    qtbot.mouseClick(panel.cancel_button, Qt.MouseButton.LeftButton)
+    _wait_render(qtbot, window, timeout=10_000)
+    assert panel.task.status == "cancelled" and time.monotonic() - t0 < 5
+    assert panel.status.text() == "cancelled"
+
+
+def test_a_render_completes_shows_stats_and_saves(window, qtbot, phantom_scene, tmp_path):
+    window.open_path(phantom_scene)
+    panel = window.render_panel
+    window.tabs.setCurrentIndex(1)
+    panel.start()
+    _wait_render(qtbot, window)
+    assert panel.task.status == "done", panel.task.error
+    assert "point cloud" in panel.stats.toPlainText()
+    assert image_std(panel.view.grab().toImage()) > 3
+    save_screenshot(window, "gi-render")
+    panel.save_image(str(tmp_path / "out.exr"))
+    panel.save_image(str(tmp_path / "out.png"))
+    from lvox.io.image import read_image
+
+    assert np.allclose(read_image(tmp_path / "out.exr")[0], panel.last_done.image, atol=1e-3)
+    assert (tmp_path / "out.png").stat().st_size > 0
+    # Compare: the same render as A and B has no error.
+    window.compare.set_render("A", panel.last_done)
+    window.compare.set_render("B", panel.last_done)
+    assert window.compare.flip_mean == 0.0
+
+
+def test_session_saves_and_reloads_identically(window, qtbot, phantom_scene, tmp_path):
+    window.open_path(phantom_scene)
+    editor = window.tf_panel.editor
+    editor.move_opacity_point(1, window.session.transfer_function.opacity[1][0] + 10.0, 0.42)
+    window.session.set_camera((5.0, -300.0, 60.0), (0.0, 0.0, 10.0), (0.0, 0.0, 1.0), 35.0)
+    window.render_panel.integrator.setCurrentText("mc")
+    path = window.session.save(tmp_path / "session.json")
+    saved = window.session.to_scene()
+    assert window.open_path(path)
+    assert window.session.to_scene() == saved
+    assert window.session.transfer_function.opacity[1][1] == pytest.approx(0.42)
+    assert window.render_panel.integrator.currentText() == "mc"
+    assert window.preview.preview.camera()[0] == pytest.approx((5.0, -300.0, 60.0))
+
+
+def test_the_raw_dialog_proposes_dims_and_remembers_them(qtbot, tmp_path):
+    from lvox.gui.raw_dialog import RawDialog
+    from lvox.io.raw import read_sidecar
+
+    path = tmp_path / "scan.raw"
+    path.write_bytes(np.zeros(256 * 256 * 180, np.int16).tobytes())
+    dialog = RawDialog(path)
+    qtbot.addWidget(dialog)
+    assert dialog.proposals.itemData(0) == (256, 256, 180)
+    assert tuple(b.value() for b in dialog.dims) == (256, 256, 180)
+    dialog.dtype.setCurrentText("uint8")  # twice the voxels: new proposals
+    assert dialog.proposals.itemData(0) != (256, 256, 180)
+    dialog.dtype.setCurrentText("int16")
+    dialog.spacing[2].setValue(2.5)
+    dialog._accept()
+    side = read_sidecar(path)
+    assert tuple(side["dims"]) == (256, 256, 180) and side["spacing"][2] == 2.5
+
+
+def test_a_raw_file_opens_through_the_dialog(window, tmp_path):
+    path = tmp_path / "cube.raw"
+    path.write_bytes(np.full(32**3, 500, np.int16).tobytes())
+    window.ask_raw = lambda p: {"dims": (32, 32, 32), "dtype": "int16", "spacing": (1.0, 1.0, 1.0)}
+    assert window.open_path(path), window.last_error
+    assert window.session.volume.dims == (32, 32, 32)
+
+
+def test_a_bad_file_shows_an_error_and_the_window_survives(window, qtbot, phantom_scene, tmp_path):
+    window.open_path(phantom_scene)
+    before = window.session.scene
+    bad = tmp_path / "broken.nrrd"
+    bad.write_bytes(b"NRRD0004\ntype: int16\ndimension: 3\nsizes: 10 10\n\n")
+    assert not window.open_path(bad)
+    assert "broken.nrrd" in window.last_error and window.banner.isVisible()
+    assert window.session.scene is before
+    # Still usable: the next good file opens and clears the banner.
+    assert window.open_path(phantom_scene)
+    assert not window.banner.isVisible()
+
+
+def test_overlays_of_the_point_cloud(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    preview = window.preview
+    preview.build_cloud()
+    assert preview.wait_for_cloud(120)
+    preview.show_surfels.setChecked(True)
+    preview.show_lvoxels.setChecked(True)
+    preview.show_nodes.setChecked(True)
+    assert {"lvoxels", "nodes"} <= set(preview.preview.overlay_actors)
+    scene = preview.cloud_scene
+    g = preview.show_gather(scene.film.width // 2, scene.film.height - 3)  # on the floor
+    assert g and len(g["kinds"]) == 64 and "gather" in preview.preview.overlay_actors
+    save_screenshot(window, "overlays")
