@@ -219,3 +219,34 @@ def test_overlays_of_the_point_cloud(window, qtbot, phantom_scene):
     g = preview.show_gather(scene.film.width // 2, scene.film.height - 3)  # on the floor
     assert g and len(g["kinds"]) == 64 and "gather" in preview.preview.overlay_actors
     save_screenshot(window, "overlays")
+
+
+def test_autosave_and_recovery_restore_the_session(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    window.tf_panel.density.setValue(0.25)
+    window.autosave_timer.timeout.emit()  # what the timer does every minute
+    from lvox.gui.main_window import MainWindow
+
+    fresh = MainWindow(preview_3d=False)  # as after a crash and a restart
+    qtbot.addWidget(fresh)
+    assert fresh.open_recovery(), fresh.last_error
+    assert fresh.session.transfer_function.density_scale == 0.25
+    assert fresh.session.to_scene() == window.session.to_scene()
+
+
+def test_a_dropped_file_opens(window, qtbot, phantom_scene):
+    from PySide6.QtCore import QMimeData, QPointF, QUrl
+    from PySide6.QtGui import QDropEvent
+
+    mime = QMimeData()
+    mime.setUrls([QUrl.fromLocalFile(str(phantom_scene))])
+    event = QDropEvent(QPointF(50, 50), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
+                       Qt.KeyboardModifier.NoModifier)
+    window.dropEvent(event)
+    assert window.session.scene is not None and window.windowTitle() == "lvox: phantom.json"
+
+
+def test_clicking_the_render_before_a_cloud_says_what_to_do(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    window.render_panel.view.pixel_clicked.emit(3, 4)
+    assert "build the point cloud" in window.statusBar().currentMessage()

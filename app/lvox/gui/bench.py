@@ -50,6 +50,10 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     for view in window.slice_views.values():
         view.repaint()
     open_ms = 1000.0 * (time.perf_counter() - start)
+    QApplication.processEvents()  # the 3D preview loads the scan once the slices are up
+    window.preview._still.stop()
+    preview_ms = 1000.0 * (time.perf_counter() - start)
+    window.preview.preview.render(interactive=False)
 
     # A transfer-function edit -> the preview's lookup tables updated and the frame rendered.
     session = window.session
@@ -61,11 +65,13 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
         pts = [tuple(p) for p in session.transfer_function.opacity]
         toggle.reverse()
         pts[k] = (pts[k][0], toggle[0])
+        # The preview draws its coarse (interactive) frame synchronously inside the edit.
         session.set_transfer_function(TransferFunction(**{**tf.model_dump(), "opacity": pts}), record=False)
-        window.preview.view.render()  # the preview renders synchronously (auto_update is off)
         QApplication.processEvents()
 
     tf_ms = _median_ms(edit, repeats)
+    window.preview._still.stop()
+    still_ms = _median_ms(lambda: window.preview.preview.render(interactive=False), max(1, repeats // 2))
 
     # Window/level drag step and slice scroll -> the views repainted.
     levels = [40.0, 60.0]
@@ -99,7 +105,8 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     panel.cancel()
     panel.task.wait(30)
     results = {"path": str(path), "dims": list(session.volume.dims), "preview_note": window.preview.preview.note,
-               "open_to_slices_ms": open_ms, "tf_edit_to_preview_ms": tf_ms, "window_level_redraw_ms": wl_ms,
+               "open_to_slices_ms": open_ms, "open_to_preview_ms": preview_ms, "tf_edit_to_preview_ms": tf_ms,
+               "full_quality_preview_frame_ms": still_ms, "window_level_redraw_ms": wl_ms,
                "slice_scroll_redraw_ms": scroll_ms, "render_to_first_image_ms": first_ms, "repeats": repeats,
                "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "window_level_redraw": 30,
                               "slice_scroll_redraw": 30, "render_to_first_image": 2000}}

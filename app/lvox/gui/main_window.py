@@ -100,7 +100,7 @@ class MainWindow(QMainWindow):
         col.addWidget(self.tabs, 1)
         self.setCentralWidget(central)
         if self.preview is not None:
-            self.render_panel.view.pixel_clicked.connect(self.preview.show_gather)
+            self.render_panel.view.pixel_clicked.connect(self._pixel_clicked)
 
         self.tf_panel = TransferFunctionPanel(self.session, self.report_error)
         dock = QDockWidget("Transfer function", self)
@@ -131,6 +131,9 @@ class MainWindow(QMainWindow):
                 action.setShortcut(shortcut)
             action.triggered.connect(slot)
             file_menu.addAction(action)
+        recover = QAction("Open the &recovery file (autosaved)", self)
+        recover.triggered.connect(self.open_recovery)
+        file_menu.addAction(recover)
         self.recent_menu = file_menu.addMenu("&Recent")
         self._fill_recent()
         quit_action = QAction("&Quit", self)
@@ -228,6 +231,27 @@ class MainWindow(QMainWindow):
         self.statusBar().showMessage(f"opened {path}")
         return True
 
+    def open_recovery(self) -> bool:
+        """Opens the session autosaved in the recovery file (the last minute before a crash).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import os, tempfile; os.environ["LVOX_CONFIG_DIR"] = tempfile.mkdtemp()
+        >>> w = MainWindow(preview_3d=False); w.open_recovery()
+        False
+        >>> w.last_error.endswith("no recovery file: nothing was autosaved yet")
+        True
+        >>> del os.environ["LVOX_CONFIG_DIR"]
+        """
+        from lvox.model.user_files import recovery_path
+
+        path = recovery_path()
+        if not path.is_file():
+            self.report_error(f"{path}: no recovery file: nothing was autosaved yet")
+            return False
+        return self.open_path(path)
+
     def _dialog_series(self, series):
         from lvox.gui.series_dialog import SeriesDialog
 
@@ -291,6 +315,15 @@ class MainWindow(QMainWindow):
         """
         for view in self.slice_views.values():
             view.set_cursor((i, j, k))
+
+    def _pixel_clicked(self, x: int, y: int) -> None:
+        """A click on the render: the gather rays of that pixel in the 3D view (once a cloud is built)."""
+        if self.preview.cloud is None:
+            self.statusBar().showMessage("build the point cloud (3D view, 'Build point cloud') to see the gather "
+                                         f"rays of pixel ({x}, {y})", 8000)
+            return
+        self.preview.show_gather(x, y)
+        self.tabs.setCurrentIndex(0)
 
     def _window_changed(self) -> None:
         for view in self.slice_views.values():

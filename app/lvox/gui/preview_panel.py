@@ -69,16 +69,48 @@ class PreviewPanel(QWidget):
         session.tf_changed.connect(self._tf_changed)
         on_interaction_end(self.view, self._camera_moved)
         self._scene_key = None
+        # Edits draw a coarse frame at once and a full-quality one once they pause.
+        self._still = QTimer(self)
+        self._still.setSingleShot(True)
+        self._still.setInterval(300)
+        self._still.timeout.connect(lambda: self.preview.render(interactive=False))
+        self._pending_volume = False
+
+    def request_render(self, interactive: bool) -> None:
+        """A coarse frame now (``interactive``) and a full-quality one 300 ms after the last request,
+        or a full-quality one soon.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> panel = PreviewPanel(Session(), print); panel.request_render(True); panel._still.isActive()
+        True
+        >>> panel.view.close()
+        """
+        if interactive:
+            self.preview.render(interactive=True)
+            self._still.start(300)
+        else:
+            self._still.start(0)  # start(msec) sets the interval too: each call names its own
 
     # ----------------------------------------------------------------------------- model -> view
 
     def _volume_changed(self) -> None:
+        # After the slices have painted: a new scan must not wait for the 3D preview.
+        if not self._pending_volume:
+            self._pending_volume = True
+            QTimer.singleShot(0, self._load_volume)
+
+    def _load_volume(self) -> None:
+        self._pending_volume = False
         self.preview.set_volume(self.session.volume, self.session.transfer_function)
         self.note.setText(self.preview.note)
-        self.view.render()
+        self.request_render(False)
 
     def _tf_changed(self) -> None:
         self.preview.set_transfer_function(self.session.transfer_function)
+        self.request_render(True)
 
     def _scene_changed(self) -> None:
         scene = self.session.scene
@@ -107,7 +139,7 @@ class PreviewPanel(QWidget):
             self.preview.set_lights(scene.lights, 0.5 * extent)
         if self.preview.camera()[:2] != (tuple(map(float, scene.camera.position)), tuple(map(float, scene.camera.look_at))):
             self.preview.set_camera(scene.camera)
-        self.view.render()
+        self.request_render(False)
 
     def _camera_moved(self) -> None:
         position, look_at, up, fov = self.preview.camera()
@@ -200,7 +232,7 @@ class PreviewPanel(QWidget):
             if name != "gather":
                 self.view.remove_actor(self.preview.overlay_actors.pop(name))
         if self.cloud is None:
-            self.view.render()
+            self.request_render(False)
             return
         surfels = self.cloud.surfels() if self.show_surfels.isChecked() else {"position": []}
         if len(surfels["position"]):
@@ -218,7 +250,7 @@ class PreviewPanel(QWidget):
             if boxes.n_points:
                 self.preview.overlay_actors["nodes"] = self.view.add_mesh(boxes, color="cyan", opacity=0.5,
                                                                           reset_camera=False)
-        self.view.render()
+        self.request_render(False)
 
     def show_gather(self, x: int, y: int) -> dict:
         """Draws the gather rays of film pixel (x, y) of the render (coloured by what they hit).
@@ -253,5 +285,5 @@ class PreviewPanel(QWidget):
                                     " (yellow surfel, magenta cluster, cyan lvoxel, gray nothing)")
         else:
             self.cloud_info.setText(f"pixel ({x}, {y}) sees no surface")
-        self.view.render()
+        self.request_render(False)
         return g

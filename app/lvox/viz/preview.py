@@ -130,11 +130,11 @@ class ScenePreview:
                      if k > 1 else "")
         self.set_transfer_function(tf)
         self.plotter.reset_camera_clipping_range()
-        self.plotter.render()
 
     def set_transfer_function(self, tf) -> None:
         """Updates the volume's opacity and colour from ``tf`` in place (no rebuild: fast enough for
-        every mouse move of the transfer-function editor).
+        every mouse move of the transfer-function editor). Like every ``set_`` method, it leaves the
+        drawing to :meth:`render`.
 
         Examples
         --------
@@ -149,7 +149,6 @@ class ScenePreview:
         self.color_function.RemoveAllPoints()
         for hu, r, g, b in tf.color:
             self.color_function.AddRGBPoint(hu, r, g, b)
-        self.plotter.render()
 
     # ----------------------------------------------------------------------------- meshes, lights
 
@@ -216,7 +215,6 @@ class ScenePreview:
         cam.up = tuple(camera.up)
         cam.view_angle = float(camera.fov_y)
         self.plotter.reset_camera_clipping_range()
-        self.plotter.render()
 
     def camera(self) -> tuple[tuple, tuple, tuple, float]:
         """The plotter's camera as (position, look_at, up, fov_y), for the scene.
@@ -228,6 +226,25 @@ class ScenePreview:
         """
         cam = self.plotter.camera
         return tuple(cam.position), tuple(cam.focal_point), tuple(cam.up), float(cam.view_angle)
+
+    def render(self, interactive: bool = False) -> None:
+        """Draws a frame. ``interactive`` asks VTK for 20 frames a second, which its volume mapper meets
+        with coarser rays and pixels (for drags); otherwise it draws at full quality.
+
+        Examples
+        --------
+        >>> ScenePreview.render.__name__
+        'render'
+        """
+        rate = 20.0 if interactive else 0.0001
+        window = getattr(self.plotter, "render_window", None) or getattr(self.plotter, "ren_win", None)
+        if window is not None:
+            window.SetDesiredUpdateRate(rate)
+        # Qt's repaints render through the interactor at its "still" rate: keep that coarse during a drag.
+        interactor = window.GetInteractor() if window is not None else None
+        if interactor is not None:
+            interactor.SetStillUpdateRate(rate)
+        self.plotter.render()
 
     def screenshot(self) -> np.ndarray:
         """The preview as an (H, W, 3) uint8 image.
