@@ -212,7 +212,8 @@ def _fmt_bytes(n: float) -> str:
 
 def render(scene, integrator: str | None = None, *, width: int | None = None, height: int | None = None,
            seed: int | None = None, threads: int | None = None,
-           progress: Callable[[float], bool | None] | None = None, cancel=None, **settings) -> RenderResult:
+           progress: Callable[[float], bool | None] | None = None, cancel=None,
+           preview: Callable[[np.ndarray, int], None] | None = None, **settings) -> RenderResult:
     """Renders a scene and returns a RenderResult.
 
     Parameters
@@ -229,6 +230,9 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         Called about ten times a second with the finished fraction; returning False cancels.
     cancel : object with ``is_set()``, optional
         For example a ``threading.Event``; setting it cancels the render from another thread.
+    preview : callable, optional
+        Called with ``(image, passes)`` after each progressive pass but the last: the H x W x 3
+        linear image so far (for an app that shows a render as it refines).
     **settings
         Integrator settings (``lvox.render.integrator_settings(name)`` lists them); they override
         the scene's when it names the same integrator.
@@ -267,7 +271,7 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
 
     assembled = assemble(scene)
     out = _core.render(assembled.core, name, merged, width, height, seed=seed, threads=threads or 0,
-                       progress=progress, cancel=cancel)
+                       progress=progress, cancel=cancel, preview=preview)
     core_stats = out.pop("stats")
     if core_stats["cancelled"]:
         raise RenderCancelled(f"render cancelled ({name}, {width}x{height})")

@@ -227,7 +227,7 @@ void cancel_all_renders_at_exit() {
 
 py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrator_name, const py::dict &settings,
                 int width, int height, uint64_t seed, int threads, int tile_size, py::object progress,
-                py::object cancel, double poll_seconds) {
+                py::object cancel, double poll_seconds, py::object preview) {
     if (!scene->built()) throw py::value_error("build() the scene before rendering");
     if (!(poll_seconds > 0.0 && poll_seconds <= 60.0)) throw py::value_error("poll_seconds must be in (0, 60]");
     auto integrator = make_integrator(integrator_name, settings);
@@ -237,6 +237,7 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
     options.seed = seed;
     options.threads = threads;
     options.tile_size = tile_size;
+    options.keep_preview = !preview.is_none();
     std::unique_ptr<RenderJob> job;
     try {
         job = std::make_unique<RenderJob>(scene, integrator, options);
@@ -252,6 +253,7 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
                                  " render threads: " + e.what());
     }
     auto poll = std::chrono::milliseconds(std::max(1, int(poll_seconds * 1000.0)));
+    int previewed = 0;  // passes the caller has seen
     auto stop_and_join = [&]() {
         job->cancel();
         py::gil_scoped_release release;
@@ -270,6 +272,14 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
         }
         try {
             if (!cancel.is_none() && cancel.attr("is_set")().cast<bool>()) job->cancel();
+            // A pass finished since the last poll: hand its image to the caller (not after the last
+            // pass: the finished render is the result itself).
+            if (!preview.is_none() && !done && job->preview_passes() > previewed) {
+                previewed = job->preview_passes();
+                std::vector<float> rgb = job->preview();
+                if (!rgb.empty())
+                    preview(vector_to_array(std::move(rgb), {py::ssize_t(height), py::ssize_t(width), 3}), previewed);
+            }
             if (!progress.is_none() && !job->cancelled()) {
                 py::object keep_going = progress(job->progress());
                 // Any false value (False, 0, ...) cancels; None keeps going.
@@ -317,8 +327,10 @@ void bind_render(py::module_ &m) {
     m.def("render", &render, py::arg("scene").none(false), py::arg("integrator"), py::arg("settings"), py::arg("width"),
           py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,
           py::arg("progress") = py::none(), py::arg("cancel") = py::none(), py::arg("poll_seconds") = 0.1,
+          py::arg("preview") = py::none(),
           "Renders a built scene; returns image, AOVs and stats. Releases the GIL while rendering; "
-          "progress(fraction) returning False, cancel.is_set(), or Ctrl-C stop it promptly.");
+          "progress(fraction) returning False, cancel.is_set(), or Ctrl-C stop it promptly; "
+          "preview(image, passes) receives the image after each progressive pass but the last.");
 }
 
 }  // namespace lvox::bindings

@@ -86,7 +86,11 @@ bool RenderJob::end_of_pass() {
     if (++barrier_waiting_ >= barrier_size_) {
         // Last worker of this pass: count it and decide whether the next one starts.
         barrier_waiting_ = 0;
-        if (!cancel_.load()) passes_done_.fetch_add(1);
+        if (!cancel_.load()) {
+            passes_done_.fetch_add(1);
+            // Every worker is here, so the sums are still: the one moment a pass's image is whole.
+            if (options_.keep_preview) keep_preview();
+        }
         double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
         if (time_budget_ > 0.0 && elapsed >= time_budget_) stop_after_pass_.store(true);
         run_next_pass_ = !cancel_.load() && !stop_after_pass_.load();
@@ -212,6 +216,24 @@ double RenderJob::progress() const {
     }
     if (workers_running_.load() == 0 && started_ && !cancel_.load()) return 1.0;
     return std::min(by_tiles, 1.0);
+}
+
+void RenderJob::keep_preview() {
+    const size_t n = samples_.size();
+    std::vector<float> rgb(3 * n, 0.0f);
+    for (size_t pix = 0; pix < n; ++pix) {
+        if (samples_[pix] == 0) continue;
+        double inv = 1.0 / samples_[pix];
+        for (int c = 0; c < 3; ++c) rgb[3 * pix + c] = float(sum_L_[3 * pix + c] * inv);
+    }
+    std::lock_guard<std::mutex> lock(preview_mutex_);
+    preview_rgb_.swap(rgb);
+    preview_passes_.store(passes_done_.load());
+}
+
+std::vector<float> RenderJob::preview() const {
+    std::lock_guard<std::mutex> lock(preview_mutex_);
+    return preview_rgb_;
 }
 
 void RenderJob::resolve_film() {

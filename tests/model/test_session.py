@@ -186,3 +186,17 @@ def test_the_model_never_imports_qt():
             "print(any(m.startswith(('PySide6', 'vtk', 'pyvista')) for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_render_task_shows_each_progressive_pass(phantom):
+    s = Session()
+    s.open(phantom)
+    s.set_render_settings(RenderSettings("mc", "preview", 96, 72))
+    task = RenderTask(s.to_scene(), "mc", {"spp": 48, "pass_spp": 4, "max_depth": 2}, coarse=False, threads=1)
+    seen = []
+    while not task.wait(0.02):
+        if task.passes and (not seen or seen[-1][0] != task.passes):
+            seen.append((task.passes, task.image))
+    assert task.status == "done", task.error
+    assert seen, "no pass was shown before the render finished"
+    assert [p for p, _ in seen] == sorted({p for p, _ in seen})

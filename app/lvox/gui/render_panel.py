@@ -192,7 +192,8 @@ class RenderPanel(QWidget):
         if t.status == "running":
             eta = t.eta_seconds
             stage = "coarse preview" if t.stage == "coarse" else self.session.render.integrator
-            self.status.setText(f"rendering ({stage}): {100 * t.fraction:.0f}%"
+            shown = f", showing pass {t.passes}" if t.stage == "final" and t.passes else ""
+            self.status.setText(f"rendering ({stage}): {100 * t.fraction:.0f}%{shown}"
                                 + (f", about {eta:.0f} s left" if eta is not None else ""))
             return
         self.timer.stop()

@@ -1,6 +1,6 @@
 """A render running on a background thread, polled by the GUI: a coarse image first (a quarter of the
-size, direct light only, in well under a second), then the full render with progress, ETA and
-cancel. Nothing here calls back into the caller's thread; the GUI reads the state on a timer."""
+size, direct light only, in well under a second), then the full render with the image after each of
+its progressive passes, progress, ETA and cancel. Nothing here calls back into the caller's thread; the GUI reads the state on a timer."""
 
 from __future__ import annotations
 
@@ -38,6 +38,7 @@ class RenderTask:
         self.error: str | None = None
         self.started = time.monotonic()
         self.first_image_seconds: float | None = None
+        self.passes = 0  # progressive passes in ``image`` (for mc, pcb and pcbex)
         self._stage_started = self.started
         self._cancel = threading.Event()
         self._threads = threads
@@ -65,8 +66,9 @@ class RenderTask:
                 self.image = r.image[ys][:, xs]
                 self.first_image_seconds = time.monotonic() - self.started
                 self.stage, self.fraction, self._stage_started = "final", 0.0, time.monotonic()
+            preview = None if self.integrator == "direct" else self._preview  # direct has one pass
             self.result = lvox.render(self.scene, self.integrator, progress=self._progress, cancel=self._cancel,
-                                      threads=self._threads, **self.settings)
+                                      threads=self._threads, preview=preview, **self.settings)
             self.image = self.result.image
             if self.first_image_seconds is None:
                 self.first_image_seconds = time.monotonic() - self.started
@@ -77,6 +79,11 @@ class RenderTask:
             self.error, self.status = str(e), "failed"
         except Exception as e:  # noqa: BLE001 - shown to the user; the app must survive it
             self.error, self.status = f"{type(e).__name__}: {e}", "failed"
+
+    def _preview(self, image: np.ndarray, passes: int) -> None:
+        self.image, self.passes = image, passes
+        if self.first_image_seconds is None:
+            self.first_image_seconds = time.monotonic() - self.started
 
     # ----------------------------------------------------------------------------- the caller
 

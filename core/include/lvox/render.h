@@ -20,6 +20,7 @@ struct RenderOptions {
     uint64_t seed = 0;
     int threads = 0;      // 0: all hardware threads; at most 1024
     int tile_size = 16;
+    bool keep_preview = false;  // after each pass, keep the image so far for preview() (costs one copy a pass)
 };
 
 // Linear RGB and AOVs, row-major, top row first. `variance` is the per-channel variance of each
@@ -59,6 +60,11 @@ class RenderJob {
     double progress() const;
     // Joins the workers; rethrows the first worker exception.
     void join();
+
+    // The image after the last finished pass (linear RGB, row-major) and how many passes it holds;
+    // empty until one pass is done, and only with RenderOptions::keep_preview.
+    int preview_passes() const { return preview_passes_.load(); }
+    std::vector<float> preview() const;
 
     Film &film() { return film_; }
     const RenderStats &stats() const { return stats_; }
@@ -110,6 +116,11 @@ class RenderJob {
     std::chrono::steady_clock::time_point start_time_;
     bool joined_ = false;
     bool started_ = false;
+    // The per-pass preview, written by the last worker of a pass while the others wait at the barrier.
+    mutable std::mutex preview_mutex_;
+    std::vector<float> preview_rgb_;
+    std::atomic<int> preview_passes_{0};
+    void keep_preview();
 };
 
 }  // namespace lvox
