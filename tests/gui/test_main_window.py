@@ -250,3 +250,27 @@ def test_clicking_the_render_before_a_cloud_says_what_to_do(window, qtbot, phant
     window.open_path(phantom_scene)
     window.render_panel.view.pixel_clicked.emit(3, 4)
     assert "build the point cloud" in window.statusBar().currentMessage()
+
+
+def test_a_folder_of_two_series_asks_which_one(window, tmp_path):
+    from datasets_synthetic.dicom_series import write_ct_series
+
+    folder = tmp_path / "study"
+    hu = np.zeros((6, 16, 16), np.int16)
+    write_ct_series(folder / "a", hu, series_uid="1.2.826.0.1.1", description="head")
+    write_ct_series(folder / "b", hu[:4, :8, :8] + 300, series_uid="1.2.826.0.1.2", description="scout")
+    offered = []
+
+    def choose(series):
+        offered.extend(s.description for s in series)
+        return next(s.uid for s in series if s.description == "scout")
+
+    window.choose_series = choose
+    assert window.open_path(folder), window.last_error
+    assert sorted(offered) == ["head", "scout"]
+    assert window.session.volume.dims == (8, 8, 4)
+    assert window.session.scene.volumes[0].source.series == "1.2.826.0.1.2"
+    window.choose_series = lambda series: None  # cancelled: nothing changes
+    before = window.session.scene
+    assert not window.open_path(folder)
+    assert window.session.scene is before

@@ -43,7 +43,8 @@ class TransferFunctionEditor(QWidget):
     >>> from lvox.model.session import Session
     >>> from lvox.transfer import preset
     >>> s = Session(); s.set_transfer_function(preset("bone"))
-    >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+    >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+    (-1000.0, 3071.0)
     >>> ed.move_opacity_point(2, 400.0, 0.5); s.transfer_function.opacity[2]
     (400.0, 0.5)
     """
@@ -57,19 +58,34 @@ class TransferFunctionEditor(QWidget):
         self.setMinimumSize(300, 180)
         self.setMouseTracking(True)
         self.setAccessibleName("transfer function editor")
-        session.tf_changed.connect(self.update)
+        session.tf_changed.connect(self._tf_changed)
         session.volume_changed.connect(self._new_volume)
         self._new_volume()
 
     def _new_volume(self) -> None:
         vol = self.session.volume
         if vol is not None:
-            edges, counts = histogram(vol.hu)
-            self._hist = (edges, counts)
-            lo, hi = float(edges[0]), float(edges[-1])
-            self.hu_range = (lo, hi if hi > lo else lo + 1.0)
+            self._hist = histogram(vol.hu)
         else:
             self._hist = None
+        self._fit_range()
+        self.update()
+
+    def _fit_range(self) -> None:
+        """The HU axis: the scan's range and every point of the function, so that each can be grabbed."""
+        spans = []
+        if self._hist is not None:
+            spans += [float(self._hist[0][0]), float(self._hist[0][-1])]
+        tf = self.session.transfer_function
+        if tf is not None:
+            spans += [tf.opacity[0][0], tf.opacity[-1][0], tf.color[0][0], tf.color[-1][0]]
+        if spans:
+            lo, hi = min(spans), max(spans)
+            self.hu_range = (lo, hi if hi > lo else lo + 1.0)
+
+    def _tf_changed(self) -> None:
+        if self._drag is None:  # never move the axis under the mouse
+            self._fit_range()
         self.update()
 
     # ----------------------------------------------------------------------------- coordinates
@@ -83,7 +99,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.curve_rect().getRect()
         (8.0, 8.0, 400.0, 200.0)
         """
@@ -98,7 +115,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.strip_rect().getRect()
         (8.0, 216.0, 400.0, 26.0)
         """
@@ -113,9 +131,10 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
-        >>> ed.x_of(1000.0)
-        208.0
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
+        >>> ed.x_of(-1000.0), ed.x_of(3071.0)
+        (8.0, 408.0)
         """
         lo, hi = self.hu_range
         r = self.curve_rect()
@@ -130,7 +149,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.hu_of(ed.x_of(123.0))
         123.0
         """
@@ -147,9 +167,10 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
-        >>> ed.move_opacity_point(3, 1000.0, 0.5); ed.point_position(3).toTuple()
-        (208.0, 108.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
+        >>> ed.move_opacity_point(3, 1000.0, 0.5); ed.point_position(3).y()
+        108.0
         """
         hu, a = self.session.transfer_function.opacity[index]
         r = self.curve_rect()
@@ -164,7 +185,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.move_color_stop(0, -1000.0); ed.stop_position(0).toTuple()
         (8.0, 229.0)
         """
@@ -192,7 +214,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.move_opacity_point(0, 1e6, 2.0)  # kept left of its neighbour, opacity clamped
         >>> tf = s.transfer_function; tf.opacity[0][1], tf.opacity[0][0] < tf.opacity[1][0]
         (1.0, True)
@@ -210,7 +233,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> n = len(s.transfer_function.opacity); i = ed.add_opacity_point(2500.0, 0.3)
         >>> len(s.transfer_function.opacity) - n, s.transfer_function.opacity[i]
         (1, (2500.0, 0.3))
@@ -232,7 +256,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> n = len(s.transfer_function.opacity); ed.remove_opacity_point(0); len(s.transfer_function.opacity) == n - 1
         True
         >>> s.undo(); len(s.transfer_function.opacity) == n
@@ -252,7 +277,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> ed.move_color_stop(0, s.transfer_function.color[0][0], (1.0, 0.0, 0.0)); s.transfer_function.color[0][1:]
         (1.0, 0.0, 0.0)
         """
@@ -270,7 +296,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> n = len(s.transfer_function.color); _ = ed.add_color_stop(2900.0); len(s.transfer_function.color) - n
         1
         """
@@ -295,7 +322,8 @@ class TransferFunctionEditor(QWidget):
         >>> from lvox.model.session import Session
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone"))
-        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range = (-1000.0, 3000.0)
+        >>> ed = TransferFunctionEditor(s); ed.resize(416, 250); ed.hu_range  # the function's own span
+        (-1000.0, 3071.0)
         >>> n = len(s.transfer_function.color); ed.remove_color_stop(0); len(s.transfer_function.color) == max(1, n - 1)
         True
         """

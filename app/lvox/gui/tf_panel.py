@@ -63,6 +63,7 @@ class TransferFunctionPanel(QWidget):
         load_json.clicked.connect(self._ask_load)
         save_json.clicked.connect(self._ask_save)
         session.tf_changed.connect(self._sync)
+        session.history_changed.connect(self._sync)
         self._sync()
 
     # ----------------------------------------------------------------------------- presets

@@ -80,7 +80,8 @@ class Session:
     """The model the app's views watch.
 
     Events: ``scene_changed()`` (a new scene or camera), ``volume_changed()`` (a new scan in the slice
-    views), ``tf_changed()`` (every transfer-function edit, undo and redo), ``window_changed()``,
+    views), ``tf_changed()`` (every transfer-function edit, undo and redo), ``history_changed()`` (a
+    drag's end recorded an undo step), ``window_changed()``,
     ``render_settings_changed()``, ``error(message)`` (a failed load; the session stays as it was).
 
     Examples
@@ -100,6 +101,7 @@ class Session:
         self.dirty = False
         self.scene_changed, self.volume_changed, self.tf_changed = Event(), Event(), Event()
         self.window_changed, self.render_settings_changed, self.error = Event(), Event(), Event()
+        self.history_changed = Event()  # what undo/redo can do changed (a drag's end records a step)
 
     # ----------------------------------------------------------------------------- opening
 
@@ -205,6 +207,7 @@ class Session:
         now = self.tf_history.current
         self.tf_history.current = before
         self.tf_history.push(now)
+        self.history_changed.emit()
 
     def undo(self) -> None:
         """Undoes the last transfer-function edit.
