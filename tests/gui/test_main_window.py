@@ -243,6 +243,7 @@ def test_a_dropped_file_opens(window, qtbot, phantom_scene):
     event = QDropEvent(QPointF(50, 50), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
                        Qt.KeyboardModifier.NoModifier)
     window.dropEvent(event)
+    qtbot.waitUntil(lambda: window.loading is None, timeout=30_000)
     assert window.session.scene is not None and window.windowTitle() == "lvox: phantom.json"
 
 
@@ -274,3 +275,17 @@ def test_a_folder_of_two_series_asks_which_one(window, tmp_path):
     before = window.session.scene
     assert not window.open_path(folder)
     assert window.session.scene is before
+
+
+def test_opening_on_a_thread_keeps_the_window_responsive(window, qtbot, phantom_scene, tmp_path):
+    assert window.open_path(phantom_scene, wait=False)
+    assert window.loading is not None  # returned before the data was read
+    qtbot.waitUntil(lambda: window.loading is None, timeout=30_000)
+    assert window.session.volume is not None and window.windowTitle() == "lvox: phantom.json"
+    # A failure on the thread lands in the banner, like a failure in the foreground.
+    bad = tmp_path / "broken.nii"
+    bad.write_bytes(b"\0" * 100)
+    assert window.open_path(bad, wait=False)
+    qtbot.waitUntil(lambda: window.loading is None, timeout=30_000)
+    assert "broken.nii" in window.last_error and window.banner.isVisible()
+    assert window.windowTitle() == "lvox: phantom.json"

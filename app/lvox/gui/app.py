@@ -25,5 +25,5 @@ def main(argv: list[str] | None = None) -> int:
     window.show()
     paths = [a for a in argv if not a.startswith("-")]
     if paths:
-        window.open_path(paths[0])
+        window.open_path(paths[0], wait=False)  # the window shows at once; the scan arrives when read
     return app.exec()

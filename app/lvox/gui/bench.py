@@ -23,6 +23,18 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def session_volume_missing(window) -> bool:
+    """Whether the window's session failed to get a scan (the error is in ``window.last_error``).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> session_volume_missing(SimpleNamespace(session=SimpleNamespace(volume=None)))
+    True
+    """
+    return window.session.volume is None
+
+
 def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repeats: int = 5) -> dict:
     """Measures the app on the scan at ``path``; returns and writes ``gui.json`` in ``out_dir``.
 
@@ -44,12 +56,22 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     QApplication.processEvents()
 
     # Folder chosen -> the three slice views painted.
+    # As the Open dialog does: read on a thread, the window responsive meanwhile.
     start = time.perf_counter()
-    if not window.open_path(path):
+    window.open_path(path, wait=False)
+    gaps, last = [], time.perf_counter()
+    while window.loading is not None:
+        QApplication.processEvents()
+        time.sleep(0.005)
+        now = time.perf_counter()
+        gaps.append(now - last)
+        last = now
+    if session_volume_missing(window):
         raise RuntimeError(window.last_error)
     for view in window.slice_views.values():
         view.repaint()
     open_ms = 1000.0 * (time.perf_counter() - start)
+    longest_freeze_ms = 1000.0 * max(gaps, default=0.0)
     QApplication.processEvents()  # the 3D preview loads the scan once the slices are up
     window.preview._still.stop()
     preview_ms = 1000.0 * (time.perf_counter() - start)
@@ -105,7 +127,8 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     panel.cancel()
     panel.task.wait(30)
     results = {"path": str(path), "dims": list(session.volume.dims), "preview_note": window.preview.preview.note,
-               "open_to_slices_ms": open_ms, "open_to_preview_ms": preview_ms, "tf_edit_to_preview_ms": tf_ms,
+               "open_to_slices_ms": open_ms, "open_to_preview_ms": preview_ms,
+               "longest_ui_freeze_while_reading_ms": longest_freeze_ms, "tf_edit_to_preview_ms": tf_ms,
                "full_quality_preview_frame_ms": still_ms, "window_level_redraw_ms": wl_ms,
                "slice_scroll_redraw_ms": scroll_ms, "render_to_first_image_ms": first_ms, "repeats": repeats,
                "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "window_level_redraw": 30,

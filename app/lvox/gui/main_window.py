@@ -111,6 +111,10 @@ class MainWindow(QMainWindow):
         self.session.volume_changed.connect(self._volume_changed)
         self.session.window_changed.connect(self._window_changed)
         self.session.error.connect(self.report_error)
+        self.loading = None  # a LoadTask reading a file on its thread
+        self._load_timer = QTimer(self)
+        self._load_timer.setInterval(30)
+        self._load_timer.timeout.connect(self._poll_loading)
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.session.autosave)
@@ -161,7 +165,7 @@ class MainWindow(QMainWindow):
         self.recent_menu.clear()
         for path in recent_files():
             action = QAction(path, self)
-            action.triggered.connect(lambda _=False, p=path: self.open_path(p))
+            action.triggered.connect(lambda _=False, p=path: self.open_path(p, wait=False))
             self.recent_menu.addAction(action)
 
     # ----------------------------------------------------------------------------- opening
@@ -181,8 +185,10 @@ class MainWindow(QMainWindow):
         self._banner_row.show()
         self.statusBar().showMessage(self.last_error, 10_000)
 
-    def open_path(self, path: str | Path) -> bool:
-        """Opens a scene, DICOM folder, volume or mesh file; True on success.
+    def open_path(self, path: str | Path, *, wait: bool = True) -> bool:
+        """Opens a scene, DICOM folder, volume or mesh file; True on success (or, with ``wait=False``,
+        once reading has started on a thread: the window stays responsive and ``loading`` holds the
+        task until it is done).
 
         Examples
         --------
@@ -192,34 +198,67 @@ class MainWindow(QMainWindow):
         >>> w.last_error
         'no/such/scan.nrrd: no such file or folder'
         """
+        from lvox.model.load_task import LoadTask
+
         path = Path(path)
-        options = {}
         try:
-            if path.is_dir():
-                from lvox.io.dicom import list_series
+            options = self._options_for(path)
+        except (LvoxError, OSError, ValueError) as e:
+            self.report_error(str(e))
+            return False
+        if options is None:  # a dialog was cancelled
+            return False
+        task = LoadTask(path, **options)
+        if wait:
+            task.wait()
+            return self._loaded(task)
+        self.loading = task
+        self.statusBar().showMessage(f"reading {path}…")
+        self.setCursor(Qt.CursorShape.BusyCursor)
+        self._load_timer.start()
+        return True
 
-                try:
-                    series = [s for s in list_series(path) if s.is_image]
-                except LvoxError:
-                    series = []
-                if len(series) > 1:
-                    uid = self.choose_series(series)
-                    if uid is None:
-                        return False
-                    options["series"] = uid
-            elif path.suffix.lower() in RAW_SUFFIXES:
-                from lvox.io.raw import read_sidecar
+    def _options_for(self, path: Path) -> dict | None:
+        """The reader's options for ``path``, asking for a series or a raw layout when needed."""
+        options: dict = {}
+        if path.is_dir():
+            from lvox.io.dicom import list_series
 
-                if read_sidecar(path) is None:
-                    raw = self.ask_raw(path)
-                    if raw is None:
-                        return False
-                    options.update(raw)
-            self.setCursor(Qt.CursorShape.WaitCursor)
             try:
-                self.session.open(path, **options)
-            finally:
-                self.unsetCursor()
+                series = [s for s in list_series(path) if s.is_image]
+            except LvoxError:
+                series = []
+            if len(series) > 1:
+                uid = self.choose_series(series)
+                if uid is None:
+                    return None
+                options["series"] = uid
+        elif path.suffix.lower() in RAW_SUFFIXES:
+            from lvox.io.raw import read_sidecar
+
+            if read_sidecar(path) is None:
+                raw = self.ask_raw(path)
+                if raw is None:
+                    return None
+                options.update(raw)
+        return options
+
+    def _poll_loading(self) -> None:
+        task = self.loading
+        if task is None or task.status == "running":
+            return
+        self._load_timer.stop()
+        self.loading = None
+        self.unsetCursor()
+        self._loaded(task)
+
+    def _loaded(self, task) -> bool:
+        path = Path(task.path)
+        if task.status != "done":
+            self.report_error(task.error)
+            return False
+        try:
+            self.session.set_scene(task.scene, volume=task.volume)
         except (LvoxError, OSError, ValueError) as e:
             self.report_error(str(e))
             return False
@@ -228,7 +267,7 @@ class MainWindow(QMainWindow):
         add_recent(path)
         self._fill_recent()
         self.setWindowTitle(f"lvox: {path.name}")
-        self.statusBar().showMessage(f"opened {path}")
+        self.statusBar().showMessage(f"opened {path} (read in {task.seconds:.1f} s)")
         return True
 
     def open_recovery(self) -> bool:
@@ -269,12 +308,12 @@ class MainWindow(QMainWindow):
                                               "*.nii *.nii.gz *.mha *.mhd *.vti *.vtk *.raw *.bin *.img *.obj *.ply "
                                               "*.stl *.dcm);;All files (*)")
         if path:
-            self.open_path(path)
+            self.open_path(path, wait=False)
 
     def _ask_open_folder(self) -> None:
         path = QFileDialog.getExistingDirectory(self, "Open a DICOM folder")
         if path:
-            self.open_path(path)
+            self.open_path(path, wait=False)
 
     def _ask_add_mesh(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Add a mesh", "", "Meshes (*.obj *.ply *.stl *.vtk *.vtp)")
@@ -291,7 +330,7 @@ class MainWindow(QMainWindow):
     def dropEvent(self, event) -> None:  # noqa: N802
         urls = [u.toLocalFile() for u in event.mimeData().urls() if u.isLocalFile()]
         if urls:
-            self.open_path(urls[0])
+            self.open_path(urls[0], wait=False)
 
     # ----------------------------------------------------------------------------- views
 

@@ -10,7 +10,7 @@ INTEGRATORS = ("pcbex", "pcb", "mc", "direct")
 
 #: The settings behind each quality preset, per integrator (everything else at its default).
 QUALITY: dict[str, dict[str, dict]] = {
-    "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 2},
+    "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 2, "lvoxel_min_size": 2.0},
                 "pcb": {"spp": 1, "gather_samples": 32},
                 "mc": {"spp": 8, "pass_spp": 1, "max_depth": 2},
                 "direct": {"spp": 2}},

@@ -76,6 +76,42 @@ def scene_around_mesh(path: str, mesh) -> Scene:
         "integrator": {"name": "pcbex"}})
 
 
+def read_data(path: str | os.PathLike, **options) -> tuple[Scene, object]:
+    """Reads what :meth:`Session.open` opens, without touching a session (so it may run on a thread):
+    returns the scene and its first volume loaded (None without one).
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> d = tempfile.TemporaryDirectory(); p = pathlib.Path(d.name, "v.raw")
+    >>> _ = p.write_bytes(np.zeros(4 ** 3, np.int16).tobytes())
+    >>> scene, volume = read_data(p, dims=(4, 4, 4), dtype="int16")
+    >>> scene.volumes[0].source.kind, volume.dims
+    ('raw', (4, 4, 4))
+    >>> d.cleanup()
+    """
+    from lvox._assemble import load_volume
+    from lvox.io.load import load
+    from lvox.mesh import Mesh
+
+    path = Path(path)
+    if not path.exists():
+        raise LoadError("no such file or folder", path=path)
+    if _looks_like_scene(path):
+        scene = Scene.load(path)
+        return scene, (load_volume(scene, scene.volumes[0], 0) if scene.volumes else None)
+    data = load(path, **options)
+    if isinstance(data, Mesh):
+        return scene_around_mesh(str(path.resolve()), data), None
+    raw_keys = {"dims", "dtype", "endian", "offset", "spacing", "origin", "slope", "intercept", "order"}
+    if raw_keys & set(options):
+        source = {"kind": "raw", "path": str(path.resolve()), **{k: (list(v) if isinstance(v, tuple) else v)
+                                                                for k, v in options.items()}}
+    else:
+        source = {"kind": "file", "path": str(path.resolve()), **options}
+    return scene_around_volume(source, data, name=path.stem or "volume"), data
+
+
 class Session:
     """The model the app's views watch.
 
@@ -117,26 +153,7 @@ class Session:
         ...
         lvox.errors.LoadError: no/such/file.nrrd: no such file or folder
         """
-        from lvox.io.load import load
-        from lvox.mesh import Mesh
-
-        path = Path(path)
-        if not path.exists():
-            raise LoadError("no such file or folder", path=path)
-        if _looks_like_scene(path):
-            self.set_scene(Scene.load(path))
-            return
-        data = load(path, **options)
-        if isinstance(data, Mesh):
-            self.set_scene(scene_around_mesh(str(path.resolve()), data))
-            return
-        raw_keys = {"dims", "dtype", "endian", "offset", "spacing", "origin", "slope", "intercept", "order"}
-        if raw_keys & set(options):
-            source = {"kind": "raw", "path": str(path.resolve()), **{k: (list(v) if isinstance(v, tuple) else v)
-                                                                    for k, v in options.items()}}
-        else:
-            source = {"kind": "file", "path": str(path.resolve()), **options}
-        self.set_scene(scene_around_volume(source, data, name=path.stem or "volume"), volume=data)
+        self.set_scene(*read_data(path, **options))
 
     def set_scene(self, scene: Scene, volume=None) -> None:
         """Makes ``scene`` the session's (loading its first volume for the slice views when not given).
