@@ -32,6 +32,17 @@ def test_opens_the_real_head_series_and_shows_slices_and_preview(window, qtbot):
     assert "downsampled 2x" in window.preview.note.text()
     assert image_std(window.preview.view.grab().toImage()) > 3
     save_screenshot(window, "head-ct-views")
+    # A small GI render of the real scan, shown in the render tab.
+    panel = window.render_panel
+    panel.width_box.setValue(160)
+    panel.height_box.setValue(120)
+    window.tabs.setCurrentIndex(1)
+    panel.start()
+    _wait_render(qtbot, window, timeout=180_000)
+    assert panel.task.status == "done", panel.task.error
+    assert panel.task.result.stats["point_cloud"]["lvoxels"] > 0
+    assert image_std(panel.view.grab().toImage()) > 3
+    save_screenshot(window, "head-ct-render")
 
 
 def test_opens_a_synthetic_phantom_and_the_crosshair_links_the_views(window, qtbot, phantom_scene):
