@@ -300,3 +300,27 @@ def test_opening_on_a_thread_keeps_the_window_responsive(window, qtbot, phantom_
     qtbot.waitUntil(lambda: window.loading is None, timeout=30_000)
     assert "broken.nii" in window.last_error and window.banner.isVisible()
     assert window.windowTitle() == "lvox: phantom.json"
+
+
+def test_compare_two_different_renders_with_a_wipe_and_flip(window, qtbot, phantom_scene):
+    window.open_path(phantom_scene)
+    panel = window.render_panel
+    for integrator, which in (("pcbex", "A"), ("direct", "B")):
+        panel.integrator.setCurrentText(integrator)
+        panel.start()
+        _wait_render(qtbot, window)
+        assert panel.task.status == "done", panel.task.error
+        window.compare.set_render(which, panel.last_done)
+    view = window.compare
+    assert view.flip_mean is not None and view.flip_mean > 0  # direct has no bounce light: they differ
+    text = view.info.text()
+    assert "A: pcbex" in text and "B: direct" in text and "mean FLIP" in text
+    window.tabs.setCurrentIndex(2)
+    view.mode.setCurrentText("wipe")
+    view.slider.setValue(250)
+    left = view.left.qimage
+    assert left.width() == 64 and view.slider.isVisible() and not view.right.isVisible()
+    assert left.pixelColor(16, 20).getRgb()[:3] == (255, 255, 255)  # the seam at a quarter of the width
+    view.mode.setCurrentText("FLIP error map")
+    assert view.right.qimage is not None
+    save_screenshot(window.compare, "compare")

@@ -127,6 +127,7 @@ class MainWindow(QMainWindow):
         file_menu = self.menuBar().addMenu("&File")
         for text, shortcut, slot in (("&Open…", QKeySequence.StandardKey.Open, self._ask_open_file),
                                      ("Open &DICOM folder…", None, self._ask_open_folder),
+                                     ("Open r&aw volume…", None, self._ask_open_raw),
                                      ("Add &mesh…", None, self._ask_add_mesh),
                                      ("&Save scene…", QKeySequence.StandardKey.Save, self.render_panel._ask_save_scene),
                                      ("Save &image…", None, self.render_panel._ask_save_image)):
@@ -198,8 +199,6 @@ class MainWindow(QMainWindow):
         >>> w.last_error
         'no/such/scan.nrrd: no such file or folder'
         """
-        from lvox.model.load_task import LoadTask
-
         path = Path(path)
         try:
             options = self._options_for(path)
@@ -208,6 +207,11 @@ class MainWindow(QMainWindow):
             return False
         if options is None:  # a dialog was cancelled
             return False
+        return self._open_with(path, options, wait)
+
+    def _open_with(self, path: Path, options: dict, wait: bool) -> bool:
+        from lvox.model.load_task import LoadTask
+
         task = LoadTask(path, **options)
         if wait:
             task.wait()
@@ -314,6 +318,32 @@ class MainWindow(QMainWindow):
         path = QFileDialog.getExistingDirectory(self, "Open a DICOM folder")
         if path:
             self.open_path(path, wait=False)
+
+    def _ask_open_raw(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open a raw volume", "", "All files (*)")
+        if path:
+            self.open_raw(path)
+
+    def open_raw(self, path: str | Path, *, wait: bool = False) -> bool:
+        """Opens any file as raw voxels through the raw dialog (which proposes dims from its size and
+        remembers the answer in the sidecar), whatever its name.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np, tempfile, pathlib
+        >>> d = tempfile.TemporaryDirectory(); p = pathlib.Path(d.name, "scan.data")
+        >>> _ = p.write_bytes(np.zeros(8 ** 3, np.int16).tobytes())
+        >>> w = MainWindow(preview_3d=False)
+        >>> w.ask_raw = lambda path: {"dims": (8, 8, 8), "dtype": "int16"}
+        >>> w.open_raw(p, wait=True), w.session.volume.dims
+        (True, (8, 8, 8))
+        >>> d.cleanup()
+        """
+        options = self.ask_raw(Path(path))
+        if options is None:
+            return False
+        return self._open_with(Path(path), options, wait)
 
     def _ask_add_mesh(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Add a mesh", "", "Meshes (*.obj *.ply *.stl *.vtk *.vtp)")
