@@ -324,3 +324,17 @@ def test_compare_two_different_renders_with_a_wipe_and_flip(window, qtbot, phant
     view.mode.setCurrentText("FLIP error map")
     assert view.right.qimage is not None
     save_screenshot(window.compare, "compare")
+
+
+def test_a_failed_render_shows_the_error_and_the_session_survives(window, qtbot, tmp_path):
+    path = tmp_path / "cube.raw"
+    path.write_bytes(np.full(16**3, 500, np.int16).tobytes())
+    window.ask_raw = lambda p: {"dims": (16, 16, 16), "dtype": "int16"}
+    assert window.open_path(path)
+    path.unlink()  # the scan disappears after it was opened: the render must read it again and cannot
+    window.render_panel.start()
+    _wait_render(qtbot, window)
+    assert window.render_panel.task.status == "failed"
+    assert "cube.raw" in window.last_error and window.banner.isVisible()
+    assert window.session.volume.dims == (16, 16, 16)  # still open, slices still there
+    assert window.render_panel.status.text() == "failed"
