@@ -116,9 +116,12 @@ def test_verdicts_use_mc_and_the_control_scene():
 
     rows = [{"scene": s, "label": l, "integrator": l, "flip": e, "finite": True}
             for s, l, e in [("room", "mc", 0.03), ("room", "pcb", 0.07), ("edge", "mc", 0.03), ("edge", "pcb", 0.08),
-                            ("fog", "mc", 0.03), ("fog", "pcb", 0.3), ("black", "mc", 0.0), ("black", "pcb", 0.0)]]
+                            ("fog", "mc", 0.03), ("fog", "pcb", 0.3), ("black", "mc", 0.0), ("black", "pcb", 0.0),
+                            ("crease", "mc", 0.01), ("crease", "pcb", 0.06)]]
     v = verdicts({"runs": rows, "control": "room"})
     assert v["edge"]["pcb"][0] == "as control"  # its usual bias, as in the plain room
+    # Nearly black where mc is nearly exact: below the room's error, yet 6x mc's, so a failure.
+    assert v["crease"]["pcb"][0] == "fails"
     assert v["fog"]["pcb"][0] == "fails"
     assert v["black"]["pcb"][0] == "exact"
     assert v["room"]["pcb"][0] == "fails"  # the control itself is judged against mc alone

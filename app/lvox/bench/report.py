@@ -158,8 +158,9 @@ def verdicts(results: dict) -> dict:
     (both 0), ``ok`` (within twice mc's error plus 0.005), or ``fails`` (the regime where the method fails).
 
     With ``results["control"]`` naming a scene (e.g. the plain room), a ladder above twice mc's error
-    but within 1.25x of its own error on the control is ``as control``: the method's usual bias, not a
-    failure of this scene.
+    whose ratio to mc is within 1.25x of its ratio on the control is ``as control``: the method's usual
+    bias, not a failure of this scene. (The ratio, not the error itself: a scene that should be nearly
+    black, where mc's error is small, must not pass on the room's larger error.)
 
     Examples
     --------
@@ -169,10 +170,12 @@ def verdicts(results: dict) -> dict:
     """
     out: dict = {}
     control = results.get("control")
-    baseline = {}
-    for r in results["runs"]:
-        if r["scene"] == control:
-            baseline[r["label"]] = min(baseline.get(r["label"], float("inf")), r["flip"])
+    baseline = {}  # label -> its best error over mc's best, on the control scene
+    control_rows = [r for r in results["runs"] if r["scene"] == control]
+    control_mc = min((r["flip"] for r in control_rows if r["integrator"] == "mc"), default=0.0)
+    if control_mc > 0:
+        for label in {r["label"] for r in control_rows}:
+            baseline[label] = min(r["flip"] for r in control_rows if r["label"] == label) / control_mc
     for scene in dict.fromkeys(r["scene"] for r in results["runs"]):
         rows = [r for r in results["runs"] if r["scene"] == scene]
         mc = min((r["flip"] for r in rows if r["integrator"] == "mc"), default=None)
@@ -185,7 +188,7 @@ def verdicts(results: dict) -> dict:
                 verdict = "exact"
             else:
                 verdict = "ok" if best <= 2 * mc + 0.005 else "fails"
-                if verdict == "fails" and scene != control and best <= 1.25 * baseline.get(label, -1.0):
+                if verdict == "fails" and scene != control and mc > 0 and best / mc <= 1.25 * baseline.get(label, -1.0):
                     verdict = "as control"
             out[scene][label] = (verdict, best, mc)
     return out
@@ -397,7 +400,7 @@ def summary_html(results: dict) -> str:
             cells.append(f"<td><b>{text}</b></td>" if verdict == "fails" else f"<td>{text}</td>")
         finite = all(r["finite"] for r in results["runs"] if r["scene"] == scene)
         out.append(f"<tr><td>{html.escape(scene)}</td><td>{'yes' if finite else '<b>NO</b>'}</td>{''.join(cells)}</tr>")
-    control = f", <i>as control</i> where within 1.25x of its own error on {results['control']}" \
+    control = f", <i>as control</i> where its ratio to mc is within 1.25x of its ratio on {results['control']}" \
         if results.get("control") else ""
     out.append("</table><p>Mean FLIP of each ladder's best rung; <i>fails</i> (bold) where above twice mc's "
                f"best plus 0.005{control}; <i>exact</i> where both are 0.</p>")
