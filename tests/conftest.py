@@ -32,3 +32,18 @@ def homogeneous_medium_scene(*, sigma_t: float, albedo=(0.8, 0.8, 0.8), size=(16
     scene = _core.Scene()
     scene.add_medium(hu, tf, world_from_voxel)
     return scene, world_from_voxel
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _app_files_in_a_temporary_folder(tmp_path_factory):
+    """The app's recent files, presets and recovery file go to a temporary folder, never the home."""
+    import os
+
+    folder = tmp_path_factory.mktemp("lvox-config")
+    old = os.environ.get("LVOX_CONFIG_DIR")
+    os.environ["LVOX_CONFIG_DIR"] = str(folder)
+    yield folder
+    if old is None:
+        os.environ.pop("LVOX_CONFIG_DIR", None)
+    else:
+        os.environ["LVOX_CONFIG_DIR"] = old

@@ -280,12 +280,13 @@ class MainWindow(QMainWindow):
         Examples
         --------
         >>> from lvox.gui import qapp; app = qapp()
-        >>> import os, tempfile; os.environ["LVOX_CONFIG_DIR"] = tempfile.mkdtemp()
-        >>> w = MainWindow(preview_3d=False); w.open_recovery()
+        >>> import tempfile
+        >>> from lvox.model.user_files import using_config_dir
+        >>> with using_config_dir(tempfile.mkdtemp()):
+        ...     w = MainWindow(preview_3d=False); print(w.open_recovery())
         False
         >>> w.last_error.endswith("no recovery file: nothing was autosaved yet")
         True
-        >>> del os.environ["LVOX_CONFIG_DIR"]
         """
         from lvox.model.user_files import recovery_path
 
@@ -332,11 +333,13 @@ class MainWindow(QMainWindow):
         --------
         >>> from lvox.gui import qapp; app = qapp()
         >>> import numpy as np, tempfile, pathlib
+        >>> from lvox.model.user_files import using_config_dir
         >>> d = tempfile.TemporaryDirectory(); p = pathlib.Path(d.name, "scan.data")
         >>> _ = p.write_bytes(np.zeros(8 ** 3, np.int16).tobytes())
         >>> w = MainWindow(preview_3d=False)
         >>> w.ask_raw = lambda path: {"dims": (8, 8, 8), "dtype": "int16"}
-        >>> w.open_raw(p, wait=True), w.session.volume.dims
+        >>> with using_config_dir(d.name):  # where this example's recent-files list goes
+        ...     w.open_raw(p, wait=True), w.session.volume.dims
         (True, (8, 8, 8))
         >>> d.cleanup()
         """

@@ -108,13 +108,14 @@ class TransferFunctionPanel(QWidget):
         >>> from lvox.transfer import preset
         >>> s = Session(); s.set_transfer_function(preset("bone")); errors = []
         >>> panel = TransferFunctionPanel(s, errors.append)
-        >>> import os, tempfile
-        >>> os.environ["LVOX_CONFIG_DIR"] = tempfile.mkdtemp()
-        >>> panel.save_as_preset("my bone").name
-        'my bone.json'
-        >>> panel.save_as_preset("a/b"); errors[-1]
+        >>> import tempfile
+        >>> from lvox.model.user_files import using_config_dir
+        >>> with using_config_dir(tempfile.mkdtemp()):
+        ...     print(panel.save_as_preset("my bone").name)
+        ...     panel.save_as_preset("a/b")
+        my bone.json
+        >>> errors[-1]
         "cannot save a preset named 'a/b': give a plain name"
-        >>> del os.environ["LVOX_CONFIG_DIR"]
         """
         tf = self.session.transfer_function
         name = name.strip()

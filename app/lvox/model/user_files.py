@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 from lvox.io.atomic import write_text
@@ -79,3 +80,26 @@ def recovery_path() -> Path:
     'recovery.json'
     """
     return config_dir() / "recovery.json"
+
+
+@contextmanager
+def using_config_dir(folder: str | os.PathLike):
+    """Keeps the app's files in ``folder`` inside a ``with`` block (scripts and examples that must not
+    touch the user's own recent files and presets); the previous setting comes back after it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with using_config_dir(tempfile.mkdtemp()) as folder:
+    ...     config_dir() == folder
+    True
+    """
+    old = os.environ.get("LVOX_CONFIG_DIR")
+    os.environ["LVOX_CONFIG_DIR"] = str(folder)
+    try:
+        yield config_dir()
+    finally:
+        if old is None:
+            os.environ.pop("LVOX_CONFIG_DIR", None)
+        else:
+            os.environ["LVOX_CONFIG_DIR"] = old
