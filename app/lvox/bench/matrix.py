@@ -70,8 +70,9 @@ def _key(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _integrator_seconds(r) -> float:
-    return sum(v for k, v in r.stats["phase_seconds"].items() if k not in ("load", "build"))
+def _integrator_seconds(phase_seconds: dict) -> float:
+    """Time of what the integrator did (point cloud and pixels), not of loading the scene."""
+    return sum(v for k, v in phase_seconds.items() if k not in ("load", "build"))
 
 
 def reference(scene, spp: int, depth: int, folder: Path) -> tuple[np.ndarray, dict]:
@@ -99,7 +100,7 @@ def reference(scene, spp: int, depth: int, folder: Path) -> tuple[np.ndarray, di
                         max_depth=depth)
         halves.append(r.image)
         alpha = r.aovs["alpha"]
-        seconds += _integrator_seconds(r)
+        seconds += _integrator_seconds(r.stats["phase_seconds"])
     image = 0.5 * (halves[0] + halves[1])
     half_flip, _, _ = flip(halves[0], halves[1])
     info = {"spp": spp, "depth": depth, "seconds": seconds, "key": key,
@@ -152,7 +153,7 @@ def _measure(bs: BenchScene, scene, label: str, integrator: str, settings: dict,
     write_image(folder / "images" / f"{run_id}.png", image)
     write_image(folder / "images" / f"{run_id}-flip.png", np.repeat(error_map[..., None], 3, axis=2))
     row = {"scene": bs.name, "label": label, "integrator": integrator, "settings": settings,
-           "seconds": sum(v for k, v in stats["phase_seconds"].items() if k not in ("load", "build")),
+           "seconds": _integrator_seconds(stats["phase_seconds"]),
            "phase_seconds": stats["phase_seconds"], "flip": mean, "flip_share": share,
            "hdr_flip": hdr_flip(image, ref), "relmse": relative_mse(image, ref), "finite": finite,
            "image": f"images/{run_id}.png", "flip_map": f"images/{run_id}-flip.png",
@@ -171,7 +172,7 @@ def _flicker(bs: BenchScene, label: str, integrator: str, settings: dict) -> dic
     for k in range(bs.frames):
         r = lvox.render(bs.dolly(k), integrator, seed=7, **settings)
         frames.append(np.minimum(r.image, 1.0))
-        seconds += _integrator_seconds(r)
+        seconds += _integrator_seconds(r.stats["phase_seconds"])
     stack = np.stack(frames)
     return {"scene": bs.name, "label": label, "integrator": integrator, "settings": settings,
             "frames": bs.frames, "seconds": seconds, "temporal_std": float(stack.std(axis=0).mean()),

@@ -23,18 +23,6 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def session_volume_missing(window) -> bool:
-    """Whether the window's session failed to get a scan (the error is in ``window.last_error``).
-
-    Examples
-    --------
-    >>> from types import SimpleNamespace
-    >>> session_volume_missing(SimpleNamespace(session=SimpleNamespace(volume=None)))
-    True
-    """
-    return window.session.volume is None
-
-
 def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repeats: int = 5) -> dict:
     """Measures the app on the scan at ``path``; returns and writes ``gui.json`` in ``out_dir``.
 
@@ -66,7 +54,7 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
         now = time.perf_counter()
         gaps.append(now - last)
         last = now
-    if session_volume_missing(window):
+    if window.session.volume is None:
         raise RuntimeError(window.last_error)
     for view in window.slice_views.values():
         view.repaint()

@@ -11,6 +11,19 @@ from lvox.gui.qimage import to_qimage
 from lvox.io.image import to_display
 
 
+def fit_rect(width: float, height: float, content_width: float, content_height: float) -> QRectF:
+    """The largest rectangle of the content's aspect that fits a width x height area, centred in it.
+
+    Examples
+    --------
+    >>> fit_rect(200, 200, 100, 50).getRect()
+    (0.0, 50.0, 200.0, 100.0)
+    """
+    s = min(width / content_width, height / content_height)
+    w, h = content_width * s, content_height * s
+    return QRectF((width - w) / 2, (height - h) / 2, w, h)
+
+
 def display_bytes(image: np.ndarray, exposure: float) -> np.ndarray:
     """Linear RGB -> sRGB uint8 at ``exposure`` stops (the same mapping as saved PNGs).
 
@@ -67,9 +80,7 @@ class ImageView(QWidget):
         """
         if self.qimage is None:
             return QRectF()
-        s = min(self.width() / self.qimage.width(), self.height() / self.qimage.height())
-        w, h = self.qimage.width() * s, self.qimage.height() * s
-        return QRectF((self.width() - w) / 2, (self.height() - h) / 2, w, h)
+        return fit_rect(self.width(), self.height(), self.qimage.width(), self.qimage.height())
 
     def paintEvent(self, event) -> None:  # noqa: N802
         p = QPainter(self)

@@ -9,6 +9,7 @@ from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QPainter, QPen
 from PySide6.QtWidgets import QWidget
 
+from lvox.gui.image_view import fit_rect
 from lvox.gui.qimage import to_qimage
 from lvox.model.windowing import drag_window, window_to_uint8
 
@@ -159,10 +160,7 @@ class SliceView(QWidget):
         if self._image is None:
             return QRectF()
         row_mm, col_mm = self.geometry_.pixel_mm(self.view)
-        w_mm, h_mm = self._image.width() * col_mm, self._image.height() * row_mm
-        scale = min(self.width() / w_mm, self.height() / h_mm)
-        w, h = w_mm * scale, h_mm * scale
-        return QRectF((self.width() - w) / 2, (self.height() - h) / 2, w, h)
+        return fit_rect(self.width(), self.height(), self._image.width() * col_mm, self._image.height() * row_mm)
 
     def paintEvent(self, event) -> None:  # noqa: N802 - Qt's name
         p = QPainter(self)

@@ -199,6 +199,17 @@ class TransferFunctionEditor(QWidget):
         tf = self.session.transfer_function
         self.session.set_transfer_function(TransferFunction(**{**tf.model_dump(), **fields}), record=record)
 
+    def _insert(self, curve: str, hu: float, values: tuple) -> int:
+        """Adds (hu, *values) to the ``opacity`` or ``color`` curve (a HU already there is nudged by half a
+        unit: the curve's HU must increase strictly); one undo step; returns the new entry's index."""
+        points = [tuple(p) for p in getattr(self.session.transfer_function, curve)]
+        while any(abs(p[0] - hu) < 0.5 for p in points):
+            hu += 0.5
+        points.append((float(hu), *values))
+        points.sort()
+        self._replace(True, **{curve: points})
+        return [p[0] for p in points].index(float(hu))
+
     @staticmethod
     def _clamp_between(points, index: int, hu: float) -> float:
         lo = points[index - 1][0] + 0.5 if index > 0 else -np.inf
@@ -239,13 +250,7 @@ class TransferFunctionEditor(QWidget):
         >>> len(s.transfer_function.opacity) - n, s.transfer_function.opacity[i]
         (1, (2500.0, 0.3))
         """
-        pts = [tuple(p) for p in self.session.transfer_function.opacity]
-        while any(abs(p[0] - hu) < 0.5 for p in pts):
-            hu += 0.5
-        pts.append((float(hu), float(np.clip(opacity, 0.0, 1.0))))
-        pts.sort()
-        self._replace(True, opacity=pts)
-        return [p[0] for p in pts].index(float(hu))
+        return self._insert("opacity", hu, (float(np.clip(opacity, 0.0, 1.0)),))
 
     def remove_opacity_point(self, index: int) -> None:
         """Deletes a point (the last one stays: a curve needs one).
@@ -301,17 +306,10 @@ class TransferFunctionEditor(QWidget):
         >>> n = len(s.transfer_function.color); _ = ed.add_color_stop(2900.0); len(s.transfer_function.color) - n
         1
         """
-        tf = self.session.transfer_function
-        stops = [tuple(s) for s in tf.color]
-        if rgb is None:
-            h = [s[0] for s in stops]
-            rgb = tuple(float(np.interp(hu, h, [s[c] for s in stops])) for c in (1, 2, 3))
-        while any(abs(s[0] - hu) < 0.5 for s in stops):
-            hu += 0.5
-        stops.append((float(hu), *rgb))
-        stops.sort()
-        self._replace(True, color=stops)
-        return [s[0] for s in stops].index(float(hu))
+        if rgb is None:  # the colour the gradient already has there
+            stops = self.session.transfer_function.color
+            rgb = tuple(float(np.interp(hu, [s[0] for s in stops], [s[c] for s in stops])) for c in (1, 2, 3))
+        return self._insert("color", hu, tuple(rgb))
 
     def remove_color_stop(self, index: int) -> None:
         """Deletes a colour stop (the last one stays).

@@ -29,6 +29,20 @@ def _looks_like_scene(path: Path) -> bool:
     return isinstance(head, dict) and "lvox_scene" in head
 
 
+#: The light of a scene built around one scan or mesh: a sun from the front (-y) and above.
+_SUN = {"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}
+
+
+def _camera_in_front(lo, hi, *, distance: float, height: float) -> dict:
+    """A camera in front of the box (lo, hi) (LPS -y: anterior), ``distance`` and ``height`` bounding
+    radii from its centre, looking at the centre, +z (superior) up."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    centre = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+    eye = centre + np.array([0.0, -distance * radius, height * radius])
+    return {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0]}
+
+
 def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "skin_and_bone") -> Scene:
     """A scene that shows one scan: the camera in front of the patient (anterior, LPS -y) at a
     distance that frames it, superior up, lit by a sun from the front and above.
@@ -42,14 +56,11 @@ def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "s
     (0.0, 0.0, 1.0)
     """
     lo, hi = volume.world_bounds()
-    centre = 0.5 * (lo + hi)
-    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
-    eye = centre + np.array([0.0, -2.2 * radius, 0.3 * radius])
     return Scene.from_dict({
         "lvox_scene": 1, "film": {"width": 320, "height": 240},
-        "camera": {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0], "fov_y": 40.0},
+        "camera": {**_camera_in_front(lo, hi, distance=2.2, height=0.3), "fov_y": 40.0},
         "background": [0.02, 0.02, 0.025],
-        "lights": [{"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}],
+        "lights": [_SUN],
         "volumes": [{"name": name, "source": source, "transfer_function": tf}],
         "integrator": {"name": "pcbex"}})
 
@@ -66,12 +77,9 @@ def scene_around_mesh(path: str, mesh) -> Scene:
     'm.obj'
     """
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
-    eye = centre + np.array([0.0, -2.8 * radius, 0.35 * radius])
     return Scene.from_dict({
-        "lvox_scene": 1, "camera": {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0]},
-        "lights": [{"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}],
+        "lvox_scene": 1, "camera": _camera_in_front(lo, hi, distance=2.8, height=0.35),
+        "lights": [_SUN],
         "meshes": [{"name": Path(path).stem, "source": {"kind": "file", "path": str(path)}}],
         "integrator": {"name": "pcbex"}})
 

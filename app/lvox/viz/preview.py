@@ -105,7 +105,6 @@ class ScenePreview:
         m = np.asarray(volume.world_from_voxel, float)
         spacing = np.linalg.norm(m[:3, :3], axis=0) * k
         grid.spacing = spacing.tolist()
-        grid.origin = (0.0, 0.0, 0.0)
         grid.direction_matrix = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0)
         grid.origin = m[:3, 3].tolist()
         self.unit_distance = float(spacing.mean())

@@ -1,5 +1,6 @@
 #include "lvox/integrators/direct.h"
 
+#include "lvox/integrators/camera_march.h"
 #include "lvox/sampling.h"
 
 #include <cmath>
@@ -77,9 +78,8 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
     PixelSample out;
     counters.camera_rays++;
     SurfaceInteraction si = scene.intersect(ray);
-    RGB T(1.0f);  // transmittance from the camera
-    float depth = si.valid() ? si.t : 0.0f;
-    bool depth_set = false;
+    CameraMarch march;
+    march.depth = si.valid() ? si.t : 0.0f;
 
     // March the media in front of the first surface (or to where the ray leaves them).
     if (scene.has_media()) {
@@ -89,48 +89,24 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
         if (!mrays.empty()) {
             scene.active_segments(mrays, 0.0f, si.t, segments);
             const float step = settings_.step_size * scene.min_voxel_size();
-            const float jitter = rng.next_float();  // one offset per ray: no banding, stays stratified
-            bool alive = true;
-            for (const ActiveSegment &seg : segments) {
-                if (!alive) break;
-                int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
-                float dt = (seg.t1 - seg.t0) / float(n);  // ray.d is unit: t is distance
-                for (int k = 0; k < n && alive; ++k) {
-                    float t_step = seg.t0 + float(k) * dt;
-                    float t = t_step + jitter * dt;
-                    MediumSample ms = scene.sample_media(mrays, t);
-                    counters.medium_steps++;
-                    if (max_component(ms.sigma_t) <= 0.0f) continue;
-                    // Exact integral of sigma_s * T over a step of constant sigma_t (per channel).
-                    RGB step_tr = exp(-ms.sigma_t * dt);
-                    RGB w = T * (RGB(1.0f) - step_tr);
-                    // Russian roulette on lighting faint steps keeps the cost down without bias.
-                    float wmax = max_component(w * ms.albedo);
-                    constexpr float kLightThreshold = 0.02f;
-                    float p_light = std::min(1.0f, wmax / kLightThreshold);
-                    if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
-                        // Light the step at a point drawn in proportion to its transmittance.
-                        StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
-                        const float s = sp.s;
-                        const RGB &w_s = sp.weight;
-                        const GridMedium *medium = scene.scattering_medium(mrays, t, rng.next_float());
-                        float g = medium ? medium->phase_g() : 0.0f;
-                        RGB Ls = direct_light(scene, ray.at(t_step + s), Vec3f(0.0f), -ray.d, false, g, rng, counters);
-                        out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                    }
-                    out.albedo += w * ms.albedo;
-                    T *= step_tr;
-                    if (!depth_set && max_component(T) < 0.5f) { depth = t; depth_set = true; }
-                    // Russian roulette once the ray is nearly extinct.
-                    if (max_component(T) < settings_.min_transmittance) {
-                        constexpr float kSurvive = 0.5f;
-                        if (rng.next_float() < kSurvive) T *= 1.0f / kSurvive;
-                        else { T = RGB(0.0f); alive = false; }
-                    }
-                }
-            }
+            const float jitter = rng.next_float();
+            march_camera_ray(scene, mrays, segments, step, jitter, settings_.min_transmittance, false, rng, counters,
+                             out, march, [&](float t_step, float t, float dt, const MediumSample &ms, const RGB &T,
+                                             const RGB &, float wmax) {
+                // Russian roulette on lighting faint steps keeps the cost down without bias.
+                constexpr float kLightThreshold = 0.02f;
+                float p_light = std::min(1.0f, wmax / kLightThreshold);
+                if (!(wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light))) return;
+                // Light the step at a point drawn in proportion to its transmittance.
+                StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
+                const GridMedium *medium = scene.scattering_medium(mrays, t, rng.next_float());
+                float g = medium ? medium->phase_g() : 0.0f;
+                RGB Ls = direct_light(scene, ray.at(t_step + sp.s), Vec3f(0.0f), -ray.d, false, g, rng, counters);
+                out.L += sp.weight * ms.albedo * Ls * (1.0f / p_light);
+            });
         }
     }
+    const RGB &T = march.T;
 
     // Shade the surface (or the background) seen through the media.
     if (si.valid()) {
@@ -153,7 +129,7 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
         out.L += T * scene.background();
         out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
     }
-    out.depth = (si.valid() || depth_set) ? depth : 0.0f;
+    out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;
     return out;
 }
 

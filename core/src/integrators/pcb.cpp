@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "lvox/integrators/camera_march.h"
 #include "lvox/sampling.h"
 
 namespace lvox {
@@ -291,9 +292,8 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
     PixelSample out;
     counters.camera_rays++;
     SurfaceInteraction si = scene.intersect(ray);
-    RGB T(1.0f);
-    float depth = si.valid() ? si.t : 0.0f;
-    bool depth_set = false;
+    CameraMarch march;
+    march.depth = si.valid() ? si.t : 0.0f;
     const bool cache = direct_cache_, indirect_cache = indirect_cache_;
 
     // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
@@ -306,61 +306,42 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
             const float step = settings_.step_size * scene.min_voxel_size();
             const float jitter = rng.next_float();
             SphereSampler sphere(rng);
-            bool alive = true;
-            for (const ActiveSegment &seg : segments) {
-                if (!alive) break;
-                int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
-                float dt = (seg.t1 - seg.t0) / float(n);
-                for (int k = 0; k < n && alive; ++k) {
-                    float t_step = seg.t0 + float(k) * dt;
-                    MediumSample ms = scene.sample_media(mrays, t_step + jitter * dt);
-                    counters.medium_steps++;
-                    if (max_component(ms.sigma_t) <= 0.0f) continue;
-                    RGB step_tr = exp(-ms.sigma_t * dt);
-                    RGB w = T * (RGB(1.0f) - step_tr);
-                    float wmax = max_component(w * ms.albedo);
-                    // Russian roulette on faint steps, for the light and (dearer) the gather.
-                    constexpr float kLightThreshold = 0.02f, kGatherThreshold = 0.05f;
-                    float p_light = std::min(1.0f, wmax / kLightThreshold);
-                    if (wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light)) {
-                        // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
-                        StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
-                        const float s = sp.s;
-                        const RGB &w_s = sp.weight;
-                        const GridMedium *medium = scene.scattering_medium(mrays, t_step + s, rng.next_float());
-                        float g = medium ? medium->phase_g() : 0.0f;
-                        Vec3f ps = ray.at(t_step + s);
-                        RGB Ls(0.0f);
-                        const Lvoxel *lv = (cache || indirect_cache) ? octree_.lvoxel_at(ps) : nullptr;
-                        if (cache) {
-                            if (lv) Ls = lv->S;
-                        } else {
-                            Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
-                        }
-                        out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                        if (indirect_cache && std::fabs(g) < 1e-3f) {
-                            if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - lvoxels_.data()), counters) *
-                                             (1.0f / p_light);
-                        } else if (with_lvoxels_) {
-                            float p_gather = std::min(1.0f, wmax / kGatherThreshold);
-                            if (p_gather >= 1.0f || rng.next_float() < p_gather) {
-                                RGB Li = gather_volume(scene, ps, ray.d, g, sphere, rng, counters);
-                                out.L += w_s * ms.albedo * Li * (1.0f / (p_light * p_gather));
-                            }
-                        }
-                    }
-                    out.albedo += w * ms.albedo;
-                    T *= step_tr;
-                    if (!depth_set && max_component(T) < 0.5f) { depth = t_step; depth_set = true; }
-                    if (max_component(T) < settings_.min_transmittance) {
-                        constexpr float kSurvive = 0.5f;
-                        if (rng.next_float() < kSurvive) T *= 1.0f / kSurvive;
-                        else { T = RGB(0.0f); alive = false; }
+            march_camera_ray(scene, mrays, segments, step, jitter, settings_.min_transmittance, true, rng, counters,
+                             out, march, [&](float t_step, float, float dt, const MediumSample &ms, const RGB &T,
+                                             const RGB &, float wmax) {
+                // Russian roulette on faint steps, for the light and (dearer) the gather.
+                constexpr float kLightThreshold = 0.02f, kGatherThreshold = 0.05f;
+                float p_light = std::min(1.0f, wmax / kLightThreshold);
+                if (!(wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light))) return;
+                // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
+                StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
+                const float s = sp.s;
+                const RGB &w_s = sp.weight;
+                const GridMedium *medium = scene.scattering_medium(mrays, t_step + s, rng.next_float());
+                float g = medium ? medium->phase_g() : 0.0f;
+                Vec3f ps = ray.at(t_step + s);
+                RGB Ls(0.0f);
+                const Lvoxel *lv = (cache || indirect_cache) ? octree_.lvoxel_at(ps) : nullptr;
+                if (cache) {
+                    if (lv) Ls = lv->S;
+                } else {
+                    Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
+                }
+                out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
+                if (indirect_cache && std::fabs(g) < 1e-3f) {
+                    if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - lvoxels_.data()), counters) *
+                                     (1.0f / p_light);
+                } else if (with_lvoxels_) {
+                    float p_gather = std::min(1.0f, wmax / kGatherThreshold);
+                    if (p_gather >= 1.0f || rng.next_float() < p_gather) {
+                        RGB Li = gather_volume(scene, ps, ray.d, g, sphere, rng, counters);
+                        out.L += w_s * ms.albedo * Li * (1.0f / (p_light * p_gather));
                     }
                 }
-            }
+            });
         }
     }
+    const RGB &T = march.T;
 
     // ---- The surface: emission, direct light, and the gather from the cloud ----
     if (si.valid()) {
@@ -390,7 +371,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
         out.L += T * scene.background();
         out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
     }
-    out.depth = (si.valid() || depth_set) ? depth : 0.0f;
+    out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;
     return out;
 }
 
