@@ -101,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "thesis' tables 5.1/5.2), stability (failure cases); "
                         "interrupted runs resume")
     p.add_argument("--out", default=None, help="output folder (default: bench-TARGET or bench-PRESET)")
+    p.add_argument("--stand-in", action="store_true",
+                   help="where a shared real scan (the bunny or head CT) is missing, render a synthetic stand-in "
+                        "instead of stopping; its scenes and result rows are named as stand-ins")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
     return parser
@@ -356,7 +359,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 for v in (args.width, args.height):
                     if v is not None and v < 1:
                         raise SettingsError("--width and --height must be >= 1")
-                res = run_preset(preset(args.preset, width=args.width, height=args.height, folder=out), out)
+                res = run_preset(preset(args.preset, width=args.width, height=args.height, folder=out,
+                                        stand_in=args.stand_in), out)
                 print(f"wrote {Path(out) / 'report.html'} ({len(res['runs']) + len(res['flicker'])} runs)")
             elif args.target == "load":
                 from lvox.bench import load as bench_load
@@ -367,9 +371,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     from lvox.gui import bench as bench_gui
                 except ImportError as e:
                     raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
-                from lvox.bench.scenes import SHARED_DATA
+                from lvox.bench.scenes import HEAD_CT, find_scan
 
-                res = bench_gui.run(args.scan or SHARED_DATA / "vhf_head_ct", out, repeats=args.repeats)
+                res = bench_gui.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
                 print(bench_gui.summary(res))
             elif args.target == "pcb":
                 from lvox.bench.matrix import run_preset
@@ -378,12 +382,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 width, height = args.width or 640, args.height or 480
                 if width < 1 or height < 1 or args.reference_spp < 2 or args.downsample < 1:
                     raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
-                res = run_preset(atrium(width, height, args.downsample, args.reference_spp), out)
+                res = run_preset(atrium(width, height, args.downsample, args.reference_spp, stand_in=args.stand_in), out)
                 print(f"wrote {Path(out) / 'report.html'} ({len(res['runs'])} runs)")
             else:
                 from lvox.bench import mc
 
-                mc.run(out, quick=args.quick, repeats=args.repeats)
+                mc.run(out, quick=args.quick, repeats=args.repeats, stand_in=args.stand_in)
             return 0
     except KeyboardInterrupt:
         print("lvox: interrupted; nothing was written", file=sys.stderr)

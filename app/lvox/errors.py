@@ -72,6 +72,17 @@ class LoadError(LvoxError, OSError):
     """
 
 
+class MissingDataError(LvoxError, FileNotFoundError):
+    """Data that a benchmark or example names is not where lvox looked (the message says where, and
+    how to point lvox elsewhere).
+
+    Examples
+    --------
+    >>> isinstance(MissingDataError("the bunny CT is not in /data"), FileNotFoundError)
+    True
+    """
+
+
 class ImageWriteError(LvoxError, OSError):
     """An output image could not be written; nothing at the destination was changed.
 

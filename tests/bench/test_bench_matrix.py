@@ -29,6 +29,12 @@ def test_smoke_preset_writes_every_output(smoke_run):
     assert "http://" not in html and "https://" not in html  # no network resources
     assert html.count("<img") >= 2 * len(res["runs"])
     assert len((smoke_run / "results.csv").read_text().splitlines()) == len(res["runs"]) + 1
+    # Every row says what data it rendered: the demo's synthetic head phantom, not a stand-in for anything.
+    for r in res["runs"]:
+        volumes = [d for d in r["data"] if d["role"] == "volume"]
+        assert [(d["kind"], d["generator"], d["stand_in"]) for d in volumes] == [("generator", "shepp_logan_head", False)]
+    assert res["references"]["demo"]["data"] == res["runs"][0]["data"]
+    assert "<b>Data:</b> head: generator shepp_logan_head" in html
 
 
 def test_smoke_metrics_are_finite_and_ordered(smoke_run):
@@ -104,6 +110,9 @@ def test_smoke_mitsuba_line_agrees_with_mc(smoke_run):
     skipped = [s for s in res["skipped"] if s["label"] == "mitsuba"]
     assert mitsuba or skipped
     if mitsuba:
+        # The row and the report say which variant ran and why (scalar_rgb where libLLVM cannot render).
+        assert mitsuba[0]["mitsuba_variant"] in ("llvm_ad_rgb", "scalar_rgb") and mitsuba[0]["mitsuba_variant_why"]
+        assert f"Mitsuba ran as {mitsuba[0]['mitsuba_variant']}" in (smoke_run / "report.html").read_text()
         # An independent path tracer at 16 spp: its error against lvox's reference is that of lvox's own
         # 16 spp (within a factor of 2), far below the 4 spp rung; a mistranslated scene would not be.
         mc16 = next(r for r in res["runs"] if r["label"] == "mc" and r["settings"]["spp"] == 16)

@@ -29,10 +29,10 @@ def test_every_stability_scene_renders_finite_with_every_integrator(bench_scene,
 
 
 def test_the_thesis_preset_has_the_six_volumes_and_sizes():
-    from lvox.bench.scenes import BUNNY_RAW
+    from lvox.bench.scenes import BUNNY_CT, HEAD_CT, has_scan, shared_data
 
-    if not BUNNY_RAW.is_file():
-        pytest.skip(f"the bunny CT is not at {BUNNY_RAW} (../shared/data)")
+    if not (has_scan(BUNNY_CT) and has_scan(HEAD_CT)):
+        pytest.skip(f"the shared bunny and head CT are not in {shared_data()} (set LVOX_SHARED_DATA)")
     p = preset("thesis", width=8, height=6)
     assert [bs.name for bs in p.scenes] == ["bunny-64", "bunny-128", "bunny-256", "head-64", "head-128", "head-256"]
     bunny = p.scenes[0].build()

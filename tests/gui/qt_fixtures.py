@@ -1,5 +1,5 @@
 """Fixtures of the GUI tests: a real MainWindow under Xvfb (pytest-xvfb starts one; CI installs ``xvfb``), driven by
-pytest-qt. Screenshots of what the tests saw go to build/test-artifacts/gui/ for people to look at."""
+pytest-qt; skipped, with the packages that would enable them, where Qt cannot open a window. Screenshots of what the tests saw go to build/test-artifacts/gui/ for people to look at."""
 
 from __future__ import annotations
 
@@ -12,6 +12,13 @@ import pytest
 pytest.importorskip("PySide6", reason="the app needs PySide6 (pip install 'lvox[gui]')")
 pytest.importorskip("pytestqt", reason="GUI tests need pytest-qt")
 pytest.importorskip("pyvistaqt", reason="the 3D preview needs pyvistaqt")
+
+from lvox.gui.display import display_problem  # noqa: E402
+
+# Qt aborts the whole test run where it cannot open a window: find out first, in a child process.
+# (pytest-xvfb has set DISPLAY by now where Xvfb is installed.)
+if display_problem():
+    pytest.skip(f"the app's window tests need a display: {display_problem()}", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "build" / "test-artifacts" / "gui"

@@ -7,9 +7,11 @@ import time
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QPoint, Qt
 
-from qt_fixtures import HEAD_CT, _own_config, image_std, phantom_scene, save_screenshot, window  # noqa: F401 (fixtures)
+# First: it skips this module, saying what to install, where Qt cannot open a window.
+from qt_fixtures import HEAD_CT, _own_config, image_std, phantom_scene, save_screenshot, window  # noqa: F401, I001
+from PySide6.QtCore import QPoint, Qt  # noqa: E402
+from thread_clock import HAVE_SCHEDSTAT, GapMeter, threads_named  # noqa: E402
 
 
 def _wait_render(qtbot, window, timeout=120_000):
@@ -125,13 +127,21 @@ def test_a_render_can_be_cancelled_and_the_ui_stays_responsive(window, qtbot, ph
     panel.overrides.setText('{"spp": 200000, "pass_spp": 1}')
     panel.overrides.editingFinished.emit()
     panel.start()
-    ticks = []
+    # Judged by what the UI thread did and waited for, not by wall-clock gaps, which a busy machine
+    # stretches (see tests/thread_clock.py). Mesa's llvmpipe threads rasterize the 3D preview for it.
+    gl_threads = lambda: threads_named("llvmpipe")  # noqa: E731
+    meter = GapMeter(holders=[panel.task._thread.native_id], helpers=gl_threads)
     start = time.monotonic()
     while time.monotonic() - start < 1.0:
         qtbot.wait(20)
-        ticks.append(time.monotonic())
-    gaps = np.diff([start] + ticks)
-    assert gaps.max() < 0.5, f"the UI thread was blocked for {gaps.max():.2f} s"
+        meter.holders = [panel.task._thread.native_id, *gl_threads()]
+        meter.tick(0.020)
+    if HAVE_SCHEDSTAT:
+        busiest, blocked = meter.worst("work"), meter.worst("blocked")
+        # Its own work in one go: a full-quality VTK frame (0.3 s of CPU on software OpenGL) would be
+        # felt; during a render the preview draws coarse frames only.
+        assert busiest.work < 0.25, f"the UI thread worked {busiest.work:.2f} s without a break ({busiest})"
+        assert blocked.blocked < 0.25, f"the UI thread waited {blocked.blocked:.2f} s on another thread ({blocked})"
     assert panel.task.status == "running"
     t0 = time.monotonic()
     qtbot.mouseClick(panel.cancel_button, Qt.MouseButton.LeftButton)

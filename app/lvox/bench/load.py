@@ -13,7 +13,7 @@ from pathlib import Path
 from lvox.io.atomic import write_text
 
 #: Where the shared real scans live, relative to the repository root.
-from lvox.bench.scenes import SHARED_DATA  # noqa: E402  (one rule for where the shared scans are)
+from lvox.bench.scenes import BUNNY_CT, HEAD_CT, find_scan  # noqa: E402  (one rule for where the shared scans are)
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -88,10 +88,9 @@ def run(out_dir: str | os.PathLike = "bench-load", *, repeats: int = 5) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results: dict = {"repeats": repeats}
-    head = SHARED_DATA / "vhf_head_ct"
-    bunny = SHARED_DATA / "stanford_bunny_ct_half" / "bunny_256x256x180_int16be.raw"
-    results["vhf_head_ct"] = dicom_head(head, repeats) if head.is_dir() else {"skipped": f"{head} not found"}
-    results["bunny_raw"] = raw_bunny(bunny, repeats) if bunny.is_file() else {"skipped": f"{bunny} not found"}
+    head, bunny = find_scan(HEAD_CT), find_scan(BUNNY_CT)  # a missing scan stops the bench, saying where it looked
+    results["vhf_head_ct"] = dicom_head(head, repeats)
+    results["bunny_raw"] = raw_bunny(bunny, repeats)
     write_text(out / "results.json", json.dumps(results, indent=2) + "\n")
     for name, r in results.items():
         if isinstance(r, dict) and "time_ratio" in r:

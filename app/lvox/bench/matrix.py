@@ -23,6 +23,7 @@ import numpy as np
 
 import lvox
 from lvox.bench.metrics import flip, hdr_flip, relative_mse, time_to_error
+from lvox.bench.provenance import scene_data
 from lvox.io.atomic import write_text
 from lvox.io.image import write_image
 from lvox.render import PCB_MATCHING_DEPTH
@@ -133,15 +134,21 @@ def _render(scene, integrator: str, settings: dict) -> tuple[np.ndarray, dict]:
         import mitsuba  # noqa: F401
     except ImportError:
         raise Unavailable("Mitsuba 3 is not installed (pip install mitsuba)") from None
+    from lvox.bench.mitsuba_variant import choose_cpu_variant
     from lvox.errors import SettingsError
 
+    choice = choose_cpu_variant()  # a test render in a child process (cached), outside the timing
+    if not choice.variant:
+        raise Unavailable(f"no Mitsuba CPU variant renders here: {choice.why}")
     start = time.perf_counter()
     try:
-        image = render_mitsuba(scene, spp=int(settings["spp"]), max_depth=int(settings["max_depth"]), seed=7)
+        image = render_mitsuba(scene, spp=int(settings["spp"]), max_depth=int(settings["max_depth"]), seed=7,
+                               variant=choice.variant)
     except SettingsError as e:
         raise Unavailable(f"Mitsuba cannot express this scene: {e}") from None
     seconds = time.perf_counter() - start
-    return image, {"phase_seconds": {"render": seconds}}
+    return image, {"phase_seconds": {"render": seconds}, "mitsuba_variant": choice.variant,
+                   "mitsuba_variant_why": choice.why}
 
 
 def _measure(bs: BenchScene, scene, label: str, integrator: str, settings: dict, ref: np.ndarray,
@@ -159,6 +166,8 @@ def _measure(bs: BenchScene, scene, label: str, integrator: str, settings: dict,
            "image": f"images/{run_id}.png", "flip_map": f"images/{run_id}-flip.png",
            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
            "voxels": stats.get("voxels", 0), "bytes": stats.get("bytes", {})}
+    if "mitsuba_variant" in stats:
+        row["mitsuba_variant"], row["mitsuba_variant_why"] = stats["mitsuba_variant"], stats["mitsuba_variant_why"]
     if "point_cloud" in stats:
         row["point_cloud"] = stats["point_cloud"]
         row["cloud_rays"] = stats["cloud_rays"]
@@ -216,12 +225,14 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
     runs, references, flicker, skipped = [], {}, [], []
     for bs in preset.scenes:
         scene = bs.build()
+        data = scene_data(scene)  # what this scene really renders, recorded in every row
         if bs.frames:
             for label, integrator, settings in bs.runs:
                 run_id = _key([bs.name, label, integrator, settings, bs.frames, "flicker"])
                 path = folder / "runs" / f"{run_id}.json"
                 kept = path.is_file()
-                row = json.loads(path.read_text()) if kept else _flicker(bs, label, integrator, settings)
+                row = json.loads(path.read_text()) if kept else {**_flicker(bs, label, integrator, settings),
+                                                                   "data": data}
                 if not kept:
                     write_text(path, json.dumps(row))
                 flicker.append(row)
@@ -230,7 +241,7 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
             continue
         ref, info = reference(scene, bs.reference_spp, bs.depth, folder / "references")
         write_image(folder / "images" / f"{bs.name}-reference.png", ref)
-        info["note"] = bs.note
+        info["note"], info["data"] = bs.note, data
         references[bs.name] = info
         for label, integrator, settings in bs.runs:
             run_id = _key([info["key"], label, integrator, settings])
@@ -240,7 +251,7 @@ def run_preset(preset: Preset, out_dir: str | os.PathLike, *, progress: bool = T
                 row = json.loads(path.read_text())
             else:
                 try:
-                    row = _measure(bs, scene, label, integrator, settings, ref, folder, run_id)
+                    row = {**_measure(bs, scene, label, integrator, settings, ref, folder, run_id), "data": data}
                 except Unavailable as e:
                     skipped.append({"scene": bs.name, "label": label, "settings": settings, "why": str(e)})
                     if bar:

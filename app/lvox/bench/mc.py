@@ -15,6 +15,7 @@ import numpy as np
 import lvox
 from lvox.bench import scenes
 from lvox.bench.metrics import relative_mse, time_to_error
+from lvox.bench.provenance import scene_data
 from lvox.io.atomic import write_text
 
 
@@ -93,10 +94,15 @@ def versus_mitsuba(*, width: int, height: int, max_depth: int, spps, reference_s
 
     from lvox._assemble import assemble
     from lvox import _core
-    from lvox.bench.mitsuba_peer import best_cpu_variant, to_mitsuba_dict
+    from lvox.bench.mitsuba_peer import to_mitsuba_dict
+    from lvox.bench.mitsuba_variant import choose_cpu_variant
 
     scene = scenes.mitsuba_shared(width, height)
-    variant = best_cpu_variant()
+    choice = choose_cpu_variant()
+    if not choice.variant:
+        return {"skipped": f"no Mitsuba CPU variant renders here: {choice.why}"}
+    variant = choice.variant
+    mi.set_variant(variant)
     core = assemble(scene).core
 
     def ours(spp, seed):
@@ -126,12 +132,17 @@ def versus_mitsuba(*, width: int, height: int, max_depth: int, spps, reference_s
         t_theirs = time_to_error([r["seconds"] for r in b], [r["relmse"] for r in b], level)
         ratios.append({"relmse": level, "lvox_seconds": t_ours, "mitsuba_seconds": t_theirs,
                        "mitsuba_over_lvox": t_theirs / t_ours})
-    return {"variant": variant, "width": width, "height": height, "max_depth": max_depth,
+    return {"variant": variant, "variant_why": choice.why, "width": width, "height": height, "max_depth": max_depth,
             "reference_spp": reference_spp, "lvox": a, "mitsuba": b, "time_to_error": ratios}
 
 
-def run(out_dir: str | os.PathLike = "bench-mc", *, quick: bool = False, repeats: int = 3) -> dict:
+def run(out_dir: str | os.PathLike = "bench-mc", *, quick: bool = False, repeats: int = 3,
+        stand_in: bool = False) -> dict:
     """Runs the whole benchmark, prints a summary and writes ``results.json`` into ``out_dir``.
+
+    The head CT comes from the shared data; where it is missing this stops with a
+    :class:`~lvox.errors.MissingDataError`, unless ``stand_in`` asks for a synthetic head instead
+    (``results["ct_head"]["data"]`` says which ran).
 
     Examples
     --------
@@ -145,12 +156,13 @@ def run(out_dir: str | os.PathLike = "bench-mc", *, quick: bool = False, repeats
     results: dict = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                                  "processor": platform.processor()}, "quick": quick, "repeats": repeats}
     demo = scenes.demo(*size)
-    head = scenes.ct_head(*(s * 3 // 4 for s in size))
+    head = scenes.ct_head(*(s * 3 // 4 for s in size), stand_in=stand_in)
     results["demo"] = {
         "max_depth_2": throughput(demo, spp=spp, max_depth=2, threads=0, repeats=repeats),
         "max_depth_unlimited": throughput(demo, spp=spp, max_depth=-1, threads=0, repeats=repeats),
     }
     results["ct_head"] = throughput(head, spp=spp, max_depth=-1, threads=0, repeats=repeats)
+    results["ct_head"]["data"] = scene_data(head)
     results["thread_scaling"] = thread_scaling(demo, spp=spp, max_depth=-1, repeats=repeats)
     try:
         results["versus_mitsuba"] = versus_mitsuba(
@@ -185,6 +197,8 @@ def summary(results: dict) -> str:
     vm = results.get("versus_mitsuba", {})
     if "skipped" in vm:
         lines.append(f"versus Mitsuba: skipped ({vm['skipped']})")
+    if vm.get("variant"):
+        lines.append(f"Mitsuba variant {vm['variant']}: {vm.get('variant_why', '')}")
     for row in vm.get("time_to_error", []):
         lines.append(f"time to relMSE {row['relmse']:.2e}: lvox {row['lvox_seconds']:.3f} s, "
                      f"Mitsuba {vm['variant']} {row['mitsuba_seconds']:.3f} s -> Mitsuba/lvox = "

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lvox.bench.mitsuba_variant import best_cpu_variant  # noqa: F401 (re-exported)
 from lvox.errors import SettingsError
 
 
@@ -34,25 +35,6 @@ def mitsuba_max_depth(lvox_max_depth: int) -> int:
     (-1, 2)
     """
     return -1 if lvox_max_depth < 0 else lvox_max_depth + 1
-
-
-def best_cpu_variant() -> str:
-    """The fastest Mitsuba CPU variant that runs here: ``llvm_ad_rgb`` when a usable libLLVM loads,
-    else ``scalar_rgb``.
-
-    Examples
-    --------
-    >>> best_cpu_variant() in ("llvm_ad_rgb", "scalar_rgb")  # doctest: +SKIP
-    True
-    """
-    import mitsuba as mi
-
-    try:
-        mi.set_variant("llvm_ad_rgb")
-        return "llvm_ad_rgb"
-    except (ImportError, AttributeError, RuntimeError):
-        mi.set_variant("scalar_rgb")
-        return "scalar_rgb"
 
 
 def classification_commutes(tf, hu: np.ndarray, tolerance: float = 1e-6) -> bool:
@@ -183,7 +165,7 @@ def render_mitsuba(scene, *, spp: int, max_depth: int, seed: int = 0, variant: s
     import mitsuba as mi
 
     if variant is None:
-        best_cpu_variant()
+        best_cpu_variant()  # proven by a test render in a child process, never by set_variant alone
     else:
         mi.set_variant(variant)
     with tempfile.TemporaryDirectory(prefix="lvox-mitsuba-") as workdir:

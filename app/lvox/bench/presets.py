@@ -90,66 +90,95 @@ def smoke(width: int = 40, height: int = 30) -> Preset:
                   "CI's smoke test: does every part of the bench run, and are its numbers sane.")
 
 
-def atrium(width: int = 640, height: int = 480, downsample: int = 1, reference_spp: int = 1024) -> Preset:
+def _stand_in_suffix(relative: str, stand_in: bool) -> str:
+    """``-stand-in`` for a bench scene whose scan is missing and replaced on request (so that its
+    numbers are never filed under the real scan's name); empty otherwise. Missing without ``stand_in``
+    is an error here already, before anything runs."""
+    return "" if scenes.find_scan(relative, stand_in=stand_in) is not None else "-stand-in"
+
+
+def atrium(width: int = 640, height: int = 480, downsample: int = 1, reference_spp: int = 1024, *,
+           stand_in: bool = False) -> Preset:
     """The thesis' Table 5.1 scene (the bunny CT in the atrium) with every ladder: mc over spp; pcb and
     pcbex over gathers, surfel density and the cut; pcbex over lvoxel size; and the thesis' settings.
 
+    Raises :class:`~lvox.errors.MissingDataError` when the bunny CT is missing, unless ``stand_in``
+    (then the scene is ``atrium-sphere-stand-in``, a synthetic hollow sphere).
+
     Examples
     --------
-    >>> bs = atrium(16, 12).scenes[0]
-    >>> bs.name, sorted({label for label, _, _ in bs.runs})[:3]
-    ('atrium-bunny', ['mc', 'pcb', 'pcb cluster cut'])
+    >>> bs = atrium(16, 12, stand_in=True).scenes[0]
+    >>> bs.name in ("atrium-bunny", "atrium-sphere-stand-in"), sorted({label for label, _, _ in bs.runs})[:3]
+    (True, ['mc', 'pcb', 'pcb cluster cut'])
     """
     runs = _ladders([4, 16, 64, 256], [32, 64, 128, 256])
     runs += _quality_ladders([8.0, 4.0, 2.0], [8.0, 4.0, 2.0, 1.0], [0.0, 0.25, 1.0, 2.0])
     runs.append(("pcbex, the thesis' settings", "pcbex", {**THESIS_SETTINGS, "gather_samples": 128}))
     size = 256 // downsample
+    if _stand_in_suffix(scenes.BUNNY_CT, stand_in):
+        name, note = "atrium-sphere-stand-in", ("A synthetic hollow sphere standing in for the bunny CT, which is not "
+                                                "here (asked for with stand_in), in the 59 398-triangle atrium.")
+    else:
+        name, note = "atrium-bunny", f"The bunny CT ({size} voxels across) standing in the 59 398-triangle atrium " \
+                                     "under the sun."
     return Preset("atrium", [BenchScene(
-        "atrium-bunny", lambda: scenes.atrium_bunny(width, height, downsample=downsample), runs,
-        reference_spp=reference_spp,
-        note=f"The bunny CT ({size} voxels across) standing in the 59 398-triangle atrium under the sun.")],
+        name, lambda: scenes.atrium_bunny(width, height, downsample=downsample, stand_in=stand_in), runs,
+        reference_spp=reference_spp, note=note)],
         "Every quality ladder on the thesis' Table 5.1 scene.")
 
 
-def atrium_head(width: int = 640, height: int = 480, downsample: int = 2) -> Scene:
-    """The real head CT (``../shared/data/vhf_head_ct``) standing in the atrium, lit by the sun.
+def atrium_head(width: int = 640, height: int = 480, downsample: int = 2, *, stand_in: bool = False) -> Scene:
+    """The real head CT (``vhf_head_ct`` of the shared data) standing in the atrium, lit by the sun.
+
+    Raises :class:`~lvox.errors.MissingDataError` when the scan is missing, unless ``stand_in`` (then a
+    synthetic hollow sphere named ``sphere-stand-in`` stands where the head would).
 
     Examples
     --------
-    >>> atrium_head(16, 12, 8).volumes[0].name
-    'head'
+    >>> atrium_head(16, 12, 8, stand_in=True).volumes[0].name in ("head", "sphere-stand-in")
+    True
     """
-    d = scenes.atrium_bunny(width, height).to_dict()
-    folder = scenes.SHARED_DATA / "vhf_head_ct"
-    if folder.is_dir():
+    d = scenes.atrium_bunny(width, height, stand_in=True).to_dict()
+    folder = scenes.find_scan(scenes.HEAD_CT, stand_in=stand_in)
+    if folder is not None:
         # Patient LPS: +z superior. Stand it up on the floor (z -> +y), centred, facing the camera at -x
         # (anterior -y -> -x): world = (y, z, x) + translate.
         d["volumes"] = [{"name": "head", "source": {"kind": "file", "path": str(folder), "downsample": downsample},
                          "transform": {"rotate": [-90.0, -90.0, 0.0], "translate": [-256.0, -1500.0, -256.0]},
                          "transfer_function": "skin_and_bone"}]
     else:
-        d["volumes"][0]["name"] = "head"
+        d["volumes"] = [{"name": "sphere-stand-in", "source": {"kind": "generator", "name": "sphere_shell",
+                                                               "params": {"size": [96, 96, 96], "spacing": [1.5] * 3}},
+                         "transform": {"translate": [-72.0, 0.0, -72.0]}, "transfer_function": "skin_and_bone"}]
     d["camera"] = {"position": [-470.0, 170.0, 90.0], "look_at": [0.0, 120.0, 0.0], "up": [0, 1, 0], "fov_y": 40.0}
     return Scene.from_dict(d)
 
 
-def thesis(width: int = 640, height: int = 480) -> Preset:
+def thesis(width: int = 640, height: int = 480, *, stand_in: bool = False) -> Preset:
     """The thesis' tables: the bunny (64^3, 128^3, 256^3 from the 256x256x180 scan) and the head CT
     (64^3, 128^3, 256^3 in-plane from 512^2 x 234) in the atrium; mc, pcb and pcbex at 128 gathers.
 
+    Raises :class:`~lvox.errors.MissingDataError` when a scan is missing, unless ``stand_in`` (the scenes
+    of a missing scan are then named ``...-stand-in``).
+
     Examples
     --------
-    >>> [bs.name for bs in thesis(16, 12).scenes][:2]
+    >>> [bs.name.replace("-stand-in", "") for bs in thesis(16, 12, stand_in=True).scenes][:2]
     ['bunny-64', 'bunny-128']
     """
     runs = _ladders([16, 64, 256], [128])
+    bunny_suffix = _stand_in_suffix(scenes.BUNNY_CT, stand_in)
+    head_suffix = _stand_in_suffix(scenes.HEAD_CT, stand_in)
     out = []
     for size, ds in ((64, 4), (128, 2), (256, 1)):
-        out.append(BenchScene(f"bunny-{size}", (lambda ds=ds: scenes.atrium_bunny(width, height, downsample=ds)), runs,
-                              note=f"The bunny CT downsampled {ds}x ({256 // ds} voxels across) in the atrium."))
+        out.append(BenchScene(f"bunny-{size}{bunny_suffix}",
+                              (lambda ds=ds: scenes.atrium_bunny(width, height, downsample=ds, stand_in=stand_in)),
+                              runs, note=f"The bunny CT downsampled {ds}x ({256 // ds} voxels across) in the atrium."
+                              + (" A synthetic stand-in: the scan is not here." if bunny_suffix else "")))
     for size, ds in ((64, 8), (128, 4), (256, 2)):
-        out.append(BenchScene(f"head-{size}", (lambda ds=ds: atrium_head(width, height, ds)), runs,
-                              note=f"The head CT downsampled {ds}x ({512 // ds} voxels across) in the atrium."))
+        out.append(BenchScene(f"head-{size}{head_suffix}", (lambda ds=ds: atrium_head(width, height, ds, stand_in=stand_in)),
+                              runs, note=f"The head CT downsampled {ds}x ({512 // ds} voxels across) in the atrium."
+                              + (" A synthetic stand-in: the scan is not here." if head_suffix else "")))
     return Preset("thesis", out, "The thesis' Tables 5.1 and 5.2, reproduced on this machine.",
                   {"thesis_numbers": THESIS_TABLE})
 
@@ -304,8 +333,12 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
                   "must be finite.", {"control": "room", "limits": STABILITY_LIMITS})
 
 
-def preset(name: str, *, width: int | None = None, height: int | None = None, folder: str | Path = ".") -> Preset:
-    """A preset by name (``smoke``, ``thesis``, ``stability``), optionally at another film size.
+def preset(name: str, *, width: int | None = None, height: int | None = None, folder: str | Path = ".",
+           stand_in: bool = False) -> Preset:
+    """A preset by name (``smoke``, ``atrium``, ``thesis``, ``stability``), optionally at another film size.
+
+    ``stand_in`` lets the presets that name shared real scans (atrium, thesis) replace a missing scan by a
+    synthetic stand-in, named as such; without it a missing scan is a :class:`~lvox.errors.MissingDataError`.
 
     Examples
     --------
@@ -318,9 +351,9 @@ def preset(name: str, *, width: int | None = None, height: int | None = None, fo
     if name == "smoke":
         return smoke(**size)
     if name == "atrium":
-        return atrium(**size)
+        return atrium(**size, stand_in=stand_in)
     if name == "thesis":
-        return thesis(**size)
+        return thesis(**size, stand_in=stand_in)
     if name == "stability":
         return stability(**size, folder=folder)
     raise SettingsError(f"unknown bench preset {name!r}; presets: {', '.join(PRESETS)}")

@@ -7,6 +7,7 @@ import html
 import json
 from pathlib import Path
 
+from lvox.bench.provenance import data_summary
 from lvox.io.atomic import write_text
 
 COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray", "mitsuba": "tab:purple"}
@@ -268,6 +269,12 @@ def write(results: dict, folder: Path) -> Path:
                      f"{ref['spp']} spp at depth {ref['depth']} ({ref['seconds']:.1f} s); its own noise: relMSE "
                      f"{ref['noise_relmse']:.2g}, FLIP between its halves {ref['halves_flip']:.3f}. Visible pixels: "
                      f"{ref.get('visible_pixels', '?')}.</p>")
+        if ref.get("data"):
+            parts.append(f"<p><b>Data:</b> {html.escape(data_summary(ref['data']))}.</p>")
+        peers = {(r["mitsuba_variant"], r.get("mitsuba_variant_why", "")) for r in results["runs"]
+                 if r["scene"] == scene and r.get("mitsuba_variant")}
+        for variant, why in sorted(peers):
+            parts.append(f"<p><b>Mitsuba ran as {html.escape(variant)}:</b> {html.escape(why)}.</p>")
         limit = results.get("limits", {}).get(scene)
         if limit:
             parts.append(f"<p><b>Where methods fail here:</b> {html.escape(limit)}</p>")

@@ -8,8 +8,8 @@ import os
 
 
 def qapp():
-    """The running QApplication, or a new one (drawing off screen when there is no display, as in
-    scripts and doctests).
+    """The running QApplication, or a new one (drawing off screen when Qt cannot open a window here,
+    as in scripts and doctests on a server; see :func:`lvox.gui.display.display_problem`).
 
     Examples
     --------
@@ -22,7 +22,9 @@ def qapp():
 
     app = QApplication.instance()
     if app is None:
-        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        from lvox.gui.display import display_problem
+
+        if display_problem() is not None:  # Qt would abort the process: draw off screen instead
             os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
         app = QApplication(["lvox"])
     return app

@@ -78,12 +78,13 @@ class MainWindow(QMainWindow):
             grid.setRowStretch(r, 1)
             grid.setColumnStretch(r, 1)
         self.preview = None
+        self.render_panel = RenderPanel(self.session, self.report_error)
         if preview_3d:
             from lvox.gui.preview_panel import PreviewPanel
 
-            self.preview = PreviewPanel(self.session, self.report_error)
+            self.preview = PreviewPanel(self.session, self.report_error, busy=lambda: self.render_panel.running)
+            self.render_panel.stopped.connect(self.preview.render_stopped)
             grid.addWidget(self.preview, 1, 1)
-        self.render_panel = RenderPanel(self.session, self.report_error)
         self.compare = CompareView()
         compare_box = QWidget()
         cb = QVBoxLayout(compare_box)

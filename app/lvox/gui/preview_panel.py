@@ -24,8 +24,12 @@ class PreviewPanel(QWidget):
     >>> panel.view.close()
     """
 
-    def __init__(self, session, report_error, parent=None) -> None:
+    def __init__(self, session, report_error, parent=None, *, busy=None) -> None:
         super().__init__(parent)
+        # ``busy()`` is true while a GI render runs: full-quality VTK frames, drawn on this (the UI)
+        # thread, then wait for its end (see _draw_still).
+        self.busy = busy or (lambda: False)
+        self._still_owed = False
         from lvox.viz.preview import ScenePreview
         from lvox.viz.qt_view import make_interactor, on_interaction_end
 
@@ -73,7 +77,7 @@ class PreviewPanel(QWidget):
         self._still = QTimer(self)
         self._still.setSingleShot(True)
         self._still.setInterval(300)
-        self._still.timeout.connect(lambda: self.preview.render(interactive=False))
+        self._still.timeout.connect(self._draw_still)
         self._pending_volume = False
 
     def request_render(self, interactive: bool) -> None:
@@ -93,6 +97,35 @@ class PreviewPanel(QWidget):
             self._still.start(300)
         else:
             self._still.start(0)  # start(msec) sets the interval too: each call names its own
+
+    def _draw_still(self) -> None:
+        # A full-quality frame of VTK's volume mapper holds the UI thread: 0.15-0.3 s of CPU on
+        # software OpenGL, and several times that in wall time while a render keeps every core busy
+        # (measured under Xvfb). During a render, draw the coarse frame and owe the full one until it stops.
+        if self.busy():
+            self._still_owed = True
+            self.preview.render(interactive=True)
+        else:
+            self._still_owed = False
+            self.preview.render(interactive=False)
+
+    def render_stopped(self, *_) -> None:
+        """Draws the full-quality frame that was put off while a render ran (the render panel's
+        ``stopped`` signal calls this).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> panel = PreviewPanel(Session(), print, busy=lambda: True)
+        >>> panel._draw_still(); panel._still_owed
+        True
+        >>> panel.busy = lambda: False; panel.render_stopped(); panel._still.isActive()
+        True
+        >>> panel.view.close()
+        """
+        if self._still_owed:
+            self.request_render(False)
 
     # ----------------------------------------------------------------------------- model -> view
 

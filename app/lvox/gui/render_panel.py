@@ -19,7 +19,7 @@ from lvox.model.render_task import RenderTask
 
 class RenderPanel(QWidget):
     """Starts, shows, cancels and saves renders of the session. ``finished(task)`` fires when a render
-    completes (the compare view listens).
+    completes (the compare view listens); ``stopped(task)`` whenever one ends (done, cancelled or failed).
 
     Examples
     --------
@@ -31,6 +31,7 @@ class RenderPanel(QWidget):
     """
 
     finished = Signal(object)
+    stopped = Signal(object)
 
     def __init__(self, session, report_error, parent=None) -> None:
         super().__init__(parent)
@@ -209,6 +210,20 @@ class RenderPanel(QWidget):
             self.status.setText("failed")
             self.report_error(f"render failed: {t.error}")
         self._update_buttons()
+        self.stopped.emit(t)
+
+    @property
+    def running(self) -> bool:
+        """Whether a render of this panel is in progress.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> RenderPanel(Session(), print).running
+        False
+        """
+        return self.task is not None and self.task.status == "running"
 
     def _show_image(self, *_) -> None:
         t = self.task
