@@ -23,3 +23,13 @@ def test_exactly_two_setup_commands_demo_and_tests():
 def test_ci_runs_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert _commands()[1] in ci.splitlines()
+
+
+def test_the_packages_readme_lists_for_skipped_tests_are_what_ci_installs():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    lines = [line for line in text.splitlines() if "unlock them all" in line]
+    assert len(lines) == 1, "README: one line lists the Debian packages of the skipped tests"
+    packages = re.search(r"`apt-get install ([^`]+)`", lines[0]).group(1).split()
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    installed = set(re.findall(r"[a-z0-9][a-z0-9.+-]+", ci[ci.index("apt-get install"):]))
+    assert packages and set(packages) <= installed, set(packages) - installed
