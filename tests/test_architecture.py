@@ -2,6 +2,7 @@
 
 - only ``lvox.gui`` imports PySide6; only ``lvox.viz`` imports vtk / pyvista / pyvistaqt;
 - only the demo and bench entry points import ``datasets_synthetic``; only ``lvox.bench`` imports Mitsuba;
+  only ``lvox.denoise`` imports pyoidn;
 - the C++ core (``core/include``, ``core/src``) never includes pybind11 or Python.h;
 - ``import lvox`` loads none of Qt, VTK or the synthetic data package.
 """
@@ -27,6 +28,7 @@ RULES = {
     "pyvistaqt": ("viz/",),
     "datasets_synthetic": ("demo.py", "bench/"),
     "mitsuba": ("bench/",),
+    "pyoidn": ("denoise.py",),  # one door to Open Image Denoise
 }
 
 

@@ -83,6 +83,17 @@ class MissingDataError(LvoxError, FileNotFoundError):
     """
 
 
+class MissingPackageError(LvoxError, ImportError):
+    """An optional package that a setting or command needs is not installed (the message says which,
+    and the pip command).
+
+    Examples
+    --------
+    >>> isinstance(MissingPackageError("denoise='oidn' needs pyoidn: pip install pyoidn"), ImportError)
+    True
+    """
+
+
 class ImageWriteError(LvoxError, OSError):
     """An output image could not be written; nothing at the destination was changed.
 

@@ -10,7 +10,7 @@ Examples
 ...     "meshes": [{"source": {"kind": "generator", "name": "quad"}}]})
 >>> r = render(s, spp=1)
 >>> r.image.shape, r.image.dtype.name, sorted(r.aovs)
-((6, 8, 3), 'float32', ['albedo', 'alpha', 'depth', 'normal', 'variance'])
+((6, 8, 3), 'float32', ['albedo', 'alpha', 'depth', 'emission', 'normal', 'variance'])
 """
 
 from __future__ import annotations
@@ -66,15 +66,22 @@ def check_integrator(name: str) -> None:
 
 
 def integrator_settings(name: str) -> dict[str, tuple[Any, str]]:
-    """The settings of an integrator: name -> (default, description).
+    """The settings of an integrator: name -> (default, description). Every integrator also takes the
+    denoise settings (``denoise``, ``denoise_guides``; see :mod:`lvox.denoise`).
 
     Examples
     --------
     >>> integrator_settings("direct")["spp"][0]
     16
+    >>> integrator_settings("mc")["denoise"][0]
+    'none'
     """
+    from lvox.denoise import DENOISE_SETTINGS
+
     check_integrator(name)
-    return {k: (round(v, 7) if isinstance(v, float) else v, doc) for k, (v, doc) in _core.integrator_settings(name).items()}
+    out = {k: (round(v, 7) if isinstance(v, float) else v, doc) for k, (v, doc) in _core.integrator_settings(name).items()}
+    out.update({k: (spec["default"], spec["doc"]) for k, spec in DENOISE_SETTINGS.items()})
+    return out
 
 
 def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: str = "raise") -> dict[str, Any]:
@@ -93,12 +100,22 @@ def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: 
     ...
     lvox.errors.SettingsError: integrator 'direct': spp must be in [1, 1048576], got 0
     """
+    from lvox.denoise import split_settings
+
     if name not in available_integrators() and when_unavailable == "ignore" and name in KNOWN_INTEGRATORS:
         return dict(settings)
     check_integrator(name)
+    split_settings(settings)  # the denoise settings are checked here, the integrator's own below
     defaults = _core.integrator_settings(name)
+    for key in settings:
+        if key not in defaults and key not in ("denoise", "denoise_guides"):
+            raise SettingsError(f"integrator {name!r} has no setting {key!r}; its settings are: "
+                                f"{', '.join(sorted(integrator_settings(name)))}")
     out: dict[str, Any] = {}
     for key, value in settings.items():
+        if key in ("denoise", "denoise_guides"):
+            out[key] = value
+            continue
         if key in defaults and isinstance(defaults[key][0], int) and not isinstance(defaults[key][0], bool):
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
@@ -113,7 +130,7 @@ def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: 
             raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a number")
         out[key] = value
     try:
-        _core.validate_settings(name, out)
+        _core.validate_settings(name, split_settings(out)[1])
     except ValueError as e:
         raise SettingsError(str(e)) from None
     return out
@@ -123,10 +140,13 @@ def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: 
 class RenderResult:
     """A finished render: linear RGB, AOVs and statistics.
 
-    ``image`` is H x W x 3 float32 linear Rec.709; ``aovs`` holds ``albedo`` (H x W x 3), ``normal``
-    (H x W x 3, world space, facing the camera), ``depth`` (H x W, distance along the ray),
-    ``alpha`` (H x W) and ``variance`` (H x W x 3: the variance of each pixel's estimate, from its
-    samples). ``stats`` has ``phase_seconds`` (load, build, render), counts, passes, spp and bytes.
+    ``image`` is H x W x 3 float32 linear Rec.709; ``aovs`` holds ``albedo`` (H x W x 3: of the first
+    surface, or the expected albedo where camera rays first interact in a medium; an emitter's
+    normalized colour), ``normal`` (H x W x 3, world space, facing the camera: the surface's, or the
+    density gradient's in a medium), ``emission`` (H x W x 3: the part of the image emitted by what the
+    camera sees directly), ``depth`` (H x W, distance along the ray), ``alpha`` (H x W) and
+    ``variance`` (H x W x 3: the variance of each pixel's estimate, from its samples); with
+    ``denoise`` also ``color_noisy``. ``stats`` has ``phase_seconds`` (load, build, render), counts, passes, spp and bytes.
 
     Examples
     --------
@@ -191,6 +211,11 @@ class RenderResult:
                                        "camera_rays", "shadow_rays", "medium_steps", "shadow_medium_steps") if k in st]
         if counts:
             lines.append("counts: " + ", ".join(f"{k} {v:,}" for k, v in counts))
+        dn = st.get("denoise")
+        if dn:
+            lines.append(f"denoised: {dn['denoiser']} ({'prefiltered' if dn['prefiltered_guides'] else 'raw'} guides) "
+                         f"in {dn['seconds']:.3f} s; {dn['previews']} preview{'' if dn['previews'] == 1 else 's'} in "
+                         f"{dn['preview_seconds']:.3f} s")
         cloud = st.get("point_cloud")
         if cloud:
             lines.append(f"point cloud: surfels {cloud['surfels']:,}, lvoxels {cloud['lvoxels']:,}, "
@@ -232,10 +257,13 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         For example a ``threading.Event``; setting it cancels the render from another thread.
     preview : callable, optional
         Called with ``(image, passes)`` after each progressive pass but the last: the H x W x 3
-        linear image so far (for an app that shows a render as it refines).
+        linear image so far (for an app that shows a render as it refines), denoised when ``denoise``
+        is set. A callable of three parameters also gets a dict with ``denoise_seconds`` and the
+        ``noisy`` image.
     **settings
         Integrator settings (``lvox.render.integrator_settings(name)`` lists them); they override
-        the scene's when it names the same integrator.
+        the scene's when it names the same integrator. ``denoise="oidn"`` denoises the image (and each
+        preview) with Intel Open Image Denoise; the noisy image is kept as the AOV ``color_noisy``.
 
     Raises
     ------
@@ -269,9 +297,31 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     if seed < 0:
         raise SettingsError(f"seed must be >= 0, got {seed}")
 
+    from lvox.denoise import denoise_image, require, split_settings
+
+    post, core_settings = split_settings(merged)
+    denoising = post["denoise"] == "oidn"
+    if denoising:
+        require()  # a missing pyoidn fails before the render, not after it
+    prefilter = post["denoise_guides"] == "prefilter"
     assembled = assemble(scene)
-    out = _core.render(assembled.core, name, merged, width, height, seed=seed, threads=threads or 0,
-                       progress=progress, cancel=cancel, preview=preview)
+    previews = {"count": 0, "seconds": 0.0}
+    core_preview = None
+    if preview is not None:
+        wants_info = _positional_parameters(preview) >= 3
+
+        def core_preview(image, passes, guides):
+            info = {"denoise_seconds": 0.0, "noisy": image}
+            if denoising:
+                image, info["denoise_seconds"] = denoise_image(image, guides["albedo"], guides["normal"],
+                                                               emission=guides["emission"], prefilter=prefilter,
+                                                               threads=threads or 0)
+                previews["count"] += 1
+                previews["seconds"] += info["denoise_seconds"]
+            return preview(image, passes, info) if wants_info else preview(image, passes)
+
+    out = _core.render(assembled.core, name, core_settings, width, height, seed=seed, threads=threads or 0,
+                       progress=progress, cancel=cancel, preview=core_preview)
     core_stats = out.pop("stats")
     if core_stats["cancelled"]:
         raise RenderCancelled(f"render cancelled ({name}, {width}x{height})")
@@ -302,4 +352,23 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         stats["bytes"].update({"point_cloud": point_cloud["bytes_point_cloud"], "surfels": point_cloud["bytes_surfels"],
                                "lvoxels": point_cloud["bytes_lvoxels"], "octree": point_cloud["bytes_octree"]})
     image = out.pop("image")
+    if denoising:
+        out["color_noisy"] = image
+        image, seconds = denoise_image(image, out["albedo"], out["normal"], emission=out["emission"],
+                                       prefilter=prefilter, threads=threads or 0)
+        stats["phase_seconds"]["denoise"] = seconds
+        stats["denoise"] = {"denoiser": "oidn", "prefiltered_guides": prefilter, "seconds": seconds,
+                            "previews": previews["count"], "preview_seconds": previews["seconds"]}
     return RenderResult(image, out, stats, name, merged)
+
+
+def _positional_parameters(fn) -> int:
+    import inspect
+
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return 2
+    if any(p.kind is p.VAR_POSITIONAL for p in params):
+        return 3
+    return sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p in params)

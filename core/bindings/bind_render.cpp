@@ -160,6 +160,7 @@ py::dict film_to_dict(Film &film) {
     out["image"] = vector_to_array(std::move(film.rgb), {h, w, 3});
     out["albedo"] = vector_to_array(std::move(film.albedo), {h, w, 3});
     out["normal"] = vector_to_array(std::move(film.normal), {h, w, 3});
+    out["emission"] = vector_to_array(std::move(film.emission), {h, w, 3});
     out["depth"] = vector_to_array(std::move(film.depth), {h, w});
     out["alpha"] = vector_to_array(std::move(film.alpha), {h, w});
     out["variance"] = vector_to_array(std::move(film.variance), {h, w, 3});
@@ -276,9 +277,15 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
             // pass: the finished render is the result itself).
             if (!preview.is_none() && !done && job->preview_passes() > previewed) {
                 previewed = job->preview_passes();
-                std::vector<float> rgb = job->preview();
-                if (!rgb.empty())
-                    preview(vector_to_array(std::move(rgb), {py::ssize_t(height), py::ssize_t(width), 3}), previewed);
+                RenderJob::Preview images = job->preview();
+                if (!images.rgb.empty()) {
+                    const std::vector<py::ssize_t> shape{py::ssize_t(height), py::ssize_t(width), 3};
+                    py::dict guides;
+                    guides["albedo"] = vector_to_array(std::move(images.albedo), shape);
+                    guides["normal"] = vector_to_array(std::move(images.normal), shape);
+                    guides["emission"] = vector_to_array(std::move(images.emission), shape);
+                    preview(vector_to_array(std::move(images.rgb), shape), previewed, guides);
+                }
             }
             if (!progress.is_none() && !job->cancelled()) {
                 py::object keep_going = progress(job->progress());
@@ -330,7 +337,8 @@ void bind_render(py::module_ &m) {
           py::arg("preview") = py::none(),
           "Renders a built scene; returns image, AOVs and stats. Releases the GIL while rendering; "
           "progress(fraction) returning False, cancel.is_set(), or Ctrl-C stop it promptly; "
-          "preview(image, passes) receives the image after each progressive pass but the last.");
+          "preview(image, passes, guides) receives the image after each progressive pass but the last, with its "
+          "albedo and normal guides and its directly seen emission.");
 }
 
 }  // namespace lvox::bindings

@@ -28,6 +28,7 @@ RenderJob::RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integra
     sum_L2_.assign(3 * n, 0.0);
     sum_albedo_.assign(3 * n, 0.0f);
     sum_normal_.assign(3 * n, 0.0f);
+    sum_emission_.assign(3 * n, 0.0f);
     sum_depth_.assign(n, 0.0f);
     sum_alpha_.assign(n, 0.0f);
     samples_.assign(n, 0);
@@ -178,6 +179,7 @@ void RenderJob::render_tile(int tile, int pass, RayCounters &counters) {
                 }
                 acc.albedo += ps.albedo;
                 acc.normal += ps.normal;
+                if (is_finite(ps.emission)) acc.emission += ps.emission;
                 acc.depth += ps.depth;
                 acc.alpha += ps.alpha;
             }
@@ -186,6 +188,7 @@ void RenderJob::render_tile(int tile, int pass, RayCounters &counters) {
                 sum_L2_[3 * pix + c] += L2[c];
                 sum_albedo_[3 * pix + c] += acc.albedo[c];
                 sum_normal_[3 * pix + c] += acc.normal[c];
+                sum_emission_[3 * pix + c] += acc.emission[c];
             }
             sum_depth_[pix] += acc.depth;
             sum_alpha_[pix] += acc.alpha;
@@ -218,22 +221,45 @@ double RenderJob::progress() const {
     return std::min(by_tiles, 1.0);
 }
 
+namespace {
+
+// A pixel's mean normal, renormalized (zero stays zero): the film's and the preview's normal guide.
+void store_unit_normal(const std::vector<float> &sum_normal, size_t pix, std::vector<float> &out) {
+    Vec3f nrm(sum_normal[3 * pix], sum_normal[3 * pix + 1], sum_normal[3 * pix + 2]);
+    float nl = length(nrm);
+    if (nl > 0.0f) nrm = nrm / nl;
+    out[3 * pix + 0] = nrm.x;
+    out[3 * pix + 1] = nrm.y;
+    out[3 * pix + 2] = nrm.z;
+}
+
+}  // namespace
+
 void RenderJob::keep_preview() {
     const size_t n = samples_.size();
-    std::vector<float> rgb(3 * n, 0.0f);
+    Preview p;
+    p.rgb.assign(3 * n, 0.0f);
+    p.albedo.assign(3 * n, 0.0f);
+    p.normal.assign(3 * n, 0.0f);
+    p.emission.assign(3 * n, 0.0f);
     for (size_t pix = 0; pix < n; ++pix) {
         if (samples_[pix] == 0) continue;
         double inv = 1.0 / samples_[pix];
-        for (int c = 0; c < 3; ++c) rgb[3 * pix + c] = float(sum_L_[3 * pix + c] * inv);
+        for (int c = 0; c < 3; ++c) {
+            p.rgb[3 * pix + c] = float(sum_L_[3 * pix + c] * inv);
+            p.albedo[3 * pix + c] = float(sum_albedo_[3 * pix + c] * inv);
+            p.emission[3 * pix + c] = float(sum_emission_[3 * pix + c] * inv);
+        }
+        store_unit_normal(sum_normal_, pix, p.normal);
     }
     std::lock_guard<std::mutex> lock(preview_mutex_);
-    preview_rgb_.swap(rgb);
+    preview_ = std::move(p);
     preview_passes_.store(passes_done_.load());
 }
 
-std::vector<float> RenderJob::preview() const {
+RenderJob::Preview RenderJob::preview() const {
     std::lock_guard<std::mutex> lock(preview_mutex_);
-    return preview_rgb_;
+    return preview_;
 }
 
 void RenderJob::resolve_film() {
@@ -241,6 +267,7 @@ void RenderJob::resolve_film() {
     film_.rgb.assign(3 * n, 0.0f);
     film_.albedo.assign(3 * n, 0.0f);
     film_.normal.assign(3 * n, 0.0f);
+    film_.emission.assign(3 * n, 0.0f);
     film_.variance.assign(3 * n, 0.0f);
     film_.depth.assign(n, 0.0f);
     film_.alpha.assign(n, 0.0f);
@@ -256,13 +283,9 @@ void RenderJob::resolve_film() {
                                 : 0.0;
             film_.variance[3 * pix + c] = float(var);
             film_.albedo[3 * pix + c] = float(sum_albedo_[3 * pix + c] * inv);
+            film_.emission[3 * pix + c] = float(sum_emission_[3 * pix + c] * inv);
         }
-        Vec3f nrm(sum_normal_[3 * pix], sum_normal_[3 * pix + 1], sum_normal_[3 * pix + 2]);
-        float nl = length(nrm);
-        if (nl > 0.0f) nrm = nrm / nl;
-        film_.normal[3 * pix + 0] = nrm.x;
-        film_.normal[3 * pix + 1] = nrm.y;
-        film_.normal[3 * pix + 2] = nrm.z;
+        store_unit_normal(sum_normal_, pix, film_.normal);
         film_.depth[pix] = float(sum_depth_[pix] * inv);
         film_.alpha[pix] = float(sum_alpha_[pix] * inv);
     }

@@ -232,6 +232,18 @@ MediumSample Scene::sample_media(const std::vector<MediumRay> &rays, float t) co
     return sum;
 }
 
+Vec3f Scene::media_normal(const Vec3f &p_world, const Vec3f &toward) const {
+    Vec3f g(0.0f);
+    // No bounds test: a depth taken at a step's start may sit a hair outside the box it enters, and
+    // the differences reach into it from there (lookups outside the grid are zero).
+    for (const GridMedium *m : active_media_)
+        g += m->sigma_t_gradient_world(m->voxel_from_world().apply_point(p_world));
+    float len = length(g);
+    if (!(len > 1e-12f)) return Vec3f(0.0f);
+    Vec3f n = g * (-1.0f / len);  // out of the denser side
+    return dot(n, toward) < 0.0f ? -n : n;
+}
+
 RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
                                 float min_transmittance, size_t *steps_taken) const {
     if (active_media_.empty()) return RGB(1.0f);

@@ -6,8 +6,6 @@ namespace lvox {
 
 namespace {
 
-inline float average(const RGB &c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
-
 // Exponential free-flight distance for a majorant; u in [0, 1).
 inline float free_flight(float sigma_maj, float u) { return -std::log1p(-u) / sigma_maj; }
 
@@ -51,6 +49,7 @@ MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, 
             // Absorption: no volume emission in lvox scenes, so the path ends with nothing.
             mi.event = MediumEvent::Absorbed;
             mi.t = t;
+            mi.sample = ms;  // for the albedo and normal guides of a camera ray's first collision
             beta = RGB(0.0f);
             return false;
         }

@@ -159,3 +159,20 @@ def test_the_atrium_preset_has_every_ladder_and_the_thesis_row():
         assert labels.count(ladder) == count, ladder
     thesis = [s for label, _, s in bs.runs if label == "pcbex, the thesis' settings"]
     assert thesis and all(thesis[0][k] == v for k, v in THESIS_SETTINGS.items())
+
+
+def test_smoke_has_the_denoised_peer_lines(smoke_run):
+    pytest.importorskip("pyoidn", reason="the +oidn lines need Intel Open Image Denoise (pip install pyoidn)")
+    res = json.loads((smoke_run / "results.json").read_text())
+    runs = res["runs"]
+    for label in ("mc+oidn", "pcbex+oidn"):
+        assert any(r["label"] == label for r in runs), label
+    for r in (r for r in runs if r["label"] == "mc+oidn"):
+        noisy = next(n for n in runs if n["label"] == "mc" and n["settings"]["spp"] == r["settings"]["spp"])
+        assert r["relmse"] < noisy["relmse"], (r["settings"], r["relmse"], noisy["relmse"])
+        # The row's time includes its denoise (structure, not speed: times go to the bench).
+        phases = r["phase_seconds"]
+        assert phases["denoise"] > 0 and r["seconds"] >= phases["render"] + phases["denoise"] - 1e-9
+    eq = [e for e in res["equal_error"] if e["label"] == "pcbex"]
+    assert eq and all(math.isfinite(e["speedup_vs_oidn_flip"]) for e in eq)
+    assert "against mc+oidn" in (smoke_run / "report.html").read_text()

@@ -37,7 +37,7 @@ def test_the_thesis_preset_has_the_six_volumes_and_sizes():
     assert [bs.name for bs in p.scenes] == ["bunny-64", "bunny-128", "bunny-256", "head-64", "head-128", "head-256"]
     bunny = p.scenes[0].build()
     assert bunny.volumes[0].source.downsample == 4
-    assert {"mc", "pcb", "pcbex"} == {label for label, _, _ in p.scenes[0].runs}
+    assert {"mc", "mc+oidn", "pcb", "pcbex", "pcbex+oidn"} == {label for label, _, _ in p.scenes[0].runs}
 
 
 def test_the_thesis_table_puts_our_numbers_beside_the_thesis_ones():

@@ -172,6 +172,34 @@ def test_a_render_completes_shows_stats_and_saves(window, qtbot, phantom_scene, 
     assert window.compare.flip_mean == 0.0
 
 
+def test_the_denoise_box_cleans_every_image_and_shows_its_time(window, qtbot, phantom_scene):
+    pytest.importorskip("pyoidn", reason="the denoise box needs Intel Open Image Denoise (pip install pyoidn)")
+    window.open_path(phantom_scene)
+    panel = window.render_panel
+    window.tabs.setCurrentIndex(1)
+    panel.integrator.setCurrentText("mc")
+    assert panel.denoise.isEnabled()
+    panel.denoise.setChecked(True)
+    assert window.session.render.denoise and window.session.render.settings()["denoise"] == "oidn"
+    panel.overrides.setText('{"spp": 48, "pass_spp": 2}')
+    panel.overrides.editingFinished.emit()
+    panel.start()
+    denoised_while_running = []
+    while panel.task.status == "running":
+        qtbot.wait(30)
+        if panel.task.stage == "final" and panel.task.image is not None and panel.task.denoise_seconds > 0:
+            denoised_while_running.append("denoised in" in panel.status.text())
+    _wait_render(qtbot, window)
+    assert panel.task.status == "done", panel.task.error
+    result = panel.task.result
+    assert "color_noisy" in result.aovs and result.stats["denoise"]["previews"] >= 1
+    assert "of which denoising" in panel.status.text()
+    assert not denoised_while_running or any(denoised_while_running)
+    # The saved scene keeps the box: it reloads checked.
+    assert window.session.to_scene().integrator.settings["denoise"] == "oidn"
+    save_screenshot(window, "denoised-render")
+
+
 def test_session_saves_and_reloads_identically(window, qtbot, phantom_scene, tmp_path):
     window.open_path(phantom_scene)
     editor = window.tf_panel.editor

@@ -127,7 +127,12 @@ def _render(scene, integrator: str, settings: dict) -> tuple[np.ndarray, dict]:
     """The image and stats of one run. ``mitsuba`` is Mitsuba 3's volpath (see
     :mod:`lvox.bench.mitsuba_peer`), timed whole: scene translation, JIT and render."""
     if integrator != "mitsuba":
-        r = lvox.render(scene, integrator, seed=7, **settings)
+        from lvox.errors import MissingPackageError
+
+        try:
+            r = lvox.render(scene, integrator, seed=7, **settings)
+        except MissingPackageError as e:  # e.g. a +oidn line without pyoidn
+            raise Unavailable(str(e)) from None
         return r.image, r.stats
     try:
         from lvox.bench.mitsuba_peer import render_mitsuba
@@ -281,9 +286,14 @@ def _machine() -> str:
     return f"{platform.node()} {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
 
 
+#: The peer ladders every pcb/pcbex rung is timed against, by label, and the key suffix of their ratios.
+PEERS = (("mc", ""), ("mc+oidn", "_vs_oidn"))
+
+
 def equal_error(runs: list[dict]) -> list[dict]:
-    """For each scene and each rung of the pcb/pcbex ladders: the time ``mc`` needs for the same
-    error (interpolated on its ladder, log-log) over the rung's time.
+    """For each scene and each rung of the pcb/pcbex ladders (denoised ones included): the time ``mc``
+    needs for the same error (interpolated on its ladder, log-log) over the rung's time, and the same
+    against ``mc+oidn`` (keys ``..._vs_oidn``) where that ladder ran.
 
     Examples
     --------
@@ -296,22 +306,28 @@ def equal_error(runs: list[dict]) -> list[dict]:
     """
     out = []
     for scene in sorted({r["scene"] for r in runs}):
-        mc = sorted((r for r in runs if r["scene"] == scene and r["label"] == "mc"), key=lambda r: r["seconds"])
-        if len(mc) < 2:
+        peers = {label: sorted((r for r in runs if r["scene"] == scene and r["label"] == label),
+                               key=lambda r: r["seconds"]) for label, _ in PEERS}
+        if len(peers["mc"]) < 2:
             continue
         for r in runs:
             if r["scene"] != scene or r["integrator"] not in ("pcb", "pcbex"):
                 continue
             entry = {"scene": scene, "label": r["label"], "integrator": r["integrator"],
                      "settings": r.get("settings", {}), "seconds": r["seconds"]}
-            for metric in ("flip", "relmse"):
-                errors = [m[metric] for m in mc]
-                if min(errors) <= 0.0 or r[metric] <= 0.0:  # exact (e.g. an image that must be black)
-                    entry[f"mc_seconds_{metric}"] = entry[f"speedup_{metric}"] = float("nan")
+            for label, suffix in PEERS:
+                ladder = peers[label]
+                if len(ladder) < 2:
                     continue
-                t_mc = time_to_error([m["seconds"] for m in mc], errors, r[metric])
-                entry[f"mc_seconds_{metric}"] = t_mc
-                entry[f"speedup_{metric}"] = t_mc / r["seconds"] if r["seconds"] > 0 else float("nan")
+                for metric in ("flip", "relmse"):
+                    errors = [m[metric] for m in ladder]
+                    key = label.replace("+", "_") + "_seconds_" + metric
+                    if min(errors) <= 0.0 or r[metric] <= 0.0:  # exact (e.g. an image that must be black)
+                        entry[key] = entry[f"speedup{suffix}_{metric}"] = float("nan")
+                        continue
+                    t_peer = time_to_error([m["seconds"] for m in ladder], errors, r[metric])
+                    entry[key] = t_peer
+                    entry[f"speedup{suffix}_{metric}"] = t_peer / r["seconds"] if r["seconds"] > 0 else float("nan")
             out.append(entry)
     return out
 

@@ -48,11 +48,19 @@ STABILITY_LIMITS: dict[str, str] = {
 }
 
 
+#: What the denoised peer lines add to a run's settings (their time includes the denoise).
+OIDN = {"denoise": "oidn"}
+
+
 def _ladders(mc_spps, gathers, pcb=True, extra=()):
-    runs = [("mc", "mc", {"spp": s, "pass_spp": min(s, 16), "max_depth": 2}) for s in mc_spps]
+    """mc over spp and pcb/pcbex over gathers, each of mc and pcbex also denoised (``+oidn``): no method is
+    judged against a weaker peer than the one users have."""
+    mc = [{"spp": s, "pass_spp": min(s, 16), "max_depth": 2} for s in mc_spps]
+    runs = [("mc", "mc", m) for m in mc] + [("mc+oidn", "mc", {**m, **OIDN}) for m in mc]
     if pcb:
         runs += [("pcb", "pcb", {"gather_samples": g}) for g in gathers]
     runs += [("pcbex", "pcbex", {"gather_samples": g}) for g in gathers]
+    runs += [("pcbex+oidn", "pcbex", {"gather_samples": g, **OIDN}) for g in gathers]
     return runs + list(extra)
 
 
@@ -109,7 +117,7 @@ def atrium(width: int = 640, height: int = 480, downsample: int = 1, reference_s
     --------
     >>> bs = atrium(16, 12, stand_in=True).scenes[0]
     >>> bs.name in ("atrium-bunny", "atrium-sphere-stand-in"), sorted({label for label, _, _ in bs.runs})[:3]
-    (True, ['mc', 'pcb', 'pcb cluster cut'])
+    (True, ['mc', 'mc+oidn', 'pcb'])
     """
     runs = _ladders([4, 16, 64, 256], [32, 64, 128, 256])
     runs += _quality_ladders([8.0, 4.0, 2.0], [8.0, 4.0, 2.0, 1.0], [0.0, 0.25, 1.0, 2.0])
@@ -261,8 +269,9 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
     """
     w, h = width, height
     runs = [("mc", "mc", {"spp": 8, "max_depth": 2}), ("mc", "mc", {"spp": 64, "pass_spp": 16, "max_depth": 2}),
+            ("mc+oidn", "mc", {"spp": 8, "max_depth": 2, **OIDN}),
             ("direct", "direct", {"spp": 16}), ("pcb", "pcb", {"gather_samples": 64}),
-            ("pcbex", "pcbex", {"gather_samples": 64})]
+            ("pcbex", "pcbex", {"gather_samples": 64}), ("pcbex+oidn", "pcbex", {"gather_samples": 64, **OIDN})]
     room = _room(w, h)
     defs = [("room", room, "The room alone, lit by its quad light: each method's usual error (the control).", {})]
     for t in (0.5, 1.0, 2.0, 4.0):  # in surfel radii of 2 mm

@@ -10,7 +10,8 @@ from pathlib import Path
 from lvox.bench.provenance import data_summary
 from lvox.io.atomic import write_text
 
-COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray", "mitsuba": "tab:purple"}
+COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray", "mitsuba": "tab:purple",
+          "mc+oidn": "tab:cyan", "pcbex+oidn": "tab:olive"}  # by label first, then by integrator
 METRICS = (("flip", "mean FLIP (LDR)"), ("hdr_flip", "mean HDR-FLIP"), ("relmse", "relative MSE"))
 
 
@@ -78,7 +79,7 @@ def _ladder_styles(rows: list[dict]) -> dict:
         k = seen.get(integrator, 0)
         seen[integrator] = k + 1
         n = sum(1 for r in rows if r["label"] == label)
-        out[label] = {"color": COLORS.get(integrator), "marker": _MARKERS[k % len(_MARKERS)],
+        out[label] = {"color": COLORS.get(label, COLORS.get(integrator)), "marker": _MARKERS[k % len(_MARKERS)],
                       "linestyle": _LINES[k % len(_LINES)] if n > 1 else "none", "markersize": 5}
     return out
 
@@ -237,7 +238,7 @@ def cost_chart(results: dict, scene: str, path: Path) -> None:
 
 
 def _short(settings: dict) -> str:
-    keys = ("spp", "gather_samples", "surfel_radius", "lvoxel_size", "cluster_cut", "gather_spacing")
+    keys = ("spp", "gather_samples", "surfel_radius", "lvoxel_size", "cluster_cut", "gather_spacing", "denoise")
     return ", ".join(f"{k}={v}" for k, v in settings.items() if k in keys)
 
 
@@ -297,10 +298,14 @@ def write(results: dict, folder: Path) -> Path:
         parts.append(budget_html(results, scene))
         eq = [e for e in results.get("equal_error", []) if e["scene"] == scene]
         if eq:
-            parts.append("<p>Time mc needs for the same error, over the method's time:</p><ul>")
+            parts.append("<p>Time mc (and mc+oidn, where it ran) needs for the same error, over the method's time:"
+                         "</p><ul>")
             for e in eq:
+                vs_oidn = (f"; against mc+oidn: FLIP {e['speedup_vs_oidn_flip']:.2f}x, relMSE "
+                           f"{e['speedup_vs_oidn_relmse']:.2f}x" if "speedup_vs_oidn_flip" in e else "")
                 parts.append(f"<li>{html.escape(e['label'])} {html.escape(_short(e['settings']))}: "
-                             f"{e['seconds']:.2f} s; FLIP {e['speedup_flip']:.2f}x, relMSE {e['speedup_relmse']:.2f}x</li>")
+                             f"{e['seconds']:.2f} s; FLIP {e['speedup_flip']:.2f}x, relMSE {e['speedup_relmse']:.2f}x"
+                             f"{vs_oidn}</li>")
             parts.append("</ul>")
         parts.append(f'<div><figure style="display:inline-block"><img src="images/{scene}-reference.png">'
                      f"<figcaption>reference</figcaption></figure>")

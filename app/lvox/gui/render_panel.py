@@ -1,5 +1,5 @@
-"""The render panel: integrator, quality preset and the settings behind it, resolution; Render and
-Cancel; progress, ETA and the image as it refines (a coarse direct-light image first); the stats;
+"""The render panel: integrator, quality preset and the settings behind it, resolution, denoise; Render
+and Cancel; progress, ETA and the image as it refines (a coarse direct-light image first); the stats;
 exposure; save image and save scene. Renders run on a thread (lvox.model.render_task), polled here."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 
 from PySide6.QtCore import QTimer, Signal
-from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
                                QLineEdit, QPlainTextEdit, QProgressBar, QPushButton, QSpinBox, QSplitter,
                                QVBoxLayout, QWidget)
 
@@ -46,6 +46,12 @@ class RenderPanel(QWidget):
         for box in (self.width_box, self.height_box):
             box.setRange(8, 8192)
         self.overrides = QLineEdit()
+        from lvox import denoise
+
+        self.denoise = QCheckBox("denoise (Intel Open Image Denoise)")
+        if not denoise.available():
+            self.denoise.setEnabled(False)
+            self.denoise.setToolTip(f"needs the pyoidn package: {denoise.INSTALL_HINT}")
         self.overrides.setPlaceholderText('more settings as JSON, e.g. {"gather_samples": 64}')
         self.behind = QLabel()
         self.behind.setWordWrap(True)
@@ -70,6 +76,7 @@ class RenderPanel(QWidget):
         size.addWidget(self.height_box)
         form.addRow("Resolution", size)
         form.addRow("Settings", self.overrides)
+        form.addRow("", self.denoise)
         form.addRow("", self.behind)
         form.addRow("Exposure", self.exposure)
         buttons = QHBoxLayout()
@@ -100,6 +107,7 @@ class RenderPanel(QWidget):
         for w in (self.width_box, self.height_box):
             w.valueChanged.connect(self._settings_edited)
         self.overrides.editingFinished.connect(self._settings_edited)
+        self.denoise.toggled.connect(self._settings_edited)
         self.exposure.valueChanged.connect(self._show_image)
         self.render_button.clicked.connect(self.start)
         self.cancel_button.clicked.connect(self.cancel)
@@ -122,6 +130,9 @@ class RenderPanel(QWidget):
             w.setValue(v)
             w.blockSignals(False)
         self.overrides.setText(json.dumps(r.overrides) if r.overrides else "")
+        self.denoise.blockSignals(True)
+        self.denoise.setChecked(r.denoise)
+        self.denoise.blockSignals(False)
         behind = QUALITY[r.quality][r.integrator]
         self.behind.setText("behind the preset: " + (", ".join(f"{k}={v}" for k, v in behind.items()) or "defaults"))
 
@@ -132,7 +143,8 @@ class RenderPanel(QWidget):
             if not isinstance(overrides, dict):
                 raise ValueError("expected a JSON object")
             settings = RenderSettings(self.integrator.currentText(), self.quality.currentText(),
-                                      self.width_box.value(), self.height_box.value(), overrides)
+                                      self.width_box.value(), self.height_box.value(), overrides,
+                                      self.denoise.isChecked())
             from lvox.render import validate_settings
 
             validate_settings(settings.integrator, settings.settings())
@@ -194,13 +206,15 @@ class RenderPanel(QWidget):
             eta = t.eta_seconds
             stage = "coarse preview" if t.stage == "coarse" else self.session.render.integrator
             shown = f", showing pass {t.passes}" if t.stage == "final" and t.passes else ""
-            self.status.setText(f"rendering ({stage}): {100 * t.fraction:.0f}%{shown}"
+            denoised = f" (denoised in {t.denoise_seconds:.2f} s)" if t.denoise_seconds else ""
+            self.status.setText(f"rendering ({stage}): {100 * t.fraction:.0f}%{shown}{denoised}"
                                 + (f", about {eta:.0f} s left" if eta is not None else ""))
             return
         self.timer.stop()
         if t.status == "done":
-            self.status.setText(f"done in {t.result.total_seconds:.1f} s ({t.integrator}); first image after "
-                                f"{t.first_image_seconds:.2f} s")
+            denoised = f", of which denoising {t.denoise_seconds:.2f} s" if t.denoise_seconds else ""
+            self.status.setText(f"done in {t.result.total_seconds:.1f} s ({t.integrator}{denoised}); first image "
+                                f"after {t.first_image_seconds:.2f} s")
             self.stats.setPlainText(t.result.summary())
             self.last_done = t
             self.finished.emit(t)

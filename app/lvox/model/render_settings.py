@@ -18,6 +18,18 @@ QUALITY: dict[str, dict[str, dict]] = {
 }
 
 
+def denoise_settings(quality: str) -> dict:
+    """What the panel's "denoise" box adds at a quality: OIDN, with prefiltered guides for final renders
+    (the better image when the time of three filter runs is small beside the render's).
+
+    Examples
+    --------
+    >>> denoise_settings("preview")
+    {'denoise': 'oidn', 'denoise_guides': 'raw'}
+    """
+    return {"denoise": "oidn", "denoise_guides": "prefilter" if quality == "final" else "raw"}
+
+
 @dataclass
 class RenderSettings:
     """The render panel's choice; :meth:`settings` is what goes to :func:`lvox.render`.
@@ -26,6 +38,8 @@ class RenderSettings:
     --------
     >>> RenderSettings("mc", "preview", overrides={"spp": 4}).settings()
     {'spp': 4, 'pass_spp': 1, 'max_depth': 2}
+    >>> RenderSettings("mc", "preview", denoise=True).settings()["denoise"]
+    'oidn'
     >>> RenderSettings("nope")
     Traceback (most recent call last):
     ...
@@ -37,6 +51,25 @@ class RenderSettings:
     width: int = 320
     height: int = 240
     overrides: dict = field(default_factory=dict)
+    denoise: bool = False
+
+    @classmethod
+    def from_scene_settings(cls, integrator: str, quality: str, width: int, height: int,
+                            settings: dict) -> "RenderSettings":
+        """The panel's choice for a scene's integrator settings: ``denoise: oidn`` becomes the box, and
+        the guides stay an override only where they differ from what the box implies.
+
+        Examples
+        --------
+        >>> r = RenderSettings.from_scene_settings("mc", "preview", 64, 48, {"spp": 4, "denoise": "oidn"})
+        >>> r.denoise, r.overrides
+        (True, {'spp': 4})
+        """
+        overrides = dict(settings)
+        denoise = overrides.pop("denoise", "none") == "oidn"
+        if denoise and overrides.get("denoise_guides") == denoise_settings(quality)["denoise_guides"]:
+            overrides.pop("denoise_guides")
+        return cls(integrator, quality, width, height, overrides, denoise)
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
@@ -54,4 +87,5 @@ class RenderSettings:
         >>> RenderSettings("pcbex", "final").settings()
         {}
         """
-        return {**QUALITY[self.quality][self.integrator], **self.overrides}
+        return {**QUALITY[self.quality][self.integrator], **(denoise_settings(self.quality) if self.denoise else {}),
+                **self.overrides}

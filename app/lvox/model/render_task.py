@@ -39,6 +39,7 @@ class RenderTask:
         self.started = time.monotonic()
         self.first_image_seconds: float | None = None
         self.passes = 0  # progressive passes in ``image`` (for mc, pcb and pcbex)
+        self.denoise_seconds = 0.0  # what denoising the image shown took (0 without denoise)
         self._stage_started = self.started
         self._cancel = threading.Event()
         self._threads = threads
@@ -58,8 +59,11 @@ class RenderTask:
             if coarse:
                 w = max(1, self.scene.film.width // 4)
                 h = max(1, self.scene.film.height // 4)
+                # Denoised like the render it stands in for, so the first image is clean too.
+                denoise = {k: v for k, v in self.settings.items() if k in ("denoise", "denoise_guides")}
                 r = lvox.render(self.scene, "direct", width=w, height=h, spp=1,
-                                threads=self._threads, cancel=self._cancel)
+                                threads=self._threads, cancel=self._cancel, **denoise)
+                self.denoise_seconds = r.stats["phase_seconds"].get("denoise", 0.0)
                 # Nearest-neighbour upscale to the final size, so the view does not jump.
                 ys = np.minimum(np.arange(self.scene.film.height) * h // self.scene.film.height, h - 1)
                 xs = np.minimum(np.arange(self.scene.film.width) * w // self.scene.film.width, w - 1)
@@ -70,6 +74,7 @@ class RenderTask:
             self.result = lvox.render(self.scene, self.integrator, progress=self._progress, cancel=self._cancel,
                                       threads=self._threads, preview=preview, **self.settings)
             self.image = self.result.image
+            self.denoise_seconds = self.result.stats["phase_seconds"].get("denoise", 0.0)
             if self.first_image_seconds is None:
                 self.first_image_seconds = time.monotonic() - self.started
             self.fraction, self.status = 1.0, "done"
@@ -80,8 +85,8 @@ class RenderTask:
         except Exception as e:  # noqa: BLE001 - shown to the user; the app must survive it
             self.error, self.status = f"{type(e).__name__}: {e}", "failed"
 
-    def _preview(self, image: np.ndarray, passes: int) -> None:
-        self.image, self.passes = image, passes
+    def _preview(self, image: np.ndarray, passes: int, info: dict) -> None:
+        self.image, self.passes, self.denoise_seconds = image, passes, info["denoise_seconds"]
         if self.first_image_seconds is None:
             self.first_image_seconds = time.monotonic() - self.started
 

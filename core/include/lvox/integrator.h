@@ -17,6 +17,8 @@ struct PixelSample {
     RGB L{0.0f};        // linear radiance
     RGB albedo{0.0f};   // expected albedo along the ray (volume samples and surface)
     Vec3f normal{0.0f}; // surface normal facing the camera (0 when no surface)
+    RGB emission{0.0f}; // the part of L emitted by what the camera sees directly (lights, background), as
+                        // attenuated on the way: a denoiser leaves it out (sharp HDR edges it would smear)
     float depth = 0.0f; // distance to the first surface, or to where transmittance drops below 1/2
     float alpha = 0.0f; // 1 - transmittance to the background
 };

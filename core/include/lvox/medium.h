@@ -10,6 +10,9 @@
 
 namespace lvox {
 
+// Half-width, in voxels, of the central differences of the normal guide.
+constexpr float kGuideGradientStep = 2.0f;
+
 class GridMedium {
   public:
     // Throws std::invalid_argument when world_from_voxel is not an invertible affine map.
@@ -35,6 +38,21 @@ class GridMedium {
         if (!sample_bounds_.contains(p)) return {};
         TFSample s = tf_.evaluate(grid_.lookup(p));
         return {tf_.extinction_color() * s.sigma_t, s.albedo};
+    }
+    // World-space direction of the gradient of the channel-averaged sigma_t at a point given in voxel
+    // coordinates (unscaled central differences kGuideGradientStep voxels either side: wider than one
+    // voxel, so that a CT's voxel noise does not speckle the normal guide). Gradients transform with
+    // the transpose of voxel_from_world.
+    Vec3f sigma_t_gradient_world(const Vec3f &p) const {
+        auto f = [&](const Vec3f &q) { return average(sample_voxel(q).sigma_t); };
+        constexpr float h = kGuideGradientStep;
+        Vec3f g_voxel(f(p + Vec3f(h, 0, 0)) - f(p - Vec3f(h, 0, 0)),
+                      f(p + Vec3f(0, h, 0)) - f(p - Vec3f(0, h, 0)),
+                      f(p + Vec3f(0, 0, h)) - f(p - Vec3f(0, 0, h)));
+        const auto &m = voxel_from_world_.m;
+        return {float(m[0] * g_voxel.x + m[4] * g_voxel.y + m[8] * g_voxel.z),
+                float(m[1] * g_voxel.x + m[5] * g_voxel.y + m[9] * g_voxel.z),
+                float(m[2] * g_voxel.x + m[6] * g_voxel.y + m[10] * g_voxel.z)};
     }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
 

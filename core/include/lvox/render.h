@@ -27,7 +27,7 @@ struct RenderOptions {
 // pixel's mean (sample variance / samples), from the per-sample radiance.
 struct Film {
     int width = 0, height = 0;
-    std::vector<float> rgb, albedo, normal, depth, alpha, variance;
+    std::vector<float> rgb, albedo, normal, emission, depth, alpha, variance;
 };
 
 struct RenderStats {
@@ -61,10 +61,14 @@ class RenderJob {
     // Joins the workers; rethrows the first worker exception.
     void join();
 
-    // The image after the last finished pass (linear RGB, row-major) and how many passes it holds;
-    // empty until one pass is done, and only with RenderOptions::keep_preview.
+    // The image after the last finished pass (linear RGB, row-major), with the albedo and normal
+    // guides and the directly seen emission a denoiser needs, and how many passes it holds; empty until one pass is done, and only
+    // with RenderOptions::keep_preview.
+    struct Preview {
+        std::vector<float> rgb, albedo, normal, emission;
+    };
     int preview_passes() const { return preview_passes_.load(); }
-    std::vector<float> preview() const;
+    Preview preview() const;
 
     Film &film() { return film_; }
     const RenderStats &stats() const { return stats_; }
@@ -87,7 +91,7 @@ class RenderJob {
     double time_budget_ = 0.0;
     // Accumulated sums per pixel over all passes.
     std::vector<double> sum_L_, sum_L2_;
-    std::vector<float> sum_albedo_, sum_normal_, sum_depth_, sum_alpha_;
+    std::vector<float> sum_albedo_, sum_normal_, sum_emission_, sum_depth_, sum_alpha_;
     std::vector<int> samples_;
     // Pass barrier.
     std::mutex barrier_mutex_;
@@ -118,7 +122,7 @@ class RenderJob {
     bool started_ = false;
     // The per-pass preview, written by the last worker of a pass while the others wait at the barrier.
     mutable std::mutex preview_mutex_;
-    std::vector<float> preview_rgb_;
+    Preview preview_;
     std::atomic<int> preview_passes_{0};
     void keep_preview();
 };

@@ -82,6 +82,9 @@ class Scene {
     const GridMedium *scattering_medium(const std::vector<MediumRay> &rays, float t, float u) const;
     // Sum of sigma_t and the sigma_s-weighted albedo of all media at parameter t (per channel).
     MediumSample sample_media(const std::vector<MediumRay> &rays, float t) const;
+    // The normal guide of a point in the media (the denoiser's normal AOV): minus the gradient of
+    // the summed sigma_t, normalized and turned toward `toward`; zero where sigma_t is flat.
+    Vec3f media_normal(const Vec3f &p_world, const Vec3f &toward) const;
     // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only
     // (surfaces ignored). `step` is the world-space step; `jitter` in [0,1) offsets the samples.
     RGB medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,

@@ -13,6 +13,14 @@ struct Material {
     RGB emission{0.0f}; // radiance emitted from the front side (winding normal), in W/(sr m^2) units of the scene
 };
 
+// The albedo guide a denoiser gets for a surface seen from the front (`front`) or back: an emitter's
+// colour, normalized to [0, 1], where it emits toward the viewer. A light with albedo 0 would otherwise
+// tell the denoiser that its bright pixels are dark material, and their light bleeds into their neighbours.
+inline RGB guide_albedo(const Material &m, bool front) {
+    float e = max_component(m.emission);
+    return front && e > 0.0f ? m.emission * (1.0f / e) : m.albedo;
+}
+
 struct TriangleHit {
     float t = kInfinity;
     float b1 = 0, b2 = 0;   // barycentrics of vertex 1 and 2

@@ -57,6 +57,7 @@ inline bool is_finite(const Vec3f &v) {
 using RGB = Vec3f;
 
 inline float luminance(const RGB &c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+inline float average(const RGB &c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
 
 // Builds an orthonormal basis around a unit vector n (Duff et al. 2017).
 inline void coordinate_system(const Vec3f &n, Vec3f &t, Vec3f &b) {

@@ -93,17 +93,18 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
 
         // ---- Free flight through the media in front of the surface (delta tracking)
         MediumInteraction mi = sample_medium_interaction(scene, ray, si.t, rng, beta, counters);
-        if (mi.event == MediumEvent::Absorbed) {
-            if (first_vertex) { out.alpha = 1.0f; out.depth = mi.t; }
-            break;
+        // The guides of a first collision in a medium, scattering or absorbing: its albedo and the
+        // density gradient's normal (averaged over the pixel's samples, their expectation is that
+        // over where camera rays first interact).
+        if (first_vertex && mi.event != MediumEvent::Escaped) {
+            out.alpha = 1.0f;
+            out.albedo = mi.sample.albedo;
+            out.normal = scene.media_normal(ray.at(mi.t), -ray.d);
+            out.depth = mi.t;
+            first_vertex = false;
         }
+        if (mi.event == MediumEvent::Absorbed) break;
         if (mi.event == MediumEvent::Scattered) {
-            if (first_vertex) {
-                out.alpha = 1.0f;
-                out.albedo = mi.sample.albedo;
-                out.depth = mi.t;
-                first_vertex = false;
-            }
             if (++depth > max_depth) break;
             Vec3f p = ray.at(mi.t);
             float g = mi.medium ? mi.medium->phase_g() : 0.0f;
@@ -118,6 +119,7 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
             // ---- Surface hit or escape
             if (!si.valid()) {
                 L += beta * scene.background();
+                if (depth == 0 && !after_scatter) out.emission = beta * scene.background();
                 break;
             }
             const Material &m = scene.materials()[si.material];
@@ -125,7 +127,7 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
             bool front = dot(si.ng, wo) > 0.0f;
             if (first_vertex) {
                 out.alpha = 1.0f;
-                out.albedo = m.albedo;
+                out.albedo = guide_albedo(m, front);
                 out.normal = front ? si.ng : -si.ng;
                 out.depth = si.t;
                 first_vertex = false;
@@ -136,6 +138,7 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
                 if (after_scatter) w = power_heuristic(prev_pdf, area.pdf(scene.triangles(), si.prim, prev_p, si.p) *
                                                                     float(settings_.light_samples));
                 L += beta * m.emission * w;
+                if (depth == 0 && !after_scatter) out.emission = beta * m.emission;
             }
             if (max_component(m.albedo) <= 0.0f) break;
             if (++depth > max_depth) break;

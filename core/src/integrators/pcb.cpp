@@ -352,7 +352,10 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
         out.alpha = 1.0f;
         if (max_component(T) > 0.0f) {
             RGB Lo(0.0f);
-            if (dot(si.ng, wo) > 0.0f) Lo += m.emission;
+            if (dot(si.ng, wo) > 0.0f) {  // one-sided emitters
+                Lo += m.emission;
+                out.emission = T * m.emission;
+            }
             if (max_component(m.albedo) > 0.0f) {
                 Vec3f p = scene.offset_point(si.p, si.ng, wo);
                 Lo += m.albedo * direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
@@ -365,13 +368,17 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                 Lo += m.albedo * E;
             }
             out.L += T * Lo;
-            out.albedo += T * m.albedo;
+            out.albedo += T * guide_albedo(m, dot(si.ng, wo) > 0.0f);
         }
     } else {
         out.L += T * scene.background();
+        out.emission = T * scene.background();
         out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
     }
     out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;
+    // The normal guide is that of what sits at the depth: the media's gradient where they took the
+    // transmittance under 1/2 before any surface.
+    if (march.depth_set) out.normal = scene.media_normal(ray.at(march.depth), -ray.d);
     return out;
 }
 
