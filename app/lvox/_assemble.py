@@ -69,19 +69,29 @@ def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
 
 def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
     """The volume of one entry with its final world_from_voxel."""
+    import json
+
+    from lvox.volume_cache import VOLUMES, files_signature
+
     where = f"volumes[{index}] ({entry.name!r})"
     src = entry.source
     with _naming_the_entry(scene, where):
         if isinstance(src, GeneratorSource):
-            vol = generate(src.name, src.params)
+            key = ("generator", src.name, json.dumps(src.params, sort_keys=True, default=str))
+            vol = VOLUMES.get(key, lambda: generate(src.name, src.params))
             if not isinstance(vol, Volume):
                 raise SceneError(f"generator {src.name!r} makes a mesh, not a volume")
         elif isinstance(src, RawSource):
             # Fields the scene leaves out come from the raw file's sidecar (or the defaults).
-            vol = load_raw(scene.resolve(src.path), **src.load_options())
+            path = scene.resolve(src.path)
+            key = ("raw", str(path), json.dumps(src.load_options(), sort_keys=True, default=str),
+                   files_signature(path), files_signature(str(path) + ".json"))
+            vol = VOLUMES.get(key, lambda: load_raw(path, **src.load_options()))
         else:
             assert isinstance(src, FileSource)
-            vol = load(scene.resolve(src.path), **src.load_options())
+            path = scene.resolve(src.path)
+            key = ("file", str(path), json.dumps(src.load_options(), sort_keys=True, default=str), files_signature(path))
+            vol = VOLUMES.get(key, lambda: load(path, **src.load_options()))
             if not isinstance(vol, Volume):
                 raise SceneError(f"source: {src.path!r} holds a {type(vol).__name__.lower()}, not a volume; "
                                  f"list it under meshes")

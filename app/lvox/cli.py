@@ -84,21 +84,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", metavar="PATH", nargs="?", help="a DICOM folder, a volume or mesh file, or a scene file")
 
     p = sub.add_parser("bench", help="benchmarks (speed against accuracy)")
-    p.add_argument("target", nargs="?", choices=["mc", "load", "pcb", "gui"],
+    p.add_argument("target", nargs="?", choices=["mc", "load", "pcb", "gui", "reuse"],
                    help="mc: the Monte Carlo reference, thread scaling, vs Mitsuba 3; "
                         "load: loading the shared real scans against plain pydicom/numpy; "
                         "pcb: the atrium preset (every pcb/pcbex quality ladder against mc on the bunny CT in the "
                         "atrium), with its size, downsampling and reference spp set here; gui: the app's "
-                        "responsiveness on the shared head CT (or --scan PATH)")
-    p.add_argument("--scan", help="gui: the scan to open (default: ../shared/data/vhf_head_ct)")
+                        "responsiveness on the shared head CT (or --scan PATH); reuse: the app's re-render after "
+                        "orbiting the camera against its first render (the head CT, or --scan PATH)")
+    p.add_argument("--scan", help="gui, reuse: the scan to open (default: ../shared/data/vhf_head_ct)")
     p.add_argument("--width", type=int, help="pcb and presets: film width (pcb: 640, the thesis' size)")
     p.add_argument("--height", type=int, help="pcb and presets: film height (pcb: 480)")
     p.add_argument("--reference-spp", type=int, default=1024, help="pcb: samples per pixel of the mc reference")
     p.add_argument("--downsample", type=int, default=1, help="pcb: downsample the bunny CT (2: 128^3, 4: 64^3)")
-    p.add_argument("--preset", choices=["smoke", "atrium", "thesis", "stability"],
+    p.add_argument("--preset", choices=["smoke", "atrium", "thesis", "stability", "race"],
                    help="a matrix of scenes x integrators x quality ladders against mc, with charts and an HTML "
                         "report: smoke (tiny, CI), atrium (every ladder on the bunny in the atrium), thesis (the "
-                        "thesis' tables 5.1/5.2), stability (failure cases); "
+                        "thesis' tables 5.1/5.2), stability (failure cases), race (pcbex against mc and mc+oidn "
+                        "to equal error on the demo, the Mitsuba Cornell box, the atrium, the head CT alone, a "
+                        "512^2-slice scan); "
                         "interrupted runs resume")
     p.add_argument("--out", default=None, help="output folder (default: bench-TARGET or bench-PRESET)")
     p.add_argument("--stand-in", action="store_true",
@@ -350,7 +353,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.repeats < 1:
                 raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
             if (args.target is None) == (args.preset is None):
-                raise SettingsError("lvox bench needs a target (mc, load, pcb, gui) or --preset NAME, not both")
+                raise SettingsError("lvox bench needs a target (mc, load, pcb, gui, reuse) or --preset NAME, not both")
             out = args.out or f"bench-{args.target or args.preset}"
             if args.preset:
                 from lvox.bench.matrix import run_preset
@@ -375,6 +378,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
                 res = bench_gui.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
                 print(bench_gui.summary(res))
+            elif args.target == "reuse":
+                from lvox.bench import reuse
+                from lvox.bench.scenes import HEAD_CT, find_scan
+
+                res = reuse.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
+                print(reuse.summary(res))
             elif args.target == "pcb":
                 from lvox.bench.matrix import run_preset
                 from lvox.bench.presets import atrium

@@ -42,7 +42,12 @@ const FieldTable<DirectSettings> &direct_fields() {
         {"spp", field(&DirectSettings::spp, "camera samples per pixel")},
         {"light_samples", field(&DirectSettings::light_samples, "area-light samples per shading point")},
         {"step_size", field(&DirectSettings::step_size, "camera-ray marching step [voxels]")},
-        {"shadow_step_size", field(&DirectSettings::shadow_step_size, "shadow-ray marching step [voxels]")},
+        {"shadow_step_size", field(&DirectSettings::shadow_step_size, "shadow-ray marching step [voxels] (march only)")},
+        {"shadow_optical_step", field(&DirectSettings::shadow_optical_step,
+                                      "march: largest optical depth of the majorant per step (0: by length only)")},
+        {"shadow_estimator", field(&DirectSettings::shadow_estimator,
+                                   "shadow rays through media: 'ratio' tracking (unbiased; the default) or a 'march' "
+                                   "(biased bright on thin dense layers)")},
         {"min_transmittance", field(&DirectSettings::min_transmittance, "Russian roulette threshold of the march")},
     };
     return fields;
@@ -71,6 +76,9 @@ const FieldTable<PcbSettings> &pcb_fields() {
         {"gather_spacing", field(&P::gather_spacing,
                                  "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel; "
                                  "0: one per 120 film rows, up to 4)")},
+        {"gather_refine", field(&P::gather_refine,
+                                "error-driven gather placement: interpolate a corner between coarse ones that agree "
+                                "within this fraction of their light; 0: gather every corner")},
         {"volume_gather_samples", field(&P::volume_gather_samples, "sphere rays per march step in media (pcbex)")},
         {"cluster_cut", field(&P::cluster_cut,
                               "octree nodes under this fraction of one gather ray's solid angle are used whole; 0: never")},
@@ -81,8 +89,16 @@ const FieldTable<PcbSettings> &pcb_fields() {
         {"volume_indirect", field(&P::volume_indirect,
                                   "indirect light in media: 'gather' at each march step (the thesis) or the lazily gathered lvoxel 'cache' (pcbex)")},
         {"step_size", field(&P::step_size, "camera-ray marching step [voxels]")},
-        {"shadow_step_size", field(&P::shadow_step_size, "shadow-ray marching step [voxels]")},
+        {"shadow_step_size", field(&P::shadow_step_size, "shadow-ray marching step [voxels] (march only)")},
+        {"shadow_optical_step", field(&P::shadow_optical_step,
+                                      "march: largest optical depth of the majorant per step (0: by length only)")},
+        {"shadow_estimator", field(&P::shadow_estimator,
+                                   "shadow rays through media: 'ratio' tracking (unbiased; the default) or a 'march' "
+                                   "(biased bright on thin dense layers)")},
         {"light_samples", field(&P::light_samples, "area-light samples per camera hit")},
+        {"volume_light_threshold", field(&P::volume_light_threshold,
+                                         "march steps weighing less than this are lit with probability weight / "
+                                         "threshold (unbiased Russian roulette)")},
         {"min_transmittance", field(&P::min_transmittance, "rays end (with Russian roulette) below this transmittance")},
         {"surfel_sampler", field(&P::surfel_sampler, "'uniform' (view-independent, on triangles) or 'view' (the thesis' sampling camera)")},
         {"surfel_radius", field(&P::surfel_radius, "wanted surfel radius [world units]; 0: 0.4% of the scene radius")},
@@ -330,6 +346,9 @@ void bind_render(py::module_ &m) {
         "validate_settings",
         [](const std::string &name, const py::dict &settings) { make_integrator(name, settings); },
         py::arg("name"), py::arg("settings"), "Raises ValueError when a setting is unknown, mistyped or out of range.");
+    m.def("clear_point_cloud_cache", &clear_point_cloud_cache,
+          "Drops the point cloud kept for the next pcb/pcbex render of the same scene content and settings.");
+    m.def("point_cloud_cache_bytes", &point_cloud_cache_bytes, "Bytes held by the point-cloud cache.");
     py::module_::import("atexit").attr("register")(py::cpp_function(&cancel_all_renders_at_exit));
     m.def("render", &render, py::arg("scene").none(false), py::arg("integrator"), py::arg("settings"), py::arg("width"),
           py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,

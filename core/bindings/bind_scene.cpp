@@ -221,6 +221,13 @@ void bind_scene(py::module_ &m) {
             "Builds the BVH and the emitter distribution.")
         .def_property_readonly("stats", &scene_stats)
         .def(
+            "content_hash",
+            [](const Scene &s) {
+                if (!s.built()) throw py::value_error("build() the scene first");
+                return s.content_hash();
+            },
+            "A 64-bit hash of the scene's content without the camera (what a point cloud is made from).")
+        .def(
             "medium_majorant",
             [](const Scene &s, size_t index) {
                 if (index >= s.media().size()) throw py::index_error("no medium with that index");

@@ -98,14 +98,13 @@ void Scene::build() {
         stats_.majorant_empty_blocks += m->majorant().empty_blocks();
     }
     if (!std::isfinite(min_voxel_size_)) min_voxel_size_ = 1.0f;
-    Bounds3f with_camera = bounds_;
-    with_camera.expand(camera_.position());
-    scene_radius_ = with_camera.empty() ? 1.0f : std::max(0.5f * length(with_camera.extent()), 1e-3f);
+    // The content and the lights, not the camera: sizes that follow it (the surfels' default radius,
+    // ray offsets, the reach of directional shadow rays) stay put when only the camera moves, so a
+    // point cloud made for one view is the very cloud another view would make.
+    Bounds3f content = bounds_;
     for (const auto &l : delta_lights_)
-        if (l.type != DeltaLightType::Directional) {
-            with_camera.expand(l.position);
-            scene_radius_ = std::max(scene_radius_, 0.5f * length(with_camera.extent()));
-        }
+        if (l.type != DeltaLightType::Directional) content.expand(l.position);
+    scene_radius_ = content.empty() ? 1.0f : std::max(0.5f * length(content.extent()), 1e-3f);
     stats_.triangles = soup_.size();
     stats_.emissive_triangles = area_lights_.count();
     stats_.bvh_nodes = bvh_.node_count();
@@ -114,6 +113,32 @@ void Scene::build() {
     stats_.media = media_.size();
     built_ = true;
     stats_.build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+uint64_t Scene::content_hash() const {
+    if (!built_) throw std::logic_error("content_hash() needs a built scene");
+    std::call_once(hash_once_, [&] {
+        ContentHasher h;
+        h.vector(soup_.v0);
+        h.vector(soup_.e1);
+        h.vector(soup_.e2);
+        h.vector(soup_.material);
+        h.vector(materials_);
+        h.value(delta_lights_.size());
+        for (const DeltaLight &l : delta_lights_) {  // field by field: no padding bytes in the hash
+            h.value(l.type);
+            h.value(l.position);
+            h.value(l.direction);
+            h.value(l.intensity);
+            h.value(l.cos_cone);
+            h.value(l.cos_falloff);
+        }
+        h.value(media_.size());
+        for (const auto &m : media_) m->hash(h);
+        h.value(background_);
+        content_hash_ = h.digest();
+    });
+    return content_hash_;
 }
 
 SurfaceInteraction Scene::intersect(const Ray &ray, float tmax) const {
@@ -245,28 +270,48 @@ Vec3f Scene::media_normal(const Vec3f &p_world, const Vec3f &toward) const {
 }
 
 RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
-                                float min_transmittance, size_t *steps_taken) const {
+                                float min_transmittance, size_t *steps_taken, float optical_step,
+                                float roulette_u) const {
     if (active_media_.empty()) return RGB(1.0f);
     thread_local std::vector<MediumRay> rays;
-    thread_local std::vector<ActiveSegment> segments;
+    thread_local std::vector<MajorantPiece> pieces;
     Ray ray{p0, p1 - p0};  // t in [0, 1]
     float length_world = length(ray.d);
     if (!(length_world > 0.0f)) return RGB(1.0f);
     medium_rays(ray, rays);
     if (rays.empty()) return RGB(1.0f);
-    active_segments(rays, 0.0f, 1.0f, segments);
+    // March the pieces of constant majorant only (empty space is skipped), with steps no longer than
+    // `step` and, where the medium may be dense, no thicker than `optical_step` of the majorant: the
+    // Jensen bias of exp(-sum) over a jittered march shrinks with the optical depth of a step, so
+    // thin dense layers get fine steps and faint regions coarse ones.
+    majorant_pieces(rays, 0.0f, 1.0f, pieces);
     RGB tau(0.0f);  // optical depth per channel
     size_t steps = 0;
     const float tau_max = -std::log(std::max(min_transmittance, 1e-30f));
-    for (const ActiveSegment &seg : segments) {
-        float seg_len = (seg.t1 - seg.t0) * length_world;
-        int n = std::max(1, int(std::ceil(seg_len / step)));
-        float dt = (seg.t1 - seg.t0) / float(n);
+    // Russian roulette once the ray is nearly dark (optical depth kRouletteTau: T < 2%): a share
+    // kSurvive goes on (weighted up), the rest stop. Unbiased, and dense media end early.
+    constexpr float kRouletteTau = 4.0f, kSurvive = 0.5f;
+    float weight = 1.0f;
+    bool rouletted = roulette_u < 0.0f;
+    for (const MajorantPiece &piece : pieces) {
+        float seg_len = (piece.t1 - piece.t0) * length_world;
+        float by_length = seg_len / step;
+        float by_depth = optical_step > 0.0f ? piece.sigma_maj * seg_len / optical_step : 0.0f;
+        int n = int(std::min(65536.0f, std::ceil(std::max(1.0f, std::max(by_length, by_depth)))));
+        float dt = (piece.t1 - piece.t0) / float(n);
         float dl = seg_len / float(n);
         for (int k = 0; k < n; ++k) {
-            float t = seg.t0 + (float(k) + jitter) * dt;
+            float t = piece.t0 + (float(k) + jitter) * dt;
             tau += sample_media(rays, t).sigma_t * dl;
             ++steps;
+            if (!rouletted && min_component(tau) > kRouletteTau) {
+                rouletted = true;
+                if (roulette_u >= kSurvive) {
+                    if (steps_taken) *steps_taken += steps;
+                    return RGB(0.0f);
+                }
+                weight = 1.0f / kSurvive;
+            }
             if (min_component(tau) > tau_max) {
                 if (steps_taken) *steps_taken += steps;
                 return RGB(0.0f);
@@ -274,7 +319,7 @@ RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, fl
         }
     }
     if (steps_taken) *steps_taken += steps;
-    return exp(-tau);
+    return exp(-tau) * weight;
 }
 
 }  // namespace lvox

@@ -181,7 +181,7 @@ def test_the_denoise_box_cleans_every_image_and_shows_its_time(window, qtbot, ph
     assert panel.denoise.isEnabled()
     panel.denoise.setChecked(True)
     assert window.session.render.denoise and window.session.render.settings()["denoise"] == "oidn"
-    panel.overrides.setText('{"spp": 48, "pass_spp": 2}')
+    panel.overrides.setText('{"spp": 256, "pass_spp": 4}')  # passes last longer than the 0.1 s poll
     panel.overrides.editingFinished.emit()
     panel.start()
     denoised_while_running = []

@@ -348,6 +348,7 @@ def test_pcbex_is_deterministic_for_a_seed_on_any_thread_count():
     s.film.width, s.film.height = 20, 15
     settings = {"gather_samples": 8, "surfel_radius": 12.0, "lvoxel_size": 8}
     one = lvox.render(s, "pcbex", threads=1, seed=4, **settings)
+    lvox._core.clear_point_cloud_cache()  # the second builds its own cloud, on two threads
     two = lvox.render(s, "pcbex", threads=2, seed=4, **settings)
     np.testing.assert_array_equal(one.image, two.image)
     assert one.stats["point_cloud"] == two.stats["point_cloud"]

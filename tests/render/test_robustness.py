@@ -137,7 +137,8 @@ def test_coarse_march_steps_stay_unbiased_in_a_homogeneous_medium():
     }
     s = 0.25
     expected = 0.6 / (4 * math.pi) * 5.0 * math.exp(-s * 16) * (1 - math.exp(-s * 32))
-    r = lvox.render(lvox.Scene.from_dict(data), spp=256, step_size=2.0, shadow_step_size=0.1)
+    # Shadow rays play Russian roulette once nearly dark (unbiased, noisier): enough samples for 2%.
+    r = lvox.render(lvox.Scene.from_dict(data), spp=2048, step_size=2.0, shadow_step_size=0.1)
     assert r.image.mean() == pytest.approx(expected, rel=0.02)
 
 

@@ -127,8 +127,10 @@ def _render(scene, integrator: str, settings: dict) -> tuple[np.ndarray, dict]:
     """The image and stats of one run. ``mitsuba`` is Mitsuba 3's volpath (see
     :mod:`lvox.bench.mitsuba_peer`), timed whole: scene translation, JIT and render."""
     if integrator != "mitsuba":
+        from lvox import _core
         from lvox.errors import MissingPackageError
 
+        _core.clear_point_cloud_cache()  # every run timed here builds its own point cloud
         try:
             r = lvox.render(scene, integrator, seed=7, **settings)
         except MissingPackageError as e:  # e.g. a +oidn line without pyoidn

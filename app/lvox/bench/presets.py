@@ -1,4 +1,5 @@
-"""The bench presets: ``smoke`` (tiny, for CI), ``atrium`` (every quality ladder on the bunny CT in the
+"""The bench presets: ``smoke`` (tiny, for CI), ``race`` (pcbex against mc and mc+oidn to equal error on
+every kind of scene lvox is for), ``atrium`` (every quality ladder on the bunny CT in the
 atrium at 640x480, with the thesis' own settings as one more row), ``thesis`` (the thesis' Tables 5.1 and 5.2: the
 bunny and the head CT in the atrium at 64^3, 128^3, 256^3) and ``stability`` (scenes where point-based
 methods are known to fail, each against ``mc``)."""
@@ -12,7 +13,7 @@ from lvox.bench import scenes
 from lvox.bench.matrix import BenchScene, Preset
 from lvox.scene import Scene
 
-PRESETS = ("smoke", "atrium", "thesis", "stability")
+PRESETS = ("smoke", "atrium", "thesis", "stability", "race")
 
 #: The thesis' Tables 5.1 and 5.2 (i5 3 GHz): seconds and pdiff share of differing pixels.
 THESIS_TABLE = {
@@ -191,6 +192,52 @@ def thesis(width: int = 640, height: int = 480, *, stand_in: bool = False) -> Pr
                   {"thesis_numbers": THESIS_TABLE})
 
 
+def race(width: int = 320, height: int = 240, *, stand_in: bool = False, reference_spp: int = 1024) -> Preset:
+    """pcbex against mc, and against mc + OIDN, to equal error on the scenes lvox is judged on: the demo, the
+    Cornell box shared with Mitsuba 3, the bunny CT in the atrium (at twice the size: the thesis' 640x480),
+    the head CT alone with the bone and the skin preset (the app's everyday case, no meshes), and the
+    full-resolution (512^2-slice) head CT in the atrium. mc runs over spp, plain and denoised; pcbex at its
+    defaults, plain and denoised, and at 1 and 16 camera samples.
+
+    Raises :class:`~lvox.errors.MissingDataError` when a shared scan is missing, unless ``stand_in``.
+
+    Examples
+    --------
+    >>> [bs.name.replace("-stand-in", "") for bs in race(16, 12, stand_in=True).scenes][:3]
+    ['demo', 'cornell', 'atrium-bunny']
+    """
+    def runs(mc_spps):
+        mc = [{"spp": s, "pass_spp": min(s, 16), "max_depth": 2} for s in mc_spps]
+        out = [("mc", "mc", m) for m in mc] + [("mc+oidn", "mc", {**m, **OIDN}) for m in mc]
+        out += [("pcbex", "pcbex", {}), ("pcbex+oidn", "pcbex", dict(OIDN))]
+        out += [("pcbex spp", "pcbex", {"spp": s}) for s in (1, 16)]
+        return out
+
+    bunny = _stand_in_suffix(scenes.BUNNY_CT, stand_in)
+    head = _stand_in_suffix(scenes.HEAD_CT, stand_in)
+    w2, h2 = 2 * width, 2 * height
+    out = [
+        BenchScene("demo", lambda: scenes.demo(width, height), runs([4, 16, 64, 256]), reference_spp=reference_spp,
+                   note="The demo: a CT head phantom on a pedestal in a Cornell room."),
+        BenchScene("cornell", lambda: scenes.mitsuba_shared(width, height), runs([4, 16, 64, 256]),
+                   reference_spp=reference_spp,
+                   note="The Cornell room with a heterogeneous CT-phantom medium shared with Mitsuba 3."),
+        BenchScene(f"atrium-bunny{bunny}", lambda: scenes.atrium_bunny(w2, h2, stand_in=stand_in),
+                   runs([4, 16, 64, 256]), reference_spp=reference_spp,
+                   note=f"The bunny CT in the 59 398-triangle atrium under the sun, {w2}x{h2}."),
+        BenchScene(f"head-bone{head}", lambda: scenes.head_alone(width, height, tf="bone", stand_in=stand_in),
+                   runs([4, 16, 64, 256]), reference_spp=reference_spp,
+                   note="The head CT alone (256^2 x 117 at 2 mm), framed and lit as the app does, bone preset."),
+        BenchScene(f"head-skin{head}", lambda: scenes.head_alone(width, height, tf="skin", stand_in=stand_in),
+                   runs([4, 16, 64, 256]), reference_spp=reference_spp,
+                   note="The head CT alone, skin preset: an optically thick surface of soft tissue."),
+        BenchScene(f"atrium-head-512{head}", lambda: atrium_head(width, height, 1, stand_in=stand_in),
+                   runs([4, 16, 64, 256]), reference_spp=reference_spp,
+                   note="The full-resolution head CT (512 x 512 x 234 voxels of 1 mm) in the atrium."),
+    ]
+    return Preset("race", out, "pcbex against mc and mc+oidn to equal error, same run, on every kind of scene.")
+
+
 # ----------------------------------------------------------------------------- stability scenes
 
 def _room(width, height, **over) -> dict:
@@ -365,4 +412,6 @@ def preset(name: str, *, width: int | None = None, height: int | None = None, fo
         return thesis(**size, stand_in=stand_in)
     if name == "stability":
         return stability(**size, folder=folder)
+    if name == "race":
+        return race(**size, stand_in=stand_in)
     raise SettingsError(f"unknown bench preset {name!r}; presets: {', '.join(PRESETS)}")

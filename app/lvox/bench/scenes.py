@@ -152,6 +152,37 @@ def has_scan(relative: str) -> bool:
     return find_scan(relative, stand_in=True) is not None
 
 
+def head_alone(width: int = 320, height: int = 240, *, tf: str = "bone", downsample: int = 2,
+               stand_in: bool = False) -> Scene:
+    """The head CT alone, as the app frames a scan it opens (camera in front, the app's sun and dark
+    background, no meshes): the everyday case of a CT viewer. ``tf`` is a preset name (bone, skin, ...).
+
+    Raises :class:`~lvox.errors.MissingDataError` when the scan is missing, unless ``stand_in`` (then the
+    synthetic head phantom, named ``head-phantom-stand-in``).
+
+    Examples
+    --------
+    >>> head_alone(16, 12, tf="skin", stand_in=True).volumes[0].transfer_function
+    'skin'
+    """
+    from lvox.io.load import load
+    from lvox.model.session import scene_around_volume
+
+    folder = find_scan(HEAD_CT, stand_in=stand_in)
+    if folder is not None:
+        source = {"kind": "file", "path": str(folder), "downsample": downsample}
+        volume, name = load(folder, downsample=downsample), "head"
+    else:
+        from lvox.generators import generate
+
+        params = {"size": [128, 128, 112], "spacing": [1.5, 1.5, 1.5]}
+        source = {"kind": "generator", "name": "shepp_logan_head", "params": params}
+        volume, name = generate("shepp_logan_head", params), "head-phantom-stand-in"
+    d = scene_around_volume(source, volume, name=name, tf=tf).to_dict()
+    d["film"] = {"width": width, "height": height}
+    return Scene.from_dict(d)
+
+
 #: The terracotta of the bunny CT (HU 1100-1400) made a translucent orange shell; the scanner table
 #: (HU below 400) and the padding (-2000 stored) stay empty.
 TERRACOTTA = {"name": "terracotta", "opacity": [[500, 0.0], [900, 0.0], [1150, 1.0], [3000, 1.0]],

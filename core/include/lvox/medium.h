@@ -55,6 +55,13 @@ class GridMedium {
                 float(m[2] * g_voxel.x + m[6] * g_voxel.y + m[10] * g_voxel.z)};
     }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
+    void hash(ContentHasher &h) const {
+        grid_.hash(h);
+        tf_.hash(h);
+        h.value(world_from_voxel_.m);
+        h.value(g_);
+        h.value(majorant_.block_size());
+    }
 
   private:
     VoxelGrid grid_;

@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "lvox/bvh.h"
@@ -86,9 +87,13 @@ class Scene {
     // the summed sigma_t, normalized and turned toward `toward`; zero where sigma_t is flat.
     Vec3f media_normal(const Vec3f &p_world, const Vec3f &toward) const;
     // Ray-marched transmittance exp(-integral sigma_t) between p0 and p1 through the media only
-    // (surfaces ignored). `step` is the world-space step; `jitter` in [0,1) offsets the samples.
+    // (surfaces ignored), over the pieces of non-zero majorant. Steps are at most `step` long (world
+    // units) and, when `optical_step` > 0, at most that optical depth of the majorant thick; `jitter`
+    // in [0,1) offsets the samples. `roulette_u` in [0,1) plays Russian roulette once the ray is nearly
+    // dark (negative: never).
     RGB medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, float jitter,
-                               float min_transmittance, size_t *steps_taken = nullptr) const;
+                               float min_transmittance, size_t *steps_taken = nullptr, float optical_step = 0.0f,
+                               float roulette_u = -1.0f) const;
 
     // Offsets a point along the geometric normal to avoid self-intersection.
     Vec3f offset_point(const Vec3f &p, const Vec3f &n, const Vec3f &toward) const {
@@ -114,6 +119,9 @@ class Scene {
     float scene_radius() const { return scene_radius_; }
     Bounds3f bounds() const { return bounds_; }
     const SceneStats &stats() const { return stats_; }
+    // A hash of everything but the camera: triangles, materials, media (voxels, transfer functions,
+    // placement), lights and background. Computed on first use after build(), then kept.
+    uint64_t content_hash() const;
 
   private:
     std::vector<Material> materials_;
@@ -131,6 +139,8 @@ class Scene {
     bool built_ = false;
     SceneStats stats_;
     mutable std::atomic<int> renders_in_flight_{0};
+    mutable std::once_flag hash_once_;
+    mutable uint64_t content_hash_ = 0;
     void check_mutable() const;
 };
 

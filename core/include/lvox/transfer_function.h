@@ -7,6 +7,7 @@
 
 #include <vector>
 
+#include "lvox/content_hash.h"
 #include "lvox/vecmath.h"
 
 namespace lvox {
@@ -53,6 +54,13 @@ class TransferFunction {
     float density_scale() const { return density_scale_; }
     const RGB &extinction_color() const { return extinction_color_; }
     size_t bytes() const { return lut_.capacity() * sizeof(TFSample) + range_max_.size() * sizeof(float); }
+    // What the renderer sees of it: the table and its range (the control points are behind the table).
+    void hash(ContentHasher &h) const {
+        h.vector(lut_);
+        h.value(hu_lo_);
+        h.value(inv_step_);
+        h.value(extinction_color_);
+    }
 
   private:
     std::vector<OpacityPoint> opacity_;

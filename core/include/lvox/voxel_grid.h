@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "lvox/content_hash.h"
 #include "lvox/ray.h"
 
 namespace lvox {
@@ -30,6 +31,13 @@ class VoxelGrid {
     VoxelType type() const { return type_; }
     size_t voxel_count() const { return size_t(nx_) * ny_ * nz_; }
     size_t bytes() const { return voxel_count() * (type_ == VoxelType::Int16 ? 2 : 4); }
+    void hash(ContentHasher &h) const {
+        h.value(type_);
+        h.value(nx_);
+        h.value(ny_);
+        h.value(nz_);
+        if (data_) h.bytes(data_, bytes());
+    }
 
     float at(int i, int j, int k) const {
         size_t idx = (size_t(k) * ny_ + j) * nx_ + i;

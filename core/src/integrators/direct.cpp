@@ -2,6 +2,7 @@
 
 #include "lvox/integrators/camera_march.h"
 #include "lvox/sampling.h"
+#include "lvox/volume_tracking.h"
 
 #include <cmath>
 #include <stdexcept>
@@ -18,6 +19,10 @@ void DirectSettings::validate() const {
     if (!(shadow_step_size >= 0.01f && shadow_step_size <= 16.0f))
         fail("shadow_step_size must be in [0.01, 16] voxels");
     if (!(min_transmittance >= 0.0f && min_transmittance < 1.0f)) fail("min_transmittance must be in [0, 1)");
+    if (!(shadow_optical_step >= 0.0f && shadow_optical_step <= 100.0f))
+        fail("shadow_optical_step must be in [0, 100] (0: steps by length only)");
+    if (shadow_estimator != "ratio" && shadow_estimator != "march")
+        fail("shadow_estimator must be one of: ratio, march; got '" + shadow_estimator + "'");
 }
 
 DirectIntegrator::DirectIntegrator(const DirectSettings &settings) : settings_(settings) { settings_.validate(); }
@@ -28,9 +33,11 @@ RGB DirectIntegrator::shadow_transmittance(const Scene &scene, const Vec3f &p, c
     // Surfaces block completely; the emitter itself sits at `dist` and is excluded by the shrink.
     if (scene.occluded(Ray{p, wi}, dist * (1.0f - 1e-4f))) return RGB(0.0f);
     if (!scene.has_media()) return RGB(1.0f);
+    if (settings_.shadow_estimator == "ratio") return ratio_tracking_transmittance(scene, Ray{p, wi}, dist, rng, counters);
     size_t steps = 0;
     RGB tr = scene.medium_transmittance(p, p + wi * dist, settings_.shadow_step_size * scene.min_voxel_size(),
-                                          rng.next_float(), 1e-4f, &steps);
+                                          rng.next_float(), 1e-4f, &steps, settings_.shadow_optical_step,
+                                          rng.next_float());
     counters.shadow_medium_steps += steps;
     return tr;
 }

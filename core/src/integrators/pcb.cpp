@@ -2,7 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <stdexcept>
+
+#include "lvox/content_hash.h"
 
 #include "lvox/integrators/camera_march.h"
 #include "lvox/sampling.h"
@@ -16,10 +19,13 @@ void PcbSettings::validate() const {
     if (!(time_budget >= 0.0)) fail("time_budget must be >= 0 seconds");
     if (gather_samples < 1 || gather_samples > 65536) fail("gather_samples must be in [1, 65536]");
     if (gather_spacing < 0 || gather_spacing > 64) fail("gather_spacing must be in [0, 64] pixels (0: by the film)");
+    if (!(gather_refine >= 0.0f && gather_refine <= 10.0f)) fail("gather_refine must be in [0, 10] (0: off)");
     if (volume_gather_samples < 1 || volume_gather_samples > 4096) fail("volume_gather_samples must be in [1, 4096]");
     if (!(cluster_cut >= 0.0f && cluster_cut <= 100.0f)) fail("cluster_cut must be in [0, 100] (0: no clusters)");
     if (!(near_field >= 0.0f && near_field <= 1000.0f)) fail("near_field must be in [0, 1000] surfel radii");
     if (!(thesis_attenuation > 0.0f)) fail("thesis_attenuation must be > 0");
+    if (!(volume_light_threshold > 0.0f && volume_light_threshold <= 1.0f))
+        fail("volume_light_threshold must be in (0, 1]");
     if (volume_direct != "shadow" && volume_direct != "cache")
         fail("volume_direct must be one of: shadow, cache; got '" + volume_direct + "'");
     if (volume_indirect != "gather" && volume_indirect != "cache")
@@ -61,6 +67,8 @@ DirectSettings PcbSettings::direct() const {
     d.light_samples = light_samples;
     d.step_size = step_size;
     d.shadow_step_size = shadow_step_size;
+    d.shadow_estimator = shadow_estimator;
+    d.shadow_optical_step = shadow_optical_step;
     d.min_transmittance = min_transmittance;
     return d;
 }
@@ -81,30 +89,115 @@ PcbIntegrator::PcbIntegrator(const PcbSettings &settings, bool with_lvoxels)
       indirect_cache_(with_lvoxels && settings.volume_indirect == "cache"), surfel_settings_(settings.surfels()),
       direct_(settings.direct()) {}
 
+namespace {
+
+// The point-cloud cache: one entry (a cloud may be hundreds of MiB; the app's next render is the
+// one that reuses it).
+struct PointCloudCache {
+    std::mutex mutex;
+    uint64_t key = 0;
+    std::shared_ptr<PointCloud> cloud;
+    static PointCloudCache &instance() {
+        static PointCloudCache cache;
+        return cache;
+    }
+};
+
+size_t cloud_bytes(const PointCloud &c) {
+    return c.surfels.capacity() * sizeof(Surfel) + c.lvoxels.capacity() * sizeof(Lvoxel) + c.octree.bytes() +
+           c.lvoxels.size() * (sizeof(std::atomic<uint8_t>) + 3 * sizeof(std::atomic<float>));
+}
+
+}  // namespace
+
+void clear_point_cloud_cache() {
+    PointCloudCache &cache = PointCloudCache::instance();
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    cache.cloud.reset();
+    cache.key = 0;
+}
+
+size_t point_cloud_cache_bytes() {
+    PointCloudCache &cache = PointCloudCache::instance();
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    return cache.cloud ? cloud_bytes(*cache.cloud) : 0;
+}
+
+uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &ctx) const {
+    // Everything the cloud's making reads: the scene's content, the seed, and every setting but those
+    // that only the camera samples and the film-space gathers use.
+    ContentHasher h;
+    h.value(scene.content_hash());
+    h.value(ctx.seed);
+    h.value(with_lvoxels_);
+    const PcbSettings &s = settings_;
+    for (const std::string *str : {&s.volume_direct, &s.volume_indirect, &s.surfel_sampler, &s.shadow_estimator})
+        h.string(*str);
+    for (float f : {s.cluster_cut, s.near_field, s.shadow_step_size, s.shadow_optical_step, s.min_transmittance,
+                    s.surfel_radius, s.screen_footprint, s.view_pullback, s.view_fov, s.view_rate, s.lvoxel_size,
+                    s.lvoxel_min_size, s.lvoxel_split, s.lvoxel_max_optical_size, s.step_size})
+        h.value(f);
+    for (int i : {s.volume_gather_samples, s.surfel_light_samples, s.lvoxel_samples, s.lvoxel_light_samples,
+                  s.light_samples, int(s.lvoxel_adaptive)})
+        h.value(i);
+    // The view sampler and the footprint-following radius place surfels by the camera and film.
+    if (s.surfel_sampler == "view" || s.screen_footprint > 0.0f) {
+        h.value(scene.camera().position());
+        h.value(scene.camera().forward());
+        h.value(scene.camera().tan_half_fov());
+        h.value(ctx.width);
+        h.value(ctx.height);
+    }
+    return h.digest();
+}
+
+std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const PreprocessContext &ctx,
+                                                       std::vector<std::pair<std::string, double>> &phases) const {
+    auto cloud = std::make_shared<PointCloud>();
+    // Surfels: placed, then lit (direct light with shadow rays through the media).
+    auto t0 = std::chrono::steady_clock::now();
+    cloud->surfels = sample_surfels(scene, surfel_settings_, ctx);
+    if (!ctx.cancelled()) light_surfels(scene, cloud->surfels, surfel_settings_, settings_.direct(), ctx);
+    phases.emplace_back("surfel_sampling", seconds_since(t0));
+    // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
+    auto t1 = std::chrono::steady_clock::now();
+    if (with_lvoxels_ && !ctx.cancelled())
+        cloud->lvoxels = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &cloud->lvoxel_stats);
+    phases.emplace_back("lvoxel_sampling", seconds_since(t1));
+    const size_t n = cloud->lvoxels.size();
+    cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
+    cloud->indirect_value.reset(new std::atomic<float>[3 * n]);
+    for (size_t i = 0; i < n; ++i) cloud->indirect_ready[i].store(0, std::memory_order_relaxed);
+    auto t2 = std::chrono::steady_clock::now();
+    if (!ctx.cancelled()) cloud->octree.build(cloud->surfels, cloud->lvoxels, ctx.threads, 8, ctx.cancel);
+    phases.emplace_back("octree_build", seconds_since(t2));
+    return cloud;
+}
+
 std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scene &scene,
                                                                       const PreprocessContext &ctx) {
     ctx_ = ctx;
     ctx_.cancel = nullptr;  // only preprocessing may poll it; sample() never does
     std::vector<std::pair<std::string, double>> phases;
-    // Surfels: placed, then lit (direct light with shadow rays through the media).
-    auto t0 = std::chrono::steady_clock::now();
-    surfels_ = sample_surfels(scene, surfel_settings_, ctx);
-    if (!ctx.cancelled()) light_surfels(scene, surfels_, surfel_settings_, settings_.direct(), ctx);
-    phases.emplace_back("surfel_sampling", seconds_since(t0));
-    // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
-    auto t1 = std::chrono::steady_clock::now();
-    lvoxels_.clear();
-    if (with_lvoxels_ && !ctx.cancelled())
-        lvoxels_ = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &lvoxel_stats_);
-    phases.emplace_back("lvoxel_sampling", seconds_since(t1));
-    indirect_ready_.reset(new std::atomic<uint8_t>[lvoxels_.size()]);
-    indirect_value_.reset(new std::atomic<float>[3 * lvoxels_.size()]);
-    for (size_t i = 0; i < lvoxels_.size(); ++i) indirect_ready_[i].store(0, std::memory_order_relaxed);
-    auto t2 = std::chrono::steady_clock::now();
-    if (!ctx.cancelled()) octree_.build(surfels_, lvoxels_, ctx.threads, 8, ctx.cancel);
-    phases.emplace_back("octree_build", seconds_since(t2));
+    const uint64_t key = cloud_key(scene, ctx);
+    PointCloudCache &cache = PointCloudCache::instance();
+    {
+        std::lock_guard<std::mutex> lock(cache.mutex);
+        if (cache.cloud && cache.key == key) cloud_ = cache.cloud;
+    }
+    cloud_reused_ = bool(cloud_);
+    if (cloud_reused_) {
+        phases.emplace_back("point_cloud_reused", 0.0);
+    } else {
+        cloud_ = build_cloud(scene, ctx, phases);
+        if (!ctx.cancelled()) {  // a cut-short cloud is this render's only
+            std::lock_guard<std::mutex> lock(cache.mutex);
+            cache.key = key;
+            cache.cloud = cloud_;
+        }
+    }
     ready_ = true;
-    // Gathers shared by neighbouring pixels (film-space irradiance interpolation).
+    // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
     const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 120, 1, 4);
     if (spacing > 1 && !ctx.cancelled()) {
         auto t3 = std::chrono::steady_clock::now();
@@ -112,27 +205,32 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
                             [&](const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &c) {
                                 return gather_surface(scene, p, n, rng, c);
                             },
-                            cache_counters_);
+                            cache_counters_, settings_.gather_refine);
         phases.emplace_back("gather_cache", seconds_since(t3));
     }
     return phases;
 }
 
 std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
-    double surfel_bytes = double(surfels_.capacity() * sizeof(Surfel));
-    double lvoxel_bytes = double(lvoxels_.capacity() * sizeof(Lvoxel));
-    double octree_bytes = double(octree_.bytes());
+    if (!cloud_) return {};
+    const PointCloud &c = *cloud_;
+    double surfel_bytes = double(c.surfels.capacity() * sizeof(Surfel));
+    double lvoxel_bytes = double(c.lvoxels.capacity() * sizeof(Lvoxel));
+    double octree_bytes = double(c.octree.bytes());
     return {
-        {"surfels", double(surfels_.size())},
-        {"lvoxels", double(lvoxels_.size())},
-        {"octree_nodes", double(octree_.node_count())},
-        {"octree_depth", double(octree_.depth())},
-        {"occupied_voxels", double(lvoxel_stats_.occupied_voxels)},
-        {"lvoxel_cells_visited", double(lvoxel_stats_.cells_visited)},
+        {"surfels", double(c.surfels.size())},
+        {"lvoxels", double(c.lvoxels.size())},
+        {"octree_nodes", double(c.octree.node_count())},
+        {"octree_depth", double(c.octree.depth())},
+        {"occupied_voxels", double(c.lvoxel_stats.occupied_voxels)},
+        {"lvoxel_cells_visited", double(c.lvoxel_stats.cells_visited)},
+        {"point_cloud_reused", cloud_reused_ ? 1.0 : 0.0},
         {"bytes_surfels", surfel_bytes},
         {"bytes_lvoxels", lvoxel_bytes},
         {"bytes_octree", octree_bytes},
         {"gather_records", double(gather_cache_.size())},
+        {"gather_records_gathered", double(gather_cache_.gathered())},
+        {"gather_records_interpolated", double(gather_cache_.interpolated())},
         {"gather_cache_rays", double(cache_counters_.cloud_rays)},
         {"bytes_point_cloud", surfel_bytes + lvoxel_bytes + octree_bytes},
     };
@@ -157,13 +255,13 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
         counters.near_field_rays++;
         if (near.valid()) q.tmax = near.t;
     }
-    CloudResult r = octree_.trace(Ray{p, dir}, q, counters);
+    CloudResult r = cloud_->octree.trace(Ray{p, dir}, q, counters);
     // A disc that pokes through another surface (at a crease, or where a wall crosses a floor) shows
     // the light of its centre's side on the other side too. When geometry separates the hit from the
     // disc's centre, the ray is traced against the triangles instead and what it really meets first
     // is lit exactly (usually the disc's own plane there; at a corner, the wall the cloud let it through).
     if (!near.valid() && r.surfel != UINT32_MAX) {
-        const Surfel &s = surfels_[r.surfel];
+        const Surfel &s = cloud_->surfels[r.surfel];
         Vec3f side = dot(s.n, dir) < 0.0f ? s.n : -s.n;  // the side the ray sees
         Vec3f hit = p + dir * r.t_surface;
         float eps = 1e-3f * s.radius;
@@ -264,15 +362,17 @@ RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f
 }
 
 RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &counters) const {
-    if (indirect_ready_[i].load(std::memory_order_acquire))
-        return {indirect_value_[3 * i].load(std::memory_order_relaxed), indirect_value_[3 * i + 1].load(std::memory_order_relaxed),
-                indirect_value_[3 * i + 2].load(std::memory_order_relaxed)};
+    PointCloud &c = *cloud_;
+    if (c.indirect_ready[i].load(std::memory_order_acquire))
+        return {c.indirect_value[3 * i].load(std::memory_order_relaxed),
+                c.indirect_value[3 * i + 1].load(std::memory_order_relaxed),
+                c.indirect_value[3 * i + 2].load(std::memory_order_relaxed)};
     // 8 x n stratified directions over the sphere from the lvoxel's centre (isotropic phase).
     const int n = 8 * settings_.volume_gather_samples;
     const int nz = std::max(1, int(std::sqrt(double(n) / 2.0))), nphi = std::max(1, n / nz);
     const float cut = settings_.cluster_cut * (4.0f * kPi / float(nz * nphi));
     PCG32 rng(mix64(ctx_.seed ^ 0xbb67ae8584caa73bull), i);
-    const Vec3f p = lvoxels_[i].center;
+    const Vec3f p = c.lvoxels[i].center;
     const float t_near = near_distance(scene, p);
     RGB sum(0.0f);
     for (int a = 0; a < nz; ++a)
@@ -282,8 +382,8 @@ RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &co
             sum += cast(scene, p, wi, cut, t_near, rng, counters).L();
         }
     RGB L = sum * (1.0f / float(nz * nphi));
-    for (int c = 0; c < 3; ++c) indirect_value_[3 * i + c].store(L[c], std::memory_order_relaxed);
-    indirect_ready_[i].store(1, std::memory_order_release);
+    for (int k = 0; k < 3; ++k) c.indirect_value[3 * i + k].store(L[k], std::memory_order_relaxed);
+    c.indirect_ready[i].store(1, std::memory_order_release);
     return L;
 }
 
@@ -310,7 +410,8 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                              out, march, [&](float t_step, float, float dt, const MediumSample &ms, const RGB &T,
                                              const RGB &, float wmax) {
                 // Russian roulette on faint steps, for the light and (dearer) the gather.
-                constexpr float kLightThreshold = 0.02f, kGatherThreshold = 0.05f;
+                const float kLightThreshold = settings_.volume_light_threshold;
+                constexpr float kGatherThreshold = 0.05f;
                 float p_light = std::min(1.0f, wmax / kLightThreshold);
                 if (!(wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light))) return;
                 // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
@@ -321,7 +422,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                 float g = medium ? medium->phase_g() : 0.0f;
                 Vec3f ps = ray.at(t_step + s);
                 RGB Ls(0.0f);
-                const Lvoxel *lv = (cache || indirect_cache) ? octree_.lvoxel_at(ps) : nullptr;
+                const Lvoxel *lv = (cache || indirect_cache) ? cloud_->octree.lvoxel_at(ps) : nullptr;
                 if (cache) {
                     if (lv) Ls = lv->S;
                 } else {
@@ -329,7 +430,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                 }
                 out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
                 if (indirect_cache && std::fabs(g) < 1e-3f) {
-                    if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - lvoxels_.data()), counters) *
+                    if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - cloud_->lvoxels.data()), counters) *
                                      (1.0f / p_light);
                 } else if (with_lvoxels_) {
                     float p_gather = std::min(1.0f, wmax / kGatherThreshold);

@@ -7,7 +7,7 @@
 namespace lvox {
 
 void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int spacing, const GatherFn &gather,
-                        RayCounters &counters) {
+                        RayCounters &counters, float refine_tolerance) {
     spacing_ = spacing;
     width_ = ctx.width;
     height_ = ctx.height;
@@ -16,32 +16,94 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
     pixel_angle_ = 2.0f * scene.camera().tan_half_fov() / float(height_);
     records_.assign(size_t(gx_) * gy_, GatherRecord{});
     pixel_records_.assign(size_t(width_) * height_, GatherRecord{});
+    gathered_ = interpolated_ = 0;
     std::vector<RayCounters> per_row(gy_);
+    std::vector<size_t> gathered_per_row(gy_, 0), interpolated_per_row(gy_, 0);
+    // The corner's surface point: the camera ray through its film position (a pixel centre: never the
+    // exact middle of the film, where symmetric scenes put seams) finds the surface it stands for.
+    auto place = [&](int i, int j, GatherRecord &r, Vec3f &offset_p) -> bool {
+        float x = std::min(float(i * spacing_) + 0.5f, float(width_)),
+              y = std::min(float(j * spacing_) + 0.5f, float(height_));
+        Ray ray = scene.camera().generate_ray(x, y, width_, height_);
+        SurfaceInteraction si = scene.intersect(ray);
+        if (!si.valid()) return false;
+        if (max_component(scene.materials()[si.material].albedo) <= 0.0f) return false;
+        Vec3f wo = -ray.d;
+        r.n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
+        r.p = si.p;
+        r.footprint = si.t * pixel_angle_;
+        offset_p = scene.offset_point(si.p, si.ng, wo);
+        return true;
+    };
+    auto gather_at = [&](int i, int j, RayCounters &c) {
+        GatherRecord &r = records_[size_t(j) * gx_ + i];
+        Vec3f p;
+        if (!place(i, j, r, p)) return;
+        PCG32 rng(mix64(ctx.seed ^ 0x6a09e667f3bcc908ull), size_t(j) * gx_ + i);
+        r.E = gather(p, r.n, rng, c);
+        r.valid = true;
+    };
+    // Error-driven placement: with a tolerance, corners are gathered on a grid twice as coarse first; a
+    // corner between coarse ones is gathered too only where they disagree (another surface, or light
+    // that changes by more than the tolerance), and interpolated from them elsewhere.
+    const bool refine = refine_tolerance > 0.0f;
     parallel_for(size_t(gy_), ctx.threads, 1, [&](size_t b, size_t e) {
         for (size_t j = b; j < e; ++j) {
             if (ctx.cancelled()) return;
+            if (refine && (j % 2)) continue;
             for (int i = 0; i < gx_; ++i) {
-                // The corner's film position (a pixel centre: never the exact middle of the film, where
-                // symmetric scenes put seams); the camera ray there finds the surface it stands for.
-                float x = std::min(float(i * spacing_) + 0.5f, float(width_)),
-                      y = std::min(float(j * spacing_) + 0.5f, float(height_));
-                Ray ray = scene.camera().generate_ray(x, y, width_, height_);
-                SurfaceInteraction si = scene.intersect(ray);
-                if (!si.valid()) continue;
-                if (max_component(scene.materials()[si.material].albedo) <= 0.0f) continue;
-                GatherRecord &r = records_[j * size_t(gx_) + i];
-                Vec3f wo = -ray.d;
-                r.n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
-                r.p = si.p;
-                r.footprint = si.t * pixel_angle_;
-                PCG32 rng(mix64(ctx.seed ^ 0x6a09e667f3bcc908ull), j * size_t(gx_) + i);
-                r.E = gather(scene.offset_point(si.p, si.ng, wo), r.n, rng, per_row[j]);
-                r.valid = true;
-
+                if (refine && (i % 2)) continue;
+                gather_at(i, int(j), per_row[j]);
+                if (records_[j * size_t(gx_) + i].valid) gathered_per_row[j]++;
             }
         }
     });
+    if (refine) {
+        parallel_for(size_t(gy_), ctx.threads, 1, [&](size_t b, size_t e) {
+            for (size_t jj = b; jj < e; ++jj) {
+                if (ctx.cancelled()) return;
+                const int j = int(jj);
+                for (int i = 0; i < gx_; ++i) {
+                    if (!(i % 2) && !(j % 2)) continue;  // a coarse corner
+                    GatherRecord &r = records_[size_t(j) * gx_ + i];
+                    Vec3f p;
+                    if (!place(i, j, r, p)) continue;
+                    // The coarse corners around it: two along a row or column, four on the diagonal.
+                    const GatherRecord *nb[4];
+                    int count = 0;
+                    for (int dj = -(j % 2); dj <= (j % 2); dj += 2)
+                        for (int di = -(i % 2); di <= (i % 2); di += 2) {
+                            int ci = i + di, cj = j + dj;
+                            if (ci >= 0 && cj >= 0 && ci < gx_ && cj < gy_) nb[count++] = &records_[size_t(cj) * gx_ + ci];
+                        }
+                    bool agree = count >= 2;
+                    RGB sum(0.0f), lo(kInfinity), hi(0.0f);
+                    for (int k = 0; k < count && agree; ++k) {
+                        agree = accepts(*nb[k], r.p, r.n, 2.0f * r.footprint);
+                        sum += nb[k]->E;
+                        lo = min(lo, nb[k]->E);
+                        hi = max(hi, nb[k]->E);
+                    }
+                    RGB mean = sum * (1.0f / float(std::max(count, 1)));
+                    if (agree && max_component(hi - lo) <= refine_tolerance * max_component(mean) + 1e-6f) {
+                        r.E = mean;
+                        r.valid = true;
+                        interpolated_per_row[jj]++;
+                        continue;
+                    }
+                    PCG32 rng(mix64(ctx.seed ^ 0x6a09e667f3bcc908ull), size_t(j) * gx_ + i);
+                    r.E = gather(p, r.n, rng, per_row[jj]);
+                    r.valid = true;
+                    gathered_per_row[jj]++;
+                }
+            }
+        });
+    }
     for (const RayCounters &c : per_row) counters.add(c);
+    for (size_t j = 0; j < size_t(gy_); ++j) {
+        gathered_ += gathered_per_row[j];
+        interpolated_ += interpolated_per_row[j];
+    }
 }
 
 bool GatherCache::accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const {

@@ -1,6 +1,9 @@
 // `direct`: direct light only. Surfaces get light from every emitter with shadow rays; volumes are
-// ray marched with single scattering of direct light, shadow rays marched through the media too.
+// ray marched with single scattering of direct light. Shadow rays through the media use ratio
+// tracking (unbiased, skipping empty space by the majorant grid) or, as an option, a jittered march.
 #pragma once
+
+#include <string>
 
 #include "lvox/integrator.h"
 
@@ -10,7 +13,12 @@ struct DirectSettings {
     int spp = 16;                 // camera samples per pixel
     int light_samples = 1;        // area-light samples per shading point and camera sample
     float step_size = 0.5f;       // camera-ray marching step, in units of the smallest voxel
-    float shadow_step_size = 1.0f;  // shadow-ray marching step, in units of the smallest voxel
+    float shadow_step_size = 1.0f;  // shadow-ray marching step (shadow_estimator "march"), in voxels
+    // "ratio": ratio tracking, unbiased. "march": exp(-tau) of a jittered march, deterministic per ray but
+    // biased bright where thin dense layers fall between steps (measured: +13% on a head CT's bone at
+    // 1-voxel steps, against 1.007 of mc at 0.25 voxels), and costlier in empty space.
+    std::string shadow_estimator = "march";
+    float shadow_optical_step = 0.5f;  // march: largest optical depth (of the majorant) per step
     float min_transmittance = 1e-3f;  // below this, Russian roulette ends the camera march
 
     // Throws std::invalid_argument naming the setting and its allowed range.

@@ -10,8 +10,10 @@
 // "traditional PCB". Both match `mc` with max_depth = 2 as the cloud gets denser.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "lvox/integrator.h"
 #include "lvox/integrators/direct.h"
@@ -21,14 +23,23 @@
 namespace lvox {
 
 struct PcbSettings {
-    int spp = 4;                  // camera samples per pixel (anti-aliasing; the gathers are shared)
+    // Defaults chosen by time to equal error over the race preset (demo, Mitsuba Cornell box, atrium +
+    // bunny, head CT), 2026-12-16; each line says what it was measured against.
+    int spp = 2;                  // camera samples per pixel (AA; gathers are shared): with 4 light samples, FLIP
+                                  // 0.038 in 2.7 s on the demo where 4 x 1 gave 0.041 in 3.3 s
     int pass_spp = 1;             // camera samples per pixel in each progressive pass
     double time_budget = 0.0;     // seconds; 0: none
     int gather_samples = 128;     // hemisphere rays per surface point
     // Gather once per this many pixels (per axis) and interpolate; 1: every pixel (the thesis);
     // 0: by the film, one per 120 rows up to 4 (so 4 at 480 rows, 2 at 240, 1 below 240).
     int gather_spacing = 0;
-    int volume_gather_samples = 4;   // sphere rays per march step (pcbex; the thesis: 16)
+    // Error-driven gather placement: corners between those of a grid twice as coarse are interpolated
+    // where the coarse ones agree within this fraction of their light (and lie on the same surface),
+    // gathered otherwise; 0: every corner is gathered.
+    float gather_refine = 0.2f;   // half the gather time for +0.0005 FLIP (demo, Cornell box) and +0.0003 (atrium)
+    int volume_gather_samples = 2;   // sphere rays per march step (pcbex; the thesis: 16); x8 per cached lvoxel:
+                                     // 4 costs a second more on the demo and the head for nothing, 1 costs the
+                                     // atrium's bunny 0.002 FLIP
     float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
     float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii
     bool thesis_eq41 = false;     // the thesis' estimator: (K_vol + Tr K_amb / (atten t^2)) (N.w)
@@ -39,8 +50,13 @@ struct PcbSettings {
     // cache is isotropic: media with a Henyey-Greenstein g != 0 are gathered per step either way.
     std::string volume_indirect = "cache";
     float step_size = 0.5f;       // camera-ray march step [voxels] (coarse steps bias thin shells of coarse scans)
-    float shadow_step_size = 1.0f;  // shadow-ray march step [voxels]
-    int light_samples = 1;        // area-light samples at camera hits
+    float shadow_step_size = 1.0f;  // shadow-ray march step [voxels] (shadow_estimator "march")
+    std::string shadow_estimator = "march";  // shadow rays through media: "ratio" tracking or a "march"
+    float shadow_optical_step = 0.5f;        // march: largest optical depth (of the majorant) per step
+    // March steps whose weight (T (1 - e^-sigma_t dt) albedo) is below this are lit with probability
+    // weight / threshold (Russian roulette, unbiased): the cost of lighting follows what a step shows.
+    float volume_light_threshold = 0.1f;  // 0.02 lit 1.7 s more steps in the atrium for 0.0006 FLIP
+    int light_samples = 4;        // area-light samples at camera hits (the penumbra noise is the camera samples')
     float min_transmittance = 1e-3f;
     // Surfels.
     std::string surfel_sampler = "uniform";  // "uniform" (view-independent) or "view" (the thesis)
@@ -57,13 +73,32 @@ struct PcbSettings {
     int lvoxel_samples = 16;
     float lvoxel_split = 1.0f;
     float lvoxel_max_optical_size = 2.0f;
-    int lvoxel_light_samples = 4;
+    int lvoxel_light_samples = 1;  // 4 cost the demo 1.1 s for no change: gathers average many lvoxels
 
     void validate() const;
     SurfelSettings surfels() const;
     LvoxelSettings lvoxels() const;
     DirectSettings direct() const;
 };
+
+// What preprocessing builds that does not depend on the camera: the surfels and lvoxels with their
+// cached light, the octree over them, and the lazily gathered indirect light of the lvoxels. A
+// camera-only change finds it in the point-cloud cache (keyed by the scene's content, the settings
+// that shape the cloud, and the seed) and renders the very image a fresh cloud would give.
+struct PointCloud {
+    std::vector<Surfel> surfels;
+    std::vector<Lvoxel> lvoxels;
+    PointOctree octree;  // refers to the two vectors above: a PointCloud never moves once built
+    LvoxelStats lvoxel_stats;
+    std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready;
+    std::unique_ptr<std::atomic<float>[]> indirect_value;
+};
+
+// The point-cloud cache: the last cloud made in this process, kept for the next render with the same
+// key (the app re-rendering after an orbit). clear() drops it (the bench does, so that every run it
+// times builds its own cloud).
+void clear_point_cloud_cache();
+size_t point_cloud_cache_bytes();
 
 class PcbIntegrator : public Integrator {
   public:
@@ -77,9 +112,9 @@ class PcbIntegrator : public Integrator {
     std::vector<std::pair<std::string, double>> statistics() const override;
     PixelSample sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const override;
 
-    const std::vector<Surfel> &surfels() const { return surfels_; }
-    const std::vector<Lvoxel> &lvoxels() const { return lvoxels_; }
-    const PointOctree &octree() const { return octree_; }
+    const std::vector<Surfel> &surfels() const { return cloud_->surfels; }
+    const std::vector<Lvoxel> &lvoxels() const { return cloud_->lvoxels; }
+    const PointOctree &octree() const { return cloud_->octree; }
     // One gather ray from p: exact near field up to t_near (0: none), then the cloud. Public for tests
     // and debug views.
     CloudResult cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, float t_near, PCG32 &rng,
@@ -101,18 +136,17 @@ class PcbIntegrator : public Integrator {
     PcbSettings settings_;
     bool with_lvoxels_;
     bool direct_cache_, indirect_cache_;  // volume_direct / volume_indirect == "cache" (pcbex only)
-    mutable std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready_;
-    mutable std::unique_ptr<std::atomic<float>[]> indirect_value_;
     SurfelSettings surfel_settings_;
     DirectIntegrator direct_;
     PreprocessContext ctx_;
-    std::vector<Surfel> surfels_;
-    std::vector<Lvoxel> lvoxels_;
-    PointOctree octree_;
+    std::shared_ptr<PointCloud> cloud_;
+    bool cloud_reused_ = false;
     GatherCache gather_cache_;
     RayCounters cache_counters_;
-    LvoxelStats lvoxel_stats_;
     bool ready_ = false;
+    uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx) const;
+    std::shared_ptr<PointCloud> build_cloud(const Scene &scene, const PreprocessContext &ctx,
+                                            std::vector<std::pair<std::string, double>> &phases) const;
 };
 
 }  // namespace lvox

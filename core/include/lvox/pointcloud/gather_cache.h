@@ -25,8 +25,12 @@ class GatherCache {
     // gather(p, n, rng) returns the indirect irradiance / pi at a surface point.
     using GatherFn = std::function<RGB(const Vec3f &p, const Vec3f &n, PCG32 &rng, RayCounters &counters)>;
 
+    // refine_tolerance > 0: error-driven placement (a coarse grid first, refined where its corners
+    // disagree by more than this fraction of their light, or lie on other surfaces); 0: every corner.
     void build(const Scene &scene, const PreprocessContext &ctx, int spacing, const GatherFn &gather,
-               RayCounters &counters);
+               RayCounters &counters, float refine_tolerance = 0.0f);
+    size_t gathered() const { return gathered_; }
+    size_t interpolated() const { return interpolated_; }
     bool empty() const { return records_.empty(); }
     size_t size() const { return records_.size(); }
     size_t bytes() const { return records_.capacity() * sizeof(GatherRecord); }
@@ -40,6 +44,7 @@ class GatherCache {
 
   private:
     int spacing_ = 1, gx_ = 0, gy_ = 0, width_ = 1, height_ = 1;
+    size_t gathered_ = 0, interpolated_ = 0;
     float pixel_angle_ = 0;
     std::vector<GatherRecord> records_;
     mutable std::vector<GatherRecord> pixel_records_;

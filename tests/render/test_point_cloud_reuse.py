@@ -1,0 +1,117 @@
+"""A point cloud made once, used often: a camera-only change reuses the surfels, lvoxels, octree and their
+cached light, and renders the very image a fresh cloud gives; anything that changes the cloud's content
+(the scene, its transfer function, the settings that shape it, the seed) makes a new one. Scans are read
+once per process while their files are unchanged."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+import lvox
+from lvox import _core
+from lvox.scene import Scene
+
+
+def _scene(dx: float = 0.0, density: float = 0.02, width: int = 48, height: int = 36) -> Scene:
+    return Scene.from_dict({
+        "lvox_scene": 1, "film": {"width": width, "height": height},
+        "camera": {"position": [dx, 150.0, 420.0], "look_at": [0.0, 90.0, 0.0], "fov_y": 45.0},
+        "lights": [{"type": "point", "position": [0.0, 300.0, 100.0], "intensity": 3e5}],
+        "meshes": [{"name": "room", "source": {"kind": "generator", "name": "cornell_room"}}],
+        "volumes": [{"name": "fog", "source": {"kind": "generator", "name": "shepp_logan_head",
+                                               "params": {"size": [24, 24, 20], "spacing": [4, 4, 4]}},
+                     "transform": {"translate": [0.0, 90.0, 0.0]},
+                     "transfer_function": {"name": "t", "opacity": [[-1000, 0.0], [0, 0.0], [100, 1.0], [3000, 1.0]],
+                                           "color": [[0, 0.9, 0.8, 0.7]], "density_scale": density}}]})
+
+
+@pytest.fixture(autouse=True)
+def _empty_cache():
+    _core.clear_point_cloud_cache()
+    yield
+    _core.clear_point_cloud_cache()
+
+
+@pytest.mark.parametrize("integrator", ["pcbex", "pcb"])
+def test_a_camera_only_change_reuses_the_cloud_and_gives_a_fresh_clouds_image(integrator):
+    settings = {"gather_samples": 16, "spp": 2}
+    first = lvox.render(_scene(), integrator, seed=3, **settings)
+    assert first.stats["point_cloud"]["point_cloud_reused"] == 0 and _core.point_cloud_cache_bytes() > 0
+    moved = _scene(dx=40.0)
+    reused = lvox.render(moved, integrator, seed=3, **settings)
+    assert reused.stats["point_cloud"]["point_cloud_reused"] == 1
+    assert "lvoxel_sampling" not in reused.stats["phase_seconds"]
+    _core.clear_point_cloud_cache()
+    fresh = lvox.render(moved, integrator, seed=3, **settings)
+    assert fresh.stats["point_cloud"]["point_cloud_reused"] == 0
+    assert np.array_equal(reused.image, fresh.image)
+    assert reused.stats["point_cloud"]["surfels"] == fresh.stats["point_cloud"]["surfels"]
+    # The camera-sample settings do not shape the cloud either.
+    more = lvox.render(moved, integrator, seed=3, gather_samples=16, spp=4)
+    assert more.stats["point_cloud"]["point_cloud_reused"] == 1
+
+
+@pytest.mark.parametrize("change", ["transfer function", "cloud setting", "seed", "geometry"])
+def test_a_change_of_what_the_cloud_holds_makes_a_new_one(change):
+    lvox.render(_scene(), "pcbex", seed=3, gather_samples=16, spp=1)
+    scene, kwargs = _scene(), {"seed": 3, "gather_samples": 16, "spp": 1}
+    if change == "transfer function":
+        scene = _scene(density=0.03)
+    elif change == "cloud setting":
+        kwargs["lvoxel_size"] = 2.0
+    elif change == "seed":
+        kwargs["seed"] = 4
+    else:
+        d = scene.to_dict()
+        d["meshes"].append({"name": "box", "source": {"kind": "generator", "name": "box",
+                                                      "params": {"size": [20, 20, 20], "center": [60, 10, 0]}}})
+        scene = Scene.from_dict(d)
+    r = lvox.render(scene, "pcbex", **kwargs)
+    assert r.stats["point_cloud"]["point_cloud_reused"] == 0
+
+
+def test_the_content_hash_sees_the_voxels_and_ignores_the_camera():
+    hu = np.zeros((8, 8, 8), np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 1.0], [1000, 1.0]], np.float32), np.array([[0, 0.8, 0.8, 0.8]], np.float32), 0.1)
+
+    def built(volume, camera_x):
+        s = _core.Scene()
+        s.add_medium(volume, tf, np.eye(4))
+        s.set_camera([camera_x, 0.0, 50.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0)
+        s.build()
+        return s
+
+    a, b = built(hu, 0.0), built(hu, 30.0)
+    assert a.content_hash() == b.content_hash()
+    changed = hu.copy()
+    changed[4, 4, 4] = 1
+    assert built(changed, 0.0).content_hash() != a.content_hash()
+
+
+def test_a_scan_is_read_once_while_its_file_is_unchanged(tmp_path):
+    from lvox.io.raw import save_sidecar
+    from lvox.volume_cache import VOLUMES
+
+    VOLUMES.clear()
+    path = tmp_path / "scan.raw"
+    (np.arange(4 * 5 * 6, dtype=np.int16) * 3).tofile(path)
+    save_sidecar(path, dims=(6, 5, 4), dtype="int16", endian="little")
+    d = _scene().to_dict()
+    d["volumes"][0]["source"] = {"kind": "raw", "path": str(path)}
+    scene = Scene.from_dict(d)
+    from lvox._assemble import load_volume
+
+    a = load_volume(scene, scene.volumes[0], 0)
+    b = load_volume(scene, scene.volumes[0], 0)
+    assert a.hu is b.hu and not a.hu.flags.writeable  # one read, shared and protected
+    assert a.world_from_voxel is not b.world_from_voxel
+    # A changed file is read again.
+    (np.arange(4 * 5 * 6, dtype=np.int16) * 5).tofile(path)
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    c = load_volume(scene, scene.volumes[0], 0)
+    assert c.hu is not a.hu and int(c.hu.max()) == 5 * (4 * 5 * 6 - 1)
+    VOLUMES.clear()
