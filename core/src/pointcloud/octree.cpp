@@ -339,7 +339,7 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
 
     // Nodes to visit (min-heap by entry distance) and hits waiting to be composited in order.
     struct Visit {
-        float t;
+        float t, t_exit;  // where the ray enters and leaves the node's bounds
         uint32_t node;
         bool operator<(const Visit &o) const { return t > o.t; }
     };
@@ -411,20 +411,22 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
     };
 
     float t0, t1;
-    if (hot_[0].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, 0});
+    if (hot_[0].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, t1, 0});
     while (!visits.empty() && !done) {
         Visit vis = visits.pop();
         if (vis.t >= t_opaque) break;
         composite_until(vis.t);
         if (done) break;
         const TraversalNode &node = hot_[vis.node];
-        // Far field: the whole node stands in for its subtree.
+        // Far field: the whole node stands in for its subtree (d > 1.5 R and pi R^2 < cut d^2, squared:
+        // no square roots in the hottest loop).
         if (q.cut_solid_angle > 0.0f && node.clusterable) {
             Vec3f e = node.bounds.extent();
-            float R = 0.5f * length(e);
-            float d = length(node.bounds.centroid() - ray.o);
-            if (d > 1.5f * R && kPi * R * R < q.cut_solid_angle * d * d) {
-                if (node.bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) pending.push({t0, t1, vis.node, true});
+            float R2 = 0.25f * dot(e, e);
+            Vec3f c = node.bounds.centroid() - ray.o;
+            float d2 = dot(c, c);
+            if (d2 > 2.25f * R2 && kPi * R2 < q.cut_solid_angle * d2) {
+                pending.push({vis.t, std::min(vis.t_exit, t_opaque), vis.node, true});
                 continue;
             }
         }
@@ -452,7 +454,7 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
             continue;
         }
         for (uint32_t ci = node.first; ci < node.first + node.count; ++ci) {
-            if (hot_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, ci});
+            if (hot_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, t1, ci});
         }
     }
     // Whatever still waits lies in front of the opaque hit (or the ray left the cloud).
