@@ -14,9 +14,10 @@ struct DirectSettings {
     int light_samples = 1;        // area-light samples per shading point and camera sample
     float step_size = 0.5f;       // camera-ray marching step, in units of the smallest voxel
     float shadow_step_size = 1.0f;  // shadow-ray marching step (shadow_estimator "march"), in voxels
-    // "ratio": ratio tracking, unbiased. "march": exp(-tau) of a jittered march, deterministic per ray but
-    // biased bright where thin dense layers fall between steps (measured: +13% on a head CT's bone at
-    // 1-voxel steps, against 1.007 of mc at 0.25 voxels), and costlier in empty space.
+    // "march": exp(-tau) of a jittered march over the majorant grid's pieces in steps of at most
+    // shadow_optical_step of optical depth (and shadow_step_size voxels): unbiased to the Jensen gap of one
+    // step (a 1-voxel march without the optical limit made a head CT's bone 13% too bright; 0.5 gives
+    // 1.002 of mc), smooth, and nothing spent in empty space. "ratio": ratio tracking, unbiased, noisier.
     std::string shadow_estimator = "march";
     float shadow_optical_step = 0.5f;  // march: largest optical depth (of the majorant) per step
     float min_transmittance = 1e-3f;  // below this, Russian roulette ends the camera march
