@@ -9,6 +9,33 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(LVOX_BUILD_TESTS "Build the GoogleTest suite of the C++ core" OFF)
+# CI only: AddressSanitizer + UndefinedBehaviorSanitizer on the core library and its tests. OFF by
+# default, and refused in the scikit-build path, so `pip install .` never builds a sanitized module
+# (an instrumented _core.so would need the ASan runtime preloaded into Python).
+option(LVOX_SANITIZE "Build lvox_core and its GoogleTest suite with ASan + UBSan (CI, not for wheels)" OFF)
+if(LVOX_SANITIZE)
+  if(SKBUILD)
+    message(FATAL_ERROR "LVOX_SANITIZE is for the GoogleTest build only, not the Python module")
+  endif()
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    message(FATAL_ERROR "LVOX_SANITIZE needs GCC or Clang (got ${CMAKE_CXX_COMPILER_ID})")
+  endif()
+endif()
+set(LVOX_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all)
+# Added after the targets' own options, so this -O1 wins over the Release -O3 on the command line.
+function(lvox_sanitize target)
+  if(NOT LVOX_SANITIZE)
+    return()
+  endif()
+  target_compile_options(${target} PRIVATE ${LVOX_SANITIZE_FLAGS} -fno-omit-frame-pointer -g -O1)
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "STATIC_LIBRARY")
+    # A static archive is not linked itself: whatever links it needs the sanitizer runtimes.
+    target_link_options(${target} INTERFACE ${LVOX_SANITIZE_FLAGS})
+  else()
+    target_link_options(${target} PRIVATE ${LVOX_SANITIZE_FLAGS})
+  endif()
+endfunction()
 
 find_package(Threads REQUIRED)
 
@@ -40,6 +67,7 @@ set_target_properties(lvox_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(lvox_core PRIVATE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>
   $<$<AND:$<CONFIG:Release>,$<CXX_COMPILER_ID:GNU,Clang>>:-O3>)
+lvox_sanitize(lvox_core)
 
 if(SKBUILD)
   set(PYBIND11_FINDPYTHON ON)
@@ -68,6 +96,7 @@ if(LVOX_BUILD_TESTS)
     tests/transfer_function_test.cpp
   )
   target_link_libraries(lvox_core_tests PRIVATE lvox_core GTest::gtest GTest::gtest_main)
+  lvox_sanitize(lvox_core_tests)
   include(GoogleTest)
   gtest_discover_tests(lvox_core_tests)
 endif()

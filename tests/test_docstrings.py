@@ -17,7 +17,8 @@ OPTIONAL_PREFIXES = ("lvox.gui", "lvox.viz")
 
 
 def _modules():
-    names = ["lvox"] + [m.name for m in pkgutil.walk_packages(lvox.__path__, "lvox.") if m.name != "lvox._core"]
+    names = ["lvox", "lvox_cli"]  # the package and the command's entry point beside it
+    names += [m.name for m in pkgutil.walk_packages(lvox.__path__, "lvox.") if m.name != "lvox._core"]
     return sorted(names)
 
 

@@ -18,7 +18,7 @@ from lvox.io.mesh import load_mesh
 from lvox.io.raw import load_raw
 from lvox.mesh import Mesh
 from lvox.scene import FileSource, GeneratorSource, MeshEntry, RawSource, Scene, VolumeEntry
-from lvox.volume import Volume
+from lvox.volume import Volume, world_from_voxel_problem
 
 
 @dataclass
@@ -96,8 +96,30 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
                 raise SceneError(f"source: {src.path!r} holds a {type(vol).__name__.lower()}, not a volume; "
                                  f"list it under meshes")
     native = np.asarray(entry.world_from_voxel, float) if entry.world_from_voxel is not None else vol.world_from_voxel
-    vol.world_from_voxel = entry.transform.to_matrix() @ native
+    placed = entry.transform.to_matrix() @ native
+    # Each factor may be fine and their product not (a tiny scale on tiny voxels).
+    problem = world_from_voxel_problem(placed, what="the volume's placement (transform x world_from_voxel)")
+    if problem:
+        raise SceneError(f"volumes[{index}].transform: {problem}", path=scene.source_path)
+    vol.world_from_voxel = placed
     return vol
+
+
+@contextlib.contextmanager
+def _core_call(scene: Scene, where: str):
+    """The core's ValueError for a value the model let through becomes a SceneError naming ``where``
+    (the model validates first; this is the backstop)."""
+    try:
+        yield
+    except ValueError as e:
+        raise SceneError(f"{where}: {e}", path=scene.source_path) from None
+
+
+def _unit(v) -> list[float]:
+    """A direction scaled to length 1 in float64, so the core's float32 never sees 1e300 or 1e-300."""
+    a = np.asarray(v, float)
+    a = a / np.abs(a).max()
+    return (a / np.linalg.norm(a)).tolist()
 
 
 def assemble(scene: Scene) -> Assembled:
@@ -116,8 +138,9 @@ def assemble(scene: Scene) -> Assembled:
     out = Assembled(core)
     for i, entry in enumerate(scene.meshes):
         for mesh in load_meshes(scene, entry, i):
-            mat = core.add_material(list(mesh.albedo), list(mesh.emission))
-            core.add_mesh(mesh.vertices, mesh.faces, mat, np.eye(4))
+            with _core_call(scene, f"meshes[{i}] ({entry.name!r})"):
+                mat = core.add_material(list(mesh.albedo), list(mesh.emission))
+                core.add_mesh(mesh.vertices, mesh.faces, mat, np.eye(4))
             out.meshes.append(mesh)
     for i, entry in enumerate(scene.volumes):
         vol = load_volume(scene, entry, i)
@@ -127,24 +150,30 @@ def assemble(scene: Scene) -> Assembled:
             raise SceneError(f"volumes[{i}].transfer_function: {e}", path=scene.source_path) from None
         # Classification (the transfer function's table and the majorant grid) is build work.
         classify_start = time.perf_counter()
-        core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g))
+        with _core_call(scene, f"volumes[{i}] ({entry.name!r})"):
+            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g))
         out.build_seconds += time.perf_counter() - classify_start
         out.volumes.append(vol)
-    for light in scene.lights:
+    for i, light in enumerate(scene.lights):
         rgb = list(light.power_rgb)
-        if light.type == "point":
-            core.add_point_light(list(light.position), rgb)
-        elif light.type == "spot":
-            core.add_spot_light(list(light.position), list(light.direction), rgb, light.cone_angle, light.falloff_start)
-        elif light.type == "directional":
-            core.add_directional_light(list(light.direction), rgb)
-        else:
-            core.add_quad_light(list(light.corner), list(light.edge_u), list(light.edge_v), rgb)
+        with _core_call(scene, f"lights[{i}] ({light.type})"):
+            if light.type == "point":
+                core.add_point_light(list(light.position), rgb)
+            elif light.type == "spot":
+                core.add_spot_light(list(light.position), _unit(light.direction), rgb, light.cone_angle,
+                                    light.falloff_start)
+            elif light.type == "directional":
+                core.add_directional_light(_unit(light.direction), rgb)
+            else:
+                core.add_quad_light(list(light.corner), list(light.edge_u), list(light.edge_v), rgb)
     cam = scene.camera
-    core.set_camera(list(cam.position), list(cam.look_at), list(cam.up), cam.fov_y)
-    core.set_background(list(scene.background))
+    with _core_call(scene, "camera"):
+        core.set_camera(list(cam.position), list(cam.look_at), _unit(cam.up), cam.fov_y)
+    with _core_call(scene, "background"):
+        core.set_background(list(scene.background))
     build_start = time.perf_counter()
-    core.build()
+    with _core_call(scene, "scene"):
+        core.build()
     end = time.perf_counter()
     out.build_seconds += end - build_start
     out.load_seconds = end - start - out.build_seconds

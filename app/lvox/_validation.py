@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -131,6 +132,26 @@ class ValidatedModel(pydantic.BaseModel, metaclass=ValidatedModelMeta):
             raise self._error_type(f"invalid {type(self).__name__}: {describe(e, {name: value})}") from None
 
 
+#: Deepest JSON nesting lvox parses (its own files nest fewer than 10 levels).
+MAX_JSON_DEPTH = 200
+
+
+def _json_depth(text: str) -> int:
+    """Deepest bracket nesting outside strings, found without recursion (stops past the limit)."""
+    depth = deepest = 0
+    for m in _JSON_BRACKETS.finditer(_JSON_STRING.sub('""', text)):
+        depth += 1 if m.group() in "[{" else -1
+        if depth > deepest:
+            deepest = depth
+            if deepest > MAX_JSON_DEPTH:
+                break
+    return deepest
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_JSON_BRACKETS = re.compile(r"[\[\]{}]")
+
+
 def read_json(path: str | os.PathLike, error_type: type[Exception], what: str) -> Any:
     """Reads a JSON document, raising ``error_type`` naming the file, line and column on bad syntax.
 
@@ -143,18 +164,34 @@ def read_json(path: str | os.PathLike, error_type: type[Exception], what: str) -
     ...     read_json(p, SceneError, "scene")
     {'a': 1}
     """
+    from lvox.io.files import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise error_type(f"no such {what} file", path=path) from None
-    except IsADirectoryError:
-        raise error_type(f"is a directory, expected a {what} file (.json)", path=path) from None
-    except UnicodeDecodeError as e:
-        raise error_type(f"not a text file (byte {e.start} is not UTF-8); expected a {what} in JSON", path=path) from None
-    except OSError as e:
-        raise error_type(f"cannot read: {e.strerror}", path=path) from None
+    text = read_text(path, what=what, error_type=error_type)
+    return parse_json(text, error_type, path=path)
+
+
+def parse_json(text: str, error_type: type[Exception], *, path=None) -> Any:
+    """Parses JSON text, raising ``error_type`` (naming ``path``) on bad syntax or nesting deeper than
+    :data:`MAX_JSON_DEPTH` (Python's parser would otherwise fail with RecursionError).
+
+    Examples
+    --------
+    >>> from lvox.errors import SceneError
+    >>> try:
+    ...     parse_json("[" * 100000, SceneError, path="d.json")
+    ... except SceneError as e:
+    ...     print(e)
+    d.json: JSON nested more than 200 levels deep; no lvox file is
+    """
+    depth = _json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise error_type(f"JSON nested more than {MAX_JSON_DEPTH} levels deep; no lvox file is", path=path)
     try:
         return json.loads(text)
+    except RecursionError:  # a belt to the depth check's braces
+        raise error_type(f"JSON nested too deeply to parse", path=path) from None
     except json.JSONDecodeError as e:
         raise error_type(f"line {e.lineno}, column {e.colno}: invalid JSON: {e.msg}", path=path) from None
+    except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)
+        raise error_type(f"invalid JSON: {e}", path=path) from None

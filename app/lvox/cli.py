@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from lvox.errors import LvoxError, SettingsError
+from lvox.errors import LoadError, LvoxError, SettingsError
 from lvox.io.atomic import temporary_sibling
 
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff")
@@ -112,9 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _check_output(path: Path, inputs: Sequence[Path]) -> None:
-    if path.suffix.lower() not in IMAGE_EXTENSIONS:
-        raise LvoxError(f"output must end in one of {', '.join(IMAGE_EXTENSIONS)}", path=path)
+def _check_output(path: Path, inputs: Sequence[Path], extensions: Sequence[str] = IMAGE_EXTENSIONS) -> None:
+    if path.suffix.lower() not in extensions:
+        raise LvoxError(f"output must end in one of {', '.join(extensions)}", path=path)
     if path.is_dir():
         raise LvoxError("output is an existing folder; give a file name", path=path)
     resolved = path.resolve()
@@ -123,17 +123,26 @@ def _check_output(path: Path, inputs: Sequence[Path]) -> None:
             raise LvoxError("output would overwrite an input of the scene; choose another name", path=path)
     if not path.parent.resolve().is_dir():
         raise LvoxError(f"output folder {str(path.parent)!r} does not exist", path=path)
+    if not os.access(path.parent.resolve(), os.W_OK | os.X_OK):
+        raise LvoxError(f"output folder {str(path.parent)!r} is not writable", path=path)
 
 
-def _save_all(result, outputs: Sequence[Path], exposure: float) -> None:
-    """Writes every output, or none: each goes to a temporary name first, and only when all are
-    complete are they renamed into place."""
+def _save_all(result, outputs: Sequence[Path], exposure: float, scene=None, scene_path: Path | None = None) -> None:
+    """Writes every output (and the scene file, when asked), or none: each goes to a temporary name
+    first, and only when all are complete are they renamed into place."""
     done: list[tuple[Path, Path]] = []
     try:
         for out in outputs:
             tmp = temporary_sibling(out)
             done.append((tmp, out))
-            result.save(tmp, exposure=exposure)
+            try:
+                result.save(tmp, exposure=exposure)
+            except LvoxError as e:  # the message names the output, never its hidden temporary name
+                raise LvoxError(e.message.replace(str(tmp), str(out)), path=out) from None
+        if scene_path is not None:
+            tmp = temporary_sibling(scene_path)
+            done.append((tmp, scene_path))
+            scene.save(tmp)
         for tmp, out in done:
             os.replace(tmp, out)
     except BaseException:
@@ -158,9 +167,7 @@ def _render(scene, args, outputs: Sequence[Path], save_scene: str | None = None)
     for out in outputs:
         _check_output(out, inputs)
     if save_scene:
-        scene.save(save_scene)
-        if not args.quiet:
-            print(f"wrote {save_scene}")
+        _check_output(Path(save_scene), inputs, (".json",))
     bar = ProgressBar(stream=sys.stderr) if not args.quiet else None
     try:
         result = render(scene, args.integrator, width=args.width, height=args.height, seed=args.seed,
@@ -168,21 +175,21 @@ def _render(scene, args, outputs: Sequence[Path], save_scene: str | None = None)
     finally:
         if bar is not None:
             bar.close()
-    _save_all(result, outputs, args.exposure)
+    _save_all(result, outputs, args.exposure, scene, Path(save_scene) if save_scene else None)
     if not args.quiet:
         print(result.summary())
-        for out in outputs:
+        for out in [*outputs, *([Path(save_scene)] if save_scene else [])]:
             print(f"wrote {out}")
     return 0
 
 
 def _is_sidecar(path: Path) -> bool:
     """A raw sidecar (``"lvox_raw"`` and no ``"lvox_scene"``) rather than a scene file."""
-    import json
+    from lvox._validation import read_json
 
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+        data = read_json(path, LoadError, "scene")
+    except LvoxError:
         return False  # Scene.load reports it
     return isinstance(data, dict) and "lvox_raw" in data and "lvox_scene" not in data
 
@@ -223,18 +230,20 @@ def _info_data(path: Path, series: str | None) -> int:
     # Listing and loading both read the headers: their warnings are gathered once and printed once.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LvoxWarning)
-        if found.reader == "dicom" and path.is_dir():
-            from lvox.io.dicom import list_series
+        try:
+            if found.reader == "dicom" and path.is_dir():
+                from lvox.io.dicom import list_series
 
-            listed = list_series(path)
-            print(f"{len(listed)} series:")
-            for s in listed:
-                image = "" if s.is_image else ", no image data"
-                print(f"  series {s.uid}: {s.modality or '?'} {s.description!r}, {s.columns}x{s.rows}x{s.slices}, "
-                      f"{len(s.files)} file(s){image}")
-        data = load(path, **options)
-    for w in dict.fromkeys(str(w.message) for w in caught):
-        print(f"warning: {w}")
+                listed = list_series(path)
+                print(f"{len(listed)} series:")
+                for s in listed:
+                    image = "" if s.is_image else ", no image data"
+                    print(f"  series {s.uid}: {s.modality or '?'} {s.description!r}, {s.columns}x{s.rows}x{s.slices}, "
+                          f"{len(s.files)} file(s){image}")
+            data = load(path, **options)
+        finally:  # what was skipped explains a failure too
+            for w in dict.fromkeys(str(w.message) for w in caught):
+                print(f"warning: {w}")
     if isinstance(data, Volume):
         _print_volume(data)
     else:
@@ -262,6 +271,8 @@ def _print_volume(vol) -> None:
             print(f"{label} {meta[key]}")
     if meta.get("window_center") is not None and meta.get("window_width") is not None:
         print(f"window center {meta['window_center']:g}, width {meta['window_width']:g}")
+    for note in meta.get("notes") or ():  # what the loader skipped or decided, said once
+        print(f"note: {note}")
 
 
 def _dims(d) -> str:
@@ -332,76 +343,103 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     try:
-        if args.command == "render":
-            from lvox.scene import Scene
-
-            return _render(Scene.load(args.scene), args, [Path(args.output)])
-        if args.command == "demo":
-            from lvox.demo import demo_scene
-
-            return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
-                           save_scene=args.save_scene)
-        if args.command == "gui":
-            try:
-                from lvox.gui.app import main as gui_main
-            except ImportError as e:
-                raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
-            return gui_main([args.path] if args.path else [])
-        if args.command == "info":
-            return _info(args.path, args.series)
-        if args.command == "bench":
-            if args.repeats < 1:
-                raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
-            if (args.target is None) == (args.preset is None):
-                raise SettingsError("lvox bench needs a target (mc, load, pcb, gui, reuse) or --preset NAME, not both")
-            out = args.out or f"bench-{args.target or args.preset}"
-            if args.preset:
-                from lvox.bench.matrix import run_preset
-                from lvox.bench.presets import preset
-
-                for v in (args.width, args.height):
-                    if v is not None and v < 1:
-                        raise SettingsError("--width and --height must be >= 1")
-                res = run_preset(preset(args.preset, width=args.width, height=args.height, folder=out,
-                                        stand_in=args.stand_in), out)
-                print(f"wrote {Path(out) / 'report.html'} ({len(res['runs']) + len(res['flicker'])} runs)")
-            elif args.target == "load":
-                from lvox.bench import load as bench_load
-
-                bench_load.run(out, repeats=args.repeats)
-            elif args.target == "gui":
-                try:
-                    from lvox.gui import bench as bench_gui
-                except ImportError as e:
-                    raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
-                from lvox.bench.scenes import HEAD_CT, find_scan
-
-                res = bench_gui.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
-                print(bench_gui.summary(res))
-            elif args.target == "reuse":
-                from lvox.bench import reuse
-                from lvox.bench.scenes import HEAD_CT, find_scan
-
-                res = reuse.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
-                print(reuse.summary(res))
-            elif args.target == "pcb":
-                from lvox.bench.matrix import run_preset
-                from lvox.bench.presets import atrium
-
-                width, height = args.width or 640, args.height or 480
-                if width < 1 or height < 1 or args.reference_spp < 2 or args.downsample < 1:
-                    raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
-                res = run_preset(atrium(width, height, args.downsample, args.reference_spp, stand_in=args.stand_in), out)
-                print(f"wrote {Path(out) / 'report.html'} ({len(res['runs'])} runs)")
-            else:
-                from lvox.bench import mc
-
-                mc.run(out, quick=args.quick, repeats=args.repeats, stand_in=args.stand_in)
-            return 0
+        with _plain_warnings():
+            return _main(args)
     except KeyboardInterrupt:
         print("lvox: interrupted; nothing was written", file=sys.stderr)
         return 130
     except LvoxError as e:
         print(f"lvox: error: {e}", file=sys.stderr)
         return 1
+
+
+@contextlib.contextmanager
+def _plain_warnings():
+    """lvox's own warnings print as one line, ``lvox: warning: ...``, not as Python source locations."""
+    import warnings
+
+    from lvox.errors import LvoxWarning
+
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, LvoxWarning):
+            print(f"lvox: warning: {message}", file=file or sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = default
+
+
+def _main(args) -> int:
+    if args.command == "render":
+        from lvox.scene import Scene
+
+        return _render(Scene.load(args.scene), args, [Path(args.output)])
+    if args.command == "demo":
+        from lvox.demo import demo_scene
+
+        return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
+                       save_scene=args.save_scene)
+    if args.command == "gui":
+        try:
+            from lvox.gui.app import main as gui_main
+        except ImportError as e:
+            raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
+        return gui_main([args.path] if args.path else [])
+    if args.command == "info":
+        return _info(args.path, args.series)
+    if args.command == "bench":
+        if args.repeats < 1:
+            raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")
+        if (args.target is None) == (args.preset is None):
+            raise SettingsError("lvox bench needs a target (mc, load, pcb, gui, reuse) or --preset NAME, not both")
+        out = args.out or f"bench-{args.target or args.preset}"
+        if args.preset:
+            from lvox.bench.matrix import run_preset
+            from lvox.bench.presets import preset
+
+            for v in (args.width, args.height):
+                if v is not None and v < 1:
+                    raise SettingsError("--width and --height must be >= 1")
+            res = run_preset(preset(args.preset, width=args.width, height=args.height, folder=out,
+                                    stand_in=args.stand_in), out)
+            print(f"wrote {Path(out) / 'report.html'} ({len(res['runs']) + len(res['flicker'])} runs)")
+        elif args.target == "load":
+            from lvox.bench import load as bench_load
+
+            bench_load.run(out, repeats=args.repeats)
+        elif args.target == "gui":
+            try:
+                from lvox.gui import bench as bench_gui
+            except ImportError as e:
+                raise LvoxError(f"the app needs PySide6 and pyvistaqt: pip install 'lvox[gui]' ({e})") from None
+            from lvox.bench.scenes import HEAD_CT, find_scan
+
+            res = bench_gui.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
+            print(bench_gui.summary(res))
+        elif args.target == "reuse":
+            from lvox.bench import reuse
+            from lvox.bench.scenes import HEAD_CT, find_scan
+
+            res = reuse.run(args.scan or find_scan(HEAD_CT), out, repeats=args.repeats)
+            print(reuse.summary(res))
+        elif args.target == "pcb":
+            from lvox.bench.matrix import run_preset
+            from lvox.bench.presets import atrium
+
+            width, height = args.width or 640, args.height or 480
+            if width < 1 or height < 1 or args.reference_spp < 2 or args.downsample < 1:
+                raise SettingsError("--width, --height, --downsample must be >= 1 and --reference-spp >= 2")
+            res = run_preset(atrium(width, height, args.downsample, args.reference_spp, stand_in=args.stand_in), out)
+            print(f"wrote {Path(out) / 'report.html'} ({len(res['runs'])} runs)")
+        else:
+            from lvox.bench import mc
+
+            mc.run(out, quick=args.quick, repeats=args.repeats, stand_in=args.stand_in)
+        return 0
     return 2

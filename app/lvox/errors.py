@@ -104,6 +104,17 @@ class ImageWriteError(LvoxError, OSError):
     """
 
 
+class MemoryLimitError(LvoxError, MemoryError):
+    """A render, a generated volume or a point cloud would need more memory than the limit
+    (``LVOX_MEMORY_LIMIT``, default half of physical memory); nothing was allocated.
+
+    Examples
+    --------
+    >>> isinstance(MemoryLimitError("film 16384x16384 needs 50 GiB"), MemoryError)
+    True
+    """
+
+
 class RenderCancelled(LvoxError):
     """A render was cancelled (by a callback, an event, or Ctrl-C) before it finished.
 

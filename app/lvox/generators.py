@@ -17,6 +17,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 from importlib import metadata
 from typing import Any, Callable
 
@@ -91,6 +93,31 @@ def _find(name: str) -> Callable[..., dict]:
     return plugins[name].load()
 
 
+#: Bytes a volume generator holds per voxel at its peak: a float32 work array, its sub-sample
+#: accumulator and the result (lvox's phantoms rasterise this way).
+_GENERATOR_BYTES_PER_VOXEL = 12
+
+
+def _check_volume_memory(name: str, params: dict) -> None:
+    """Refuses a volume generator whose ``size`` (three voxel counts) would exceed the memory limit,
+    before it allocates anything (generators of lvox's convention take ``size=(nx, ny, nz)``)."""
+    from lvox.errors import MemoryLimitError
+    from lvox.io.memory import memory_limit
+
+    size = params.get("size")
+    if not isinstance(size, (list, tuple)) or len(size) != 3:
+        return
+    try:
+        voxels = math.prod(int(n) for n in size)
+    except (TypeError, ValueError, OverflowError):
+        return  # not counts: the generator's own check says what is wrong
+    need, cap = voxels * _GENERATOR_BYTES_PER_VOXEL, memory_limit()
+    if voxels > 0 and need > cap:
+        raise MemoryLimitError(f"generator {name!r} with size {list(size)} makes {voxels:,} voxels and needs about "
+                               f"{need / 2**30:.1f} GiB, above the memory limit of {cap / 2**30:.1f} GiB "
+                               "(LVOX_MEMORY_LIMIT); choose a smaller size")
+
+
 def generate(name: str, params: dict[str, Any] | None = None) -> list[Mesh] | Volume:
     """Runs a generator: a list of meshes (one per part) or a Volume.
 
@@ -100,6 +127,7 @@ def generate(name: str, params: dict[str, Any] | None = None) -> list[Mesh] | Vo
     [0.5, 1.0, 1.5]
     """
     fn = _find(name)
+    _check_volume_memory(name, params or {})
     try:
         out = fn(**(params or {}))
     except (TypeError, ValueError) as e:

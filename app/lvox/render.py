@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from lvox import _core
-from lvox.errors import RenderCancelled, SettingsError
+from lvox.errors import MemoryLimitError, RenderCancelled, SettingsError
 
 #: Every integrator lvox defines, built or not.
 KNOWN_INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
@@ -235,6 +235,41 @@ def _fmt_bytes(n: float) -> str:
     return f"{n} B"
 
 
+#: Most worker threads a render takes (the core's limit).
+MAX_THREADS = 1024
+#: Bytes a render holds per pixel: the core's film and its AOVs (17 floats), their running sums,
+#: the preview copy, the arrays handed to Python, the noisy colour and the denoiser's buffers.
+_BYTES_PER_PIXEL = 200
+_DENOISE_BYTES_PER_PIXEL = 80
+
+
+def film_memory(width: int, height: int, *, denoised: bool = False, previews: bool = False) -> int:
+    """Bytes a render of ``width`` x ``height`` holds for its image and AOVs (an upper estimate).
+
+    Examples
+    --------
+    >>> film_memory(320, 240) / 2**20
+    14.6484375
+    """
+    per_pixel = _BYTES_PER_PIXEL + (_DENOISE_BYTES_PER_PIXEL if denoised else 0) + (68 if previews else 0)
+    return int(width) * int(height) * per_pixel
+
+
+def _check_render_memory(film_bytes: int, volume_bytes: int, width: int, height: int) -> int:
+    """Raises MemoryLimitError when the film and the volumes leave nothing of the memory limit;
+    returns the bytes left for the point cloud."""
+    from lvox.io.memory import memory_limit
+
+    cap = memory_limit()
+    left = cap - film_bytes - volume_bytes
+    if left <= 0:
+        held = f" and {volume_bytes / 2**30:.1f} GiB of volumes" if volume_bytes else ""
+        raise MemoryLimitError(f"a {width}x{height} render needs {film_bytes / 2**30:.1f} GiB for its image and AOVs"
+                               f"{held}, above the memory limit of {cap / 2**30:.1f} GiB (LVOX_MEMORY_LIMIT); "
+                               "render a smaller film")
+    return left
+
+
 def render(scene, integrator: str | None = None, *, width: int | None = None, height: int | None = None,
            seed: int | None = None, threads: int | None = None,
            progress: Callable[[float], bool | None] | None = None, cancel=None,
@@ -292,8 +327,8 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     seed = scene.seed if seed is None else int(seed)
     if not (1 <= width <= 16384 and 1 <= height <= 16384):
         raise SettingsError(f"width and height must be in [1, 16384], got {width}x{height}")
-    if threads is not None and threads < 0:
-        raise SettingsError(f"threads must be >= 0 (0: all cores), got {threads}")
+    if threads is not None and not 0 <= threads <= MAX_THREADS:
+        raise SettingsError(f"threads must be in [0, {MAX_THREADS}] (0: all cores), got {threads}")
     if seed < 0:
         raise SettingsError(f"seed must be >= 0, got {seed}")
 
@@ -304,7 +339,11 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     if denoising:
         require()  # a missing pyoidn fails before the render, not after it
     prefilter = post["denoise_guides"] == "prefilter"
+    film_bytes = film_memory(width, height, denoised=denoising, previews=preview is not None)
+    _check_render_memory(film_bytes, 0, width, height)  # before loading anything
     assembled = assemble(scene)
+    volume_bytes = sum(v.nbytes for v in assembled.volumes)
+    cloud_budget = _check_render_memory(film_bytes, volume_bytes, width, height)
     previews = {"count": 0, "seconds": 0.0}
     core_preview = None
     if preview is not None:
@@ -320,8 +359,16 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
                 previews["seconds"] += info["denoise_seconds"]
             return preview(image, passes, info) if wants_info else preview(image, passes)
 
-    out = _core.render(assembled.core, name, core_settings, width, height, seed=seed, threads=threads or 0,
-                       progress=progress, cancel=cancel, preview=core_preview)
+    try:
+        out = _core.render(assembled.core, name, core_settings, width, height, seed=seed, threads=threads or 0,
+                           progress=progress, cancel=cancel, preview=core_preview, memory_limit=cloud_budget)
+    except _core.MemoryBudgetError as e:
+        raise MemoryLimitError(f"{name}: {e} (LVOX_MEMORY_LIMIT sets the limit)") from None
+    except MemoryError:
+        raise MemoryLimitError(f"{name}: ran out of memory while rendering {width}x{height}; "
+                               "lower the film size or LVOX_MEMORY_LIMIT") from None
+    except ValueError as e:  # the checks above mirror the core's; this is the backstop
+        raise SettingsError(f"{name}: {e}") from None
     core_stats = out.pop("stats")
     if core_stats["cancelled"]:
         raise RenderCancelled(f"render cancelled ({name}, {width}x{height})")

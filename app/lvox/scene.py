@@ -32,18 +32,26 @@ from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import SceneError
 from lvox.io.atomic import write_text
 from lvox.transfer import preset, preset_names, TransferFunction
+from lvox.volume import MAX_WORLD_MM, world_from_voxel_problem
 
 #: Format tag and version of scene files.
 FORMAT_KEY, FORMAT_VERSION = "lvox_scene", 1
 #: Integrators lvox knows of (not all may be built; see ``lvox.available_integrators()``).
 INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
 
+#: Largest radiance, intensity or irradiance (any unit) a scene may hold: the core adds and scales
+#: them in float32 (largest 3.4e38), so a light of 1e300 would turn into inf.
+MAX_RADIANCE = 1e15
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
+# A position in mm: within MAX_WORLD_MM of the origin, where float32 squares of lengths stay finite.
+Coord = Annotated[float, Field(ge=-MAX_WORLD_MM, le=MAX_WORLD_MM, allow_inf_nan=False)]
+Point3 = tuple[Coord, Coord, Coord]
 Unit = Annotated[float, Field(ge=0.0, le=1.0)]
 RGBUnit = tuple[Unit, Unit, Unit]
-NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-RGBNonNeg = tuple[NonNeg, NonNeg, NonNeg]
+Radiance = Annotated[float, Field(ge=0.0, le=MAX_RADIANCE, allow_inf_nan=False)]
+RGBRadiance = tuple[Radiance, Radiance, Radiance]
 Matrix4 = tuple[tuple[Finite, Finite, Finite, Finite], ...]
 
 
@@ -63,8 +71,9 @@ def _check_affine(m: Matrix4) -> Matrix4:
         raise ValueError(f"expected a 4x4 matrix (4 rows of 4 numbers), got {len(m)} rows")
     if not np.allclose(a[3], [0, 0, 0, 1]):
         raise ValueError("the last row must be [0, 0, 0, 1] (an affine transform)")
-    if abs(np.linalg.det(a[:3, :3])) < 1e-12:
-        raise ValueError("the matrix is singular (zero scale or collapsed axes)")
+    problem = world_from_voxel_problem(a, what="the matrix")
+    if problem:
+        raise ValueError(problem)
     return m
 
 
@@ -90,24 +99,33 @@ class Camera(_Model):
     40.0
     """
 
-    position: Vec3
-    look_at: Vec3
+    position: Point3
+    look_at: Point3
     up: Vec3 = (0.0, 1.0, 0.0)
-    fov_y: Annotated[float, Field(gt=0.0, lt=180.0)] = 40.0
+    # Below a thousandth of a degree a pixel's footprint underflows float32 at scene distances.
+    fov_y: Annotated[float, Field(ge=0.001, lt=180.0)] = 40.0
 
     @model_validator(mode="after")
     def _geometry(self):
-        view = np.subtract(self.look_at, self.position)
+        # In float32, as the core computes: a look_at 1e-6 mm from a position at 1e8 mm is the same point there.
+        view = np.subtract(np.float32(self.look_at), np.float32(self.position)).astype(np.float64)
         if not np.linalg.norm(view) > 0:
             raise ValueError(f"look_at {list(self.look_at)} equals position; the camera needs a view direction")
-        if np.linalg.norm(np.cross(view / np.linalg.norm(view), self.up)) < 1e-6 * (np.linalg.norm(self.up) or 1):
+        up = np.asarray(self.up, float) / (np.abs(self.up).max() or 1.0)
+        if np.linalg.norm(np.cross(view / np.linalg.norm(view), up)) < 1e-5 * (np.linalg.norm(up) or 1):
             raise ValueError(f"up {list(self.up)} is zero or parallel to the view direction")
         return self
 
 
 class _Light(_Model):
-    color: RGBNonNeg = (1.0, 1.0, 1.0)
-    intensity: NonNeg = 1.0
+    color: RGBRadiance = (1.0, 1.0, 1.0)
+    intensity: Radiance = 1.0
+
+    @model_validator(mode="after")
+    def _power(self):
+        if max(self.color) * self.intensity > MAX_RADIANCE:
+            raise ValueError(f"color x intensity reaches {max(self.color) * self.intensity:g}, above {MAX_RADIANCE:g}")
+        return self
 
     @property
     def power_rgb(self) -> tuple[float, float, float]:
@@ -124,7 +142,7 @@ class PointLight(_Light):
     """
 
     type: Literal["point"] = "point"
-    position: Vec3
+    position: Point3
 
 
 class SpotLight(_Light):
@@ -138,9 +156,10 @@ class SpotLight(_Light):
     """
 
     type: Literal["spot"] = "spot"
-    position: Vec3
+    position: Point3
     direction: Vec3
-    cone_angle: Annotated[float, Field(gt=0.0, le=180.0)] = 30.0
+    # A narrower cone than a hundredth of a degree has a cosine of 1 in float32: no light at all.
+    cone_angle: Annotated[float, Field(ge=0.01, le=180.0)] = 30.0
     falloff_start: Annotated[float, Field(ge=0.0, le=180.0)] | None = None
 
     @field_validator("direction")
@@ -186,9 +205,9 @@ class QuadLight(_Light):
     """
 
     type: Literal["quad"] = "quad"
-    corner: Vec3
-    edge_u: Vec3
-    edge_v: Vec3
+    corner: Point3
+    edge_u: Point3
+    edge_v: Point3
 
     @model_validator(mode="after")
     def _edges(self):
@@ -223,7 +242,7 @@ class Transform(_Model):
     """
 
     matrix: Matrix4 | None = None
-    translate: Vec3 = (0.0, 0.0, 0.0)
+    translate: Point3 = (0.0, 0.0, 0.0)
     rotate: Vec3 = (0.0, 0.0, 0.0)
     scale: Annotated[float, Field(gt=0, allow_inf_nan=False)] | tuple[Finite, Finite, Finite] = 1.0
 
@@ -409,7 +428,7 @@ class MeshEntry(_Model):
     source: MeshSource
     transform: Transform = Transform()
     albedo: RGBUnit | None = None
-    emission: RGBNonNeg | None = None
+    emission: RGBRadiance | None = None
 
 
 class TransferFunctionFile(_Model):
@@ -501,7 +520,7 @@ class Scene(_Model):
     lvox_scene: Literal[1] = FORMAT_VERSION
     film: Film = Film()
     camera: Camera
-    background: RGBNonNeg = (0.0, 0.0, 0.0)
+    background: RGBRadiance = (0.0, 0.0, 0.0)
     lights: list[Light] = []
     meshes: list[MeshEntry] = []
     volumes: list[VolumeEntry] = []

@@ -20,6 +20,40 @@ import numpy as np
 
 from lvox.errors import LoadError
 
+#: Longest voxel edge lvox accepts (1 km): anything longer is a damaged header, and float32 math
+#: on it would overflow.
+MAX_VOXEL_MM = 1e6
+#: Farthest volume origin lvox accepts from the world origin (1000 km).
+MAX_WORLD_MM = 1e9
+#: Shortest voxel edge lvox accepts (1 nm): shorter ones underflow the core's float32 inverse.
+MIN_VOXEL_MM = 1e-6
+
+
+def world_from_voxel_problem(m, what: str = "world_from_voxel") -> str | None:
+    """Why an affine 4x4 cannot place a volume in lvox's float32 core (None when it can): each voxel
+    step must be finite and at most MAX_VOXEL_MM long, the origin within MAX_WORLD_MM, and the axes
+    must not collapse (the determinant, relative to the steps' lengths, above 1e-9 — the same rule
+    the core applies).
+
+    Examples
+    --------
+    >>> world_from_voxel_problem(np.diag([1e-300, 1.0, 1.0, 1.0]))
+    'world_from_voxel is singular (a zero spacing or collapsed axes)'
+    >>> world_from_voxel_problem(np.diag([0.01, 0.01, 0.01, 1.0])) is None
+    True
+    """
+    m = np.asarray(m, dtype=np.float64)
+    with np.errstate(over="ignore"):  # a step of 1e300 squares to inf: refused below, not warned about
+        steps = np.linalg.norm(m[:3, :3], axis=0)
+    if not (steps <= MAX_VOXEL_MM).all():
+        return f"{what}: axis scales {steps.tolist()} (mm per voxel) go beyond {MAX_VOXEL_MM:g} (a damaged header?)"
+    if not (np.abs(m[:3, 3]) <= MAX_WORLD_MM).all():
+        return f"{what}: origin {m[:3, 3].tolist()} mm is beyond {MAX_WORLD_MM:g} mm (a damaged header?)"
+    # Relative to the steps' lengths, so a fine but valid grid (0.01 mm voxels) is not "singular".
+    if not steps.min() > MIN_VOXEL_MM or not abs(np.linalg.det(m[:3, :3])) >= 1e-9 * float(np.prod(steps)):
+        return f"{what} is singular (a zero spacing or collapsed axes)"
+    return None
+
 
 def affine_from_spacing(spacing, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
     """``world_from_voxel`` for an axis-aligned grid: a scale by spacing, then a shift to origin.
@@ -70,8 +104,9 @@ class Volume:
             raise LoadError("world_from_voxel must be a finite 4x4 matrix")
         if not np.allclose(m[3], [0, 0, 0, 1]):
             raise LoadError("world_from_voxel must be affine (last row 0 0 0 1)")
-        if abs(np.linalg.det(m[:3, :3])) < 1e-12:
-            raise LoadError("world_from_voxel is singular (a zero spacing or collapsed axes)")
+        problem = world_from_voxel_problem(m)
+        if problem:
+            raise LoadError(problem)
         self.world_from_voxel = m
 
     @classmethod

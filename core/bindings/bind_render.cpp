@@ -246,7 +246,7 @@ void cancel_all_renders_at_exit() {
 
 py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrator_name, const py::dict &settings,
                 int width, int height, uint64_t seed, int threads, int tile_size, py::object progress,
-                py::object cancel, double poll_seconds, py::object preview) {
+                py::object cancel, double poll_seconds, py::object preview, double memory_limit) {
     if (!scene->built()) throw py::value_error("build() the scene before rendering");
     if (!(poll_seconds > 0.0 && poll_seconds <= 60.0)) throw py::value_error("poll_seconds must be in (0, 60]");
     auto integrator = make_integrator(integrator_name, settings);
@@ -257,6 +257,8 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
     options.threads = threads;
     options.tile_size = tile_size;
     options.keep_preview = !preview.is_none();
+    if (!(memory_limit >= 0.0 && memory_limit < 1e18)) throw py::value_error("memory_limit must be in [0, 1e18) bytes");
+    options.memory_budget = size_t(memory_limit);
     std::unique_ptr<RenderJob> job;
     try {
         job = std::make_unique<RenderJob>(scene, integrator, options);
@@ -348,6 +350,7 @@ void bind_render(py::module_ &m) {
         "validate_settings",
         [](const std::string &name, const py::dict &settings) { make_integrator(name, settings); },
         py::arg("name"), py::arg("settings"), "Raises ValueError when a setting is unknown, mistyped or out of range.");
+    py::register_exception<MemoryBudgetError>(m, "MemoryBudgetError", PyExc_MemoryError);
     m.def("clear_point_cloud_cache", &clear_point_cloud_cache,
           "Drops the point cloud kept for the next pcb/pcbex render of the same scene content and settings.");
     m.def("point_cloud_cache_bytes", &point_cloud_cache_bytes, "Bytes held by the point-cloud cache.");
@@ -355,8 +358,9 @@ void bind_render(py::module_ &m) {
     m.def("render", &render, py::arg("scene").none(false), py::arg("integrator"), py::arg("settings"), py::arg("width"),
           py::arg("height"), py::arg("seed") = 0, py::arg("threads") = 0, py::arg("tile_size") = 16,
           py::arg("progress") = py::none(), py::arg("cancel") = py::none(), py::arg("poll_seconds") = 0.1,
-          py::arg("preview") = py::none(),
-          "Renders a built scene; returns image, AOVs and stats. Releases the GIL while rendering; "
+          py::arg("preview") = py::none(), py::arg("memory_limit") = 0.0,
+          "Renders a built scene; returns image, AOVs and stats. memory_limit (bytes, 0: none) bounds the point cloud: "
+          "above it MemoryBudgetError (a MemoryError) is raised before the allocation. Releases the GIL while rendering; "
           "progress(fraction) returning False, cancel.is_set(), or Ctrl-C stop it promptly; "
           "preview(image, passes, guides) receives the image after each progressive pass but the last, with its "
           "albedo and normal guides and its directly seen emission.");

@@ -12,7 +12,16 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
         throw std::invalid_argument("world_from_voxel must be affine (last row 0 0 0 1)");
     for (double v : world_from_voxel.m)
         if (!std::isfinite(v)) throw std::invalid_argument("world_from_voxel has non-finite entries");
-    if (!(std::fabs(world_from_voxel.determinant3()) > 1e-12))
+    // Singular relative to the axes' lengths (a 0.01 mm grid is fine; collapsed axes are not), the
+    // same rule as lvox.volume.world_from_voxel_problem.
+    double steps = 1.0;
+    for (int c = 0; c < 3; ++c) {
+        const auto &m = world_from_voxel.m;
+        double len = std::sqrt(m[c] * m[c] + m[4 + c] * m[4 + c] + m[8 + c] * m[8 + c]);
+        if (!(len > 1e-6)) throw std::invalid_argument("world_from_voxel is singular (zero voxel size or collapsed axes)");
+        steps *= len;
+    }
+    if (!(std::fabs(world_from_voxel.determinant3()) >= 1e-9 * steps))
         throw std::invalid_argument("world_from_voxel is singular (zero voxel size or collapsed axes)");
     if (!(phase_g > -1.0f && phase_g < 1.0f))
         throw std::invalid_argument("phase_g must be in (-1, 1)");

@@ -117,6 +117,7 @@ void RenderJob::worker(int thread_index) {
             ctx.seed = options_.seed;
             ctx.threads = options_.threads;
             ctx.cancel = &cancel_;
+            ctx.memory_budget = options_.memory_budget;
             stats_.phase_seconds = integrator_->preprocess(*scene_, ctx);
             stats_.integrator = integrator_->statistics();
         } catch (...) {

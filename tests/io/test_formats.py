@@ -4,18 +4,26 @@ world_from_voxel in LPS. Then the failure modes: mismatched content, truncation,
 
 from __future__ import annotations
 
+import bz2
 import gzip
 import hashlib
+import io
+import os
 import re
+import struct
 import subprocess
 import sys
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import lvox.io.formats
 from lvox.errors import LoadError, LvoxWarning
 from lvox.io.formats import detect_volume_format, load_volume_file
+from lvox.io.load import is_dicom_file
 
 NZ, NY, NX = 5, 6, 7
 SPACING = np.array([0.7, 0.9, 2.5])
@@ -663,3 +671,442 @@ def test_legacy_vtk_structured_points(tmp_path):
     with pytest.raises(LoadError, match=r"m\.vtk: not a readable VTK image: legacy VTK file holds POLYDATA, not image "
                                         r"data \(STRUCTURED_POINTS\); meshes load with load_mesh"):
         load_volume_file(mesh)
+
+
+# --------------------------------------------------------------------------------------------------
+# Damaged and hostile headers (issue 15): every field a reader takes from the file is checked, and the
+# error names the file and the field.
+
+needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+SMALL = np.arange(60, dtype=np.int16).reshape(3, 4, 5)  # (nz, ny, nx)
+
+
+def _nrrd_text(fields: str, data: bytes = b"", *, end=b"\n") -> bytes:
+    return b"NRRD0004\n" + fields.encode() + end + data
+
+
+def _nrrd_plain(extra: str = "", sizes="5 4 3", encoding="raw") -> str:
+    return f"type: short\ndimension: 3\nsizes: {sizes}\nendian: little\nencoding: {encoding}\n{extra}"
+
+
+def test_nrrd_spacings_must_give_one_value_per_axis(tmp_path):
+    p = tmp_path / "s.nrrd"
+    p.write_bytes(_nrrd_text(_nrrd_plain("spacings: 1 1\n"), SMALL.tobytes()))  # was an IndexError
+    with pytest.raises(LoadError, match=r"s\.nrrd: NRRD 'spacings' has 2 entries but 'dimension' is 3; expected "
+                                        r"one per axis"):
+        load_volume_file(p)
+    p.write_bytes(_nrrd_text(_nrrd_plain("space directions: (1,0,0) (0,1,0)\n"), SMALL.tobytes()))
+    with pytest.raises(LoadError, match=r"NRRD 'space directions' has 2 entries but 'dimension' is 3"):
+        load_volume_file(p)
+
+
+def _nifti_bytes(hu=SMALL, affine=None, **fields) -> bytes:
+    """A NIfTI-1 file written by nibabel, then ``fields`` (name=value, or name=(index, value)) poked in."""
+    buf = io.BytesIO()
+    img = nib.Nifti1Image(np.asfortranarray(hu.transpose(2, 1, 0)), np.eye(4) if affine is None else affine)
+    img.header.set_xyzt_units("mm")
+    img.header.set_data_offset(352)  # nibabel sets it only when it writes the file
+    buf.write(img.header.binaryblock + b"\0\0\0\0")
+    buf.write(np.asfortranarray(hu.transpose(2, 1, 0)).tobytes(order="F"))
+    data = bytearray(buf.getvalue())
+    layout = nib.nifti1.header_dtype
+    for name, value in fields.items():
+        dtype, offset = layout.fields[name][:2]
+        index, value = value if isinstance(value, tuple) else (None, value)
+        if index is not None:
+            dtype, offset = dtype.base, offset + index * dtype.base.itemsize
+        data[offset: offset + dtype.itemsize] = np.array(value, dtype.base.newbyteorder("<")).tobytes()
+    return bytes(data)
+
+
+@pytest.mark.parametrize("suffix", [".nii", ".nii.gz"])
+@pytest.mark.parametrize("fields, message", [
+    ({"vox_offset": np.inf}, r"NIfTI vox_offset = inf: expected a whole byte offset of at least 352"),  # OverflowError
+    ({"vox_offset": np.nan}, r"NIfTI vox_offset = nan: expected a whole byte offset"),
+    ({"vox_offset": -5.0}, r"NIfTI vox_offset = -5: expected a whole byte offset of at least 352"),
+    ({"vox_offset": 352.5}, r"NIfTI vox_offset = 352\.5: expected a whole byte offset"),
+    ({"vox_offset": 3e38}, r"(NIfTI file has \d+ bytes but a \(5, 4, 3\) volume of int16 at offset 3\d+|NIfTI "
+                           r"vox_offset 3\d+ and dims \(5, 4, 3\) of int16 declare \d+ bytes of voxel data, but the "
+                           r"gzip file holds only \d+ compressed bytes)"),  # OverflowError in the gzip skip
+    ({"dim": (0, 0)}, r"NIfTI dim\[0\] = 0: expected a dimension count in 1\.\.7"),
+    ({"dim": (0, 9)}, r"NIfTI dim\[0\] = 9: expected a dimension count in 1\.\.7"),
+    ({"dim": (2, -4)}, r"NIfTI dim\[1\.\.3\] = \(5, -4, 3\): dim\[2\] is -4, expected a positive voxel count"),
+    ({"dim": (1, 32767)}, r"(NIfTI file has \d+ bytes but a \(32767, 4, 3\) volume|NIfTI vox_offset 352 and dims "
+                          r"\(32767, 4, 3\) of int16 declare 786\d+ bytes of voxel data, but the gzip file)"),
+    ({"datatype": 32}, r"NIfTI datatype 32 \(complex64\) is not a type lvox reads"),
+    ({"datatype": 4242}, r"NIfTI datatype 4242 is not a NIfTI type code \(damaged header\?\)"),
+])
+def test_nifti_damaged_offset_dims_and_type_are_refused_naming_the_field(tmp_path, suffix, fields, message):
+    p = tmp_path / f"d{suffix}"
+    data = _nifti_bytes(**fields)
+    p.write_bytes(gzip.compress(data) if suffix.endswith(".gz") else data)
+    with pytest.raises(LoadError, match=rf"d\.nii(\.gz)?: {message}"):
+        load_volume_file(p, memory_limit=2**30)
+
+
+def test_npy_damaged_shape_header_is_refused(tmp_path):
+    good = io.BytesIO()
+    np.save(good, SMALL)
+    good = good.getvalue()
+    length = struct.unpack("<H", good[8:10])[0]
+    text = good[10: 10 + length].decode()
+
+    def with_shape(shape: str) -> bytes:
+        header = text.replace("(3, 4, 5)", shape).rstrip()
+        header = (header + " " * max(0, length - len(header) - 1) + "\n").encode()
+        return good[:8] + struct.pack("<H", len(header)) + header + good[10 + length:]
+
+    p = tmp_path / "m.npy"
+    for shape, message in (("(0, 9223372036854775808, 4)",  # was an OverflowError
+                            r"header 'shape' is \(0, 9223372036854775808, 4\): a volume must be a non-empty 3D array"),
+                           ("(3, 4)", r"header 'shape' is \(3, 4\)"),
+                           ("(-3, 4, 5)", r"header 'shape' is \(-3, 4, 5\)"),
+                           ("(3, 4, 99999999999999999999)",
+                            r"has \d+ bytes but its \(3, 4, 99999999999999999999\) array of int16 needs \d+"),
+                           ("(3, 4, 5.0)", r"header 'shape' is \(3, 4, 5\.0\), expected a tuple of whole numbers"),
+                           ("(3, 4, 2**70)", r"header .* is not numpy's dict of 'descr', 'fortran_order' and "
+                                             r"'shape'")):
+        p.write_bytes(with_shape(shape))
+        with pytest.raises(LoadError, match=rf"m\.npy: \.npy file {message}"):
+            load_volume_file(p)
+    # A version-2 header claiming 4 GiB is refused before a byte of it is read.
+    p.write_bytes(b"\x93NUMPY\x02\x00" + struct.pack("<I", 2**32 - 1) + b"{")
+    with pytest.raises(LoadError, match=r"m\.npy: \.npy file header length is 4294967295 bytes, above numpy's limit"):
+        load_volume_file(p)
+    p.write_bytes(b"\x93NUMPY\x07\x00" + good[8:])
+    with pytest.raises(LoadError, match=r"\.npy format version 7\.0"):
+        load_volume_file(p)
+
+
+def _metaimage(tmp_path, name="v.mha", data=SMALL.tobytes(), **fields) -> Path:
+    header = {"ObjectType": "Image", "NDims": "3", "DimSize": "5 4 3", "ElementSpacing": "0.5 0.5 2",
+              "Offset": "1 2 3", "TransformMatrix": "1 0 0 0 1 0 0 0 1", "ElementType": "MET_SHORT",
+              "ElementDataFile": "LOCAL"}
+    header.update(fields)
+    header["ElementDataFile"] = header.pop("ElementDataFile")  # the last line: the data follow it
+    p = tmp_path / name
+    p.write_bytes("".join(f"{k} = {v}\n" for k, v in header.items() if v is not None).encode() + data)
+    return p
+
+
+def _vti(tmp_path, **attributes) -> Path:
+    pv = pytest.importorskip("pyvista")
+    p = tmp_path / "v.vti"
+    grid = pv.ImageData(dimensions=(5, 4, 3), spacing=(0.5, 0.5, 2), origin=(1, 2, 3))
+    grid.point_data["hu"] = SMALL.ravel()
+    grid.save(p)
+    text = p.read_bytes()
+    for key, value in attributes.items():
+        text = re.sub(rb'\b' + key.encode() + rb'="[^"]*"', key.encode() + b'="' + value.encode() + b'"', text, count=1)
+    p.write_bytes(text)
+    return p
+
+
+def _legacy_vtk(tmp_path, spacing: str) -> Path:
+    pv = pytest.importorskip("pyvista")
+    p = tmp_path / "v.vtk"
+    grid = pv.ImageData(dimensions=(5, 4, 3), spacing=(0.5, 0.5, 2))
+    grid.point_data["hu"] = SMALL.ravel()
+    grid.save(p)
+    p.write_bytes(re.sub(rb"(?m)^SPACING [^\n]*", b"SPACING " + spacing.encode(), p.read_bytes(), count=1))
+    return p
+
+
+def _npz(tmp_path, **arrays) -> Path:
+    p = tmp_path / "v.npz"
+    np.savez(p, hu=SMALL, **arrays)
+    return p
+
+
+# (file maker, what the error must say); each was loaded silently, or with a wrong placement, before.
+PLACEMENTS = {
+    "nrrd spacings inf": (lambda d: _nrrd_text(_nrrd_plain("spacings: 1 inf 1\n"), SMALL.tobytes()), "s.nrrd",
+                          r"NRRD 'spacings' = \(1, inf, 1\): entry 1 is inf, not a finite number"),
+    "nrrd spacing 1e7": (lambda d: _nrrd_text(_nrrd_plain("spacings: 1 1 1e7\n"), SMALL.tobytes()), "s.nrrd",
+                         r"NRRD 'spacings' = \(1, 1, 1e\+07\): entry 2 is 1e\+07, beyond the 1e\+06 mm lvox accepts"),
+    "nrrd spacing 1e300": (lambda d: _nrrd_text(_nrrd_plain("spacings: 1e300 1 1\n"), SMALL.tobytes()), "s.nrrd",
+                           r"NRRD 'spacings' = \(1e\+300, 1, 1\): entry 0 is 1e\+300, beyond the 1e\+06 mm"),
+    "nrrd spacing 0": (lambda d: _nrrd_text(_nrrd_plain("spacings: 1 0 1\n"), SMALL.tobytes()), "s.nrrd",
+                       r"NRRD 'spacings' = \(1, 0, 1\): entry 1 is 0, expected a positive spacing"),
+    "nrrd direction inf": (lambda d: _nrrd_text(_nrrd_plain("space: LPS\nspace directions: (1,0,0) (0,inf,0) "
+                                                            "(0,0,1)\n"), SMALL.tobytes()), "s.nrrd",
+                           r"NRRD 'space directions' of axis 1 = \(0, inf, 0\): entry 1 is inf"),
+    "nrrd directions collapsed": (lambda d: _nrrd_text(_nrrd_plain("space: LPS\nspace directions: (1,0,0) (2,0,0) "
+                                                                   "(0,0,1)\n"), SMALL.tobytes()), "s.nrrd",
+                                  r"NRRD 'space directions' is singular"),
+    "nrrd origin nan": (lambda d: _nrrd_text(_nrrd_plain("space: LPS\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n"
+                                                         "space origin: (nan,0,0)\n"), SMALL.tobytes()), "s.nrrd",
+                        r"NRRD 'space origin' = \(nan, 0, 0\): entry 0 is nan, not a finite number"),
+    "nifti srow inf": (lambda d: _nifti_bytes(srow_y=np.array([0, np.inf, 0, 0], np.float32)), "n.nii",
+                       r"NIfTI srow_y = \(0, inf, 0, 0\): entry 1 is inf, not a finite number"),
+    "nifti qform pixdim inf": (lambda d: _nifti_bytes(sform_code=0, qform_code=1, pixdim=(2, np.inf)), "n.nii",
+                               r"NIfTI pixdim\[2\] is inf, not a finite number"),
+    "nifti qform offset nan": (lambda d: _nifti_bytes(sform_code=0, qform_code=1, qoffset_y=np.nan), "n.nii",
+                               r"NIfTI qoffset_x/y/z = \(0, nan, 0\): entry 1 is nan"),
+    "nifti pixdim negative": (lambda d: _nifti_bytes(sform_code=0, qform_code=0, pixdim=(1, -0.5)), "n.nii",
+                              r"NIfTI pixdim\[1\] is -0\.5, expected a positive spacing"),
+    "nifti quaternion": (lambda d: _nifti_bytes(sform_code=0, qform_code=1, quatern_b=0.9, quatern_c=0.9), "n.nii",
+                         r"NIfTI quatern_b/c/d = \(0\.9, 0\.9, 0\) are no rotation"),
+    "metaimage spacing inf": (lambda d: _metaimage(d, ElementSpacing="0.5 inf 2").read_bytes(), "v.mha",
+                              r"MetaImage ElementSpacing = \(0\.5, inf, 2\): entry 1 is inf, not a finite number"),
+    "metaimage offset huge": (lambda d: _metaimage(d, Offset="1 2 1e300").read_bytes(), "v.mha",
+                              r"MetaImage Offset = \(1, 2, 1e\+300\): entry 2 is 1e\+300, beyond the 1e\+09 mm"),
+    "metaimage matrix singular": (lambda d: _metaimage(d, TransformMatrix="1 0 0 1 0 0 0 0 1").read_bytes(), "v.mha",
+                                  r"(MetaImage ElementSpacing, Offset and TransformMatrix is singular|not a readable "
+                                  r"MetaImage)"),
+    "npz spacing inf": (lambda d: _npz(d, spacing=[1, np.inf, 1]).read_bytes(), "v.npz",
+                        r"array 'spacing' = \(1, inf, 1\): entry 1 is inf, not a finite number"),
+    "npz spacing shape": (lambda d: _npz(d, spacing=[1, 1]).read_bytes(), "v.npz",
+                          r"array 'spacing' has shape \(2,\), expected \(3,\)"),
+    "npz affine singular": (lambda d: _npz(d, world_from_voxel=np.diag([1, 0, 1, 1.0])).read_bytes(), "v.npz",
+                            r"array 'world_from_voxel' is singular"),
+    "vti spacing inf": (lambda d: _vti(d, Spacing="0.5 inf 2").read_bytes(), "v.vti",
+                        r"VTK ImageData Spacing = \(0\.5, inf, 2\): entry 1 is inf, not a finite number"),
+    "vti extent": (lambda d: _vti(d, Extent="0 4 0 -inf 0 2").read_bytes(), "v.vti",
+                   r"VTK Piece Extent = '0 4 0 -inf 0 2': expected 6 whole numbers"),  # was a ValueError
+    "vtk spacing inf": (lambda d: _legacy_vtk(d, "0.5 0.5 inf").read_bytes(), "v.vtk",
+                        r"VTK SPACING = \(0\.5, 0\.5, inf\): entry 2 is inf, not a finite number"),
+}
+
+
+@pytest.mark.parametrize("case", list(PLACEMENTS))
+def test_placement_must_be_finite_positive_and_bounded(tmp_path, case):
+    make, name, message = PLACEMENTS[case]
+    data = make(tmp_path)
+    p = tmp_path / name
+    p.write_bytes(data)
+    with pytest.raises(LoadError, match=rf"{re.escape(name)}: {message}"):
+        load_volume_file(p)
+
+
+@needs_fifo
+@pytest.mark.timeout(60)
+def test_detached_data_must_be_a_regular_file(tmp_path):
+    """A FIFO or a device named as data is refused without being opened (opening a FIFO blocks)."""
+    fifo = tmp_path / "fifo.raw"
+    os.mkfifo(fifo)
+    for data_name, kind in (("fifo.raw", r"a FIFO \(named pipe\)"), ("/dev/zero", "a character device")):
+        p = tmp_path / "d.nhdr"
+        p.write_bytes(_nrrd_text(_nrrd_plain(f"data file: {data_name}\n"), end=b""))
+        with pytest.raises(LoadError, match=rf"d\.nhdr: the data file '{re.escape(data_name)}' named by the header "
+                                            rf"is {kind}, not a regular file"):
+            load_volume_file(p)
+        p = _metaimage(tmp_path, "d.mhd", data=b"", ElementDataFile=data_name)
+        with pytest.raises(LoadError, match=rf"d\.mhd: the data file '{re.escape(data_name)}' named by "
+                                            rf"ElementDataFile is {kind}"):
+            load_volume_file(p)
+    (tmp_path / "s1.raw").write_bytes(SMALL[0].tobytes())
+    p = _metaimage(tmp_path, "l.mhd", data=b"s1.raw\nfifo.raw\ns1.raw\n", ElementDataFile="LIST 2D")
+    with pytest.raises(LoadError, match=r"l\.mhd: the data file 'fifo\.raw' named by ElementDataFile is a FIFO"):
+        load_volume_file(p)
+    (tmp_path / "pair.hdr").write_bytes(_nifti_bytes()[:348].replace(b"n+1\0", b"ni1\0"))
+    os.mkfifo(tmp_path / "pair.img")
+    with pytest.raises(LoadError, match=r"pair\.hdr: the data file 'pair\.img' named by the \.hdr/\.img pair is a "
+                                        r"FIFO"):
+        load_volume_file(tmp_path / "pair.hdr")
+    os.mkfifo(tmp_path / "v.nrrd")
+    with pytest.raises(LoadError, match=r"v\.nrrd: is a FIFO \(named pipe\), not a regular file; expected a volume"):
+        load_volume_file(tmp_path / "v.nrrd")
+    with pytest.raises(LoadError, match=r"v\.nrrd: is a FIFO"):
+        detect_volume_format(tmp_path / "v.nrrd")
+    assert is_dicom_file(fifo) is False  # the folder sniffer probes files without opening FIFOs
+
+
+def test_metaimage_split_over_files_is_read_when_each_is_regular(tmp_path):
+    pytest.importorskip("SimpleITK")
+    for k in range(3):
+        (tmp_path / f"s{k}.raw").write_bytes(SMALL[k].tobytes())
+    for data, name in ((b"s0.raw\ns1.raw\ns2.raw\n", "LIST 2D"), (b"", "s%d.raw 0 2 1")):
+        p = _metaimage(tmp_path, "l.mhd", data=data, ElementDataFile=name)
+        np.testing.assert_array_equal(load_volume_file(p).hu, SMALL)
+    p = _metaimage(tmp_path, "l.mhd", data=b"", ElementDataFile="s%d.raw 0 2 0")
+    with pytest.raises(LoadError, match=r"l\.mhd: MetaImage ElementDataFile = 's%d\.raw 0 2 0' names endless files"):
+        load_volume_file(p)
+
+
+def test_compressed_payloads_are_bounded(tmp_path):
+    # A header promising 256 MiB over a 100-byte gzip stream: refused before the output is allocated.
+    p = tmp_path / "liar.nrrd"
+    p.write_bytes(_nrrd_text(_nrrd_plain(sizes="512 512 512", encoding="gzip"), gzip.compress(SMALL.tobytes())))
+    with pytest.raises(LoadError, match=r"liar\.nrrd: NRRD sizes \(512, 512, 512\) of short declare 268435456 bytes "
+                                        r"of voxel data, but the gzip data holds only \d+ compressed bytes, which can "
+                                        r"expand to at most \d+"):
+        load_volume_file(p, memory_limit=2**30)
+    # A bomb: 30 MB of zeros after the declared voxels; only the declared bytes are ever decompressed.
+    p = tmp_path / "bomb.nrrd"
+    p.write_bytes(_nrrd_text(_nrrd_plain(encoding="gzip"), gzip.compress(SMALL.tobytes() + bytes(30 * 2**20))))
+    np.testing.assert_array_equal(load_volume_file(p, memory_limit=2**20).hu, SMALL)
+    # NIfTI: a vox_offset the gzip stream cannot reach is refused instead of decompressed through.
+    p = tmp_path / "far.nii.gz"
+    p.write_bytes(gzip.compress(_nifti_bytes(vox_offset=2.0**40)))
+    with pytest.raises(LoadError, match=r"far\.nii\.gz: NIfTI vox_offset 1099511627776 and dims \(5, 4, 3\) of int16 "
+                                        r"declare \d+ bytes of voxel data, but the gzip file holds only"):
+        load_volume_file(p)
+    # Header extensions are skipped, not parsed: a 2 GiB extension size costs nothing.
+    data = bytearray(_nifti_bytes(vox_offset=368.0))
+    data[348:352] = b"\x01\0\0\0"
+    data[352:352] = struct.pack("<ii", 2**31 - 16, 0) + bytes(8)
+    p = tmp_path / "ext.nii.gz"
+    p.write_bytes(gzip.compress(bytes(data)))
+    np.testing.assert_array_equal(load_volume_file(p).hu, SMALL)
+    # MetaImage: the compressed bytes bound what DimSize may declare.
+    p = _metaimage(tmp_path, "z.mha", data=zlib.compress(SMALL.tobytes()), DimSize="500 400 300",
+                   CompressedData="True")
+    with pytest.raises(LoadError, match=r"z\.mha: MetaImage DimSize \(500, 400, 300\) of MET_SHORT declare 120000000 "
+                                        r"bytes of voxel data, but the compressed data holds only"):
+        load_volume_file(p, memory_limit=2**30)
+
+
+def test_nrrd_header_integers_and_fields_are_checked_exactly(tmp_path):
+    p = tmp_path / "h.nrrd"
+    for fields, message in (
+            (_nrrd_plain(sizes="5 4 99999999999999999999"), r"NRRD 'sizes' = '5 4 99999999999999999999': expected "
+                                                            r"whole numbers"),
+            (_nrrd_plain(sizes="5 4 -3"), r"NRRD 'sizes' = \(5, 4, -3\): entry 2 is -3, expected a positive voxel "
+                                          r"count"),
+            (_nrrd_plain(sizes="5 4 3.5"), r"NRRD 'sizes' = '5 4 3\.5': expected whole numbers"),
+            (_nrrd_plain(sizes="5 4"), r"NRRD 'sizes' has 2 values but 'dimension' is 3"),
+            (_nrrd_plain("byte skip: -2\n"), r"NRRD 'byte skip' = '-2': expected a whole number >= -1"),
+            (_nrrd_plain("line skip: x\n"), r"NRRD 'line skip' = 'x': expected a whole number >= 0"),
+            (_nrrd_plain().replace("dimension: 3", "dimension: 17"), r"NRRD 'dimension' = 17: expected at most 16"),
+            (_nrrd_plain().replace("little", "middle"), r"NRRD 'endian' = 'middle': expected little or big"),
+            (_nrrd_plain("garbage line\n"), r"NRRD header line 7 'garbage line' is not 'field: value'"),
+            (_nrrd_plain("sizes: 5 4 3\n"), r"NRRD header line 7 repeats the field 'sizes'"),
+            (_nrrd_plain("space directions: (1,0) (0,1,0) (0,0,1)\n"), r"NRRD field 'space directions' = .* cannot "
+                                                                       r"be read"),
+            (_nrrd_plain("data file: LIST\nv1.raw\n"), r"NRRD data split over several files \('LIST'\)"),
+            (_nrrd_plain(encoding="hex"), r"unsupported NRRD encoding 'hex'")):
+        p.write_bytes(_nrrd_text(fields, SMALL.tobytes()))
+        with pytest.raises(LoadError, match=rf"h\.nrrd: {message}"):
+            load_volume_file(p)
+    p.write_bytes(b"NRRD0004\n" + _nrrd_plain().encode())  # no blank line: the data cannot start anywhere
+    with pytest.raises(LoadError, match=r"NRRD header ends without the blank line that comes before the data"):
+        load_volume_file(p)
+    p.write_bytes(b"NRRD0009\n" + _nrrd_plain().encode() + b"\n")
+    with pytest.raises(LoadError, match=r"NRRD magic line 'NRRD0009' is not NRRD0001 to NRRD0005"):
+        load_volume_file(p)
+
+
+def test_nrrd_skips_and_ascii_are_read_in_bounded_steps(tmp_path):
+    p = tmp_path / "v.nrrd"
+    for encoding, compress in (("gzip", gzip.compress), ("bzip2", bz2.compress)):
+        data = compress(b"junk" + SMALL.tobytes())
+        p.write_bytes(_nrrd_text(_nrrd_plain("byte skip: -1\n", encoding=encoding), data))
+        np.testing.assert_array_equal(load_volume_file(p).hu, SMALL)  # the data are the stream's last bytes
+    p.write_bytes(_nrrd_text(_nrrd_plain("byte skip: -1\n", encoding="gzip"), gzip.compress(b"short")))
+    with pytest.raises(LoadError, match=r"v\.nrrd: NRRD data decompress to 5 bytes but sizes \(5, 4, 3\) of short "
+                                        r"need 120 \(truncated file\?\)"):
+        load_volume_file(p)
+    (tmp_path / "d.raw").write_bytes(b"first line\nsecond\n" + SMALL.tobytes())
+    p = tmp_path / "d.nhdr"
+    p.write_bytes(_nrrd_text(_nrrd_plain("line skip: 2\ndata file: d.raw\n"), end=b""))
+    np.testing.assert_array_equal(load_volume_file(p).hu, SMALL)
+    p.write_bytes(_nrrd_text(_nrrd_plain("line skip: 9\ndata file: d.raw\n"), end=b""))
+    with pytest.raises(LoadError, match=r"d\.nhdr: NRRD 'line skip' goes past the end of d\.raw"):
+        load_volume_file(p)
+    text = " ".join(str(v) for v in SMALL.ravel()).encode()
+    p = tmp_path / "a.nrrd"
+    p.write_bytes(_nrrd_text(_nrrd_plain(encoding="ascii"), text + b"\n"))
+    np.testing.assert_array_equal(load_volume_file(p).hu, SMALL)
+    for data, message in ((text + b" 7", r"NRRD ascii data hold more than the 60 values sizes need"),
+                          (text.replace(b" 7 ", b" x7 ", 1), r"NRRD ascii data near value 0: b'x7' \.\.\. is not a "
+                                                             r"list of int16 numbers"),
+                          (text.replace(b" 7 ", b" 70000 ", 1), r"NRRD ascii data near value 0 hold numbers "
+                                                                r"outside the int16 range"),
+                          (b"1 2 3", r"NRRD ascii data has 5 bytes, too few for the 60 values")):
+        p.write_bytes(_nrrd_text(_nrrd_plain(encoding="ascii"), data))
+        with pytest.raises(LoadError, match=rf"a\.nrrd: {message}"):
+            load_volume_file(p)
+
+
+def test_npz_member_headers_are_checked_before_reading(tmp_path):
+    p = tmp_path / "v.npz"
+    npy = io.BytesIO()
+    np.save(npy, SMALL)
+    member = npy.getvalue()
+    with zipfile.ZipFile(p, "w") as z:
+        z.writestr("hu.npy", member[:-20])  # the header promises 120 bytes of voxels
+    with pytest.raises(LoadError, match=r"v\.npz: array 'hu' holds \d+ bytes but its \(3, 4, 5\) array of int16 needs "
+                                        r"\d+ \(truncated or damaged archive\?\)"):
+        load_volume_file(p)
+    with zipfile.ZipFile(p, "w") as z:
+        z.writestr("hu.npy", b"\x93NUMPY\x02\x00" + struct.pack("<I", 2**31) + bytes(64))
+    with pytest.raises(LoadError, match=r"v\.npz: array 'hu' header length is 2147483648 bytes, above numpy's limit"):
+        load_volume_file(p)
+    p.write_bytes(b"PK\x03\x04" + bytes(40))
+    with pytest.raises(LoadError, match=r"v\.npz: not a readable \.npz \(zip\) archive: BadZipFile"):
+        load_volume_file(p)
+
+
+def test_nifti_scaling_units_and_codes_are_checked(tmp_path):
+    p = tmp_path / "c.nii"
+    for fields, message in (({"scl_slope": np.inf}, r"NIfTI scl_slope = inf: expected a finite number"),
+                            ({"scl_slope": 2.0, "scl_inter": np.nan}, r"NIfTI scl_inter = nan with scl_slope = 2"),
+                            ({"scl_slope": 1e35, "scl_inter": 0.0}, r"NIfTI scl_slope = 1e\+35, scl_inter = 0 scale "
+                                                                    r"int16 values beyond float32"),
+                            ({"xyzt_units": 6}, r"NIfTI xyzt_units = 6 gives space unit code 6"),
+                            ({"sform_code": 9}, r"NIfTI sform_code = 9: expected 0\.\.5")):
+        p.write_bytes(_nifti_bytes(**fields))
+        with pytest.raises(LoadError, match=rf"c\.nii: {message}"):
+            load_volume_file(p)
+    # NaN or 0 is NIfTI's "no scaling", and a missing axis's pixdim may stay 0.
+    p.write_bytes(_nifti_bytes(SMALL[:1], scl_slope=np.nan, sform_code=0, pixdim=(3, 0.0), dim=(0, 2)))
+    np.testing.assert_array_equal(load_volume_file(p).hu, SMALL[:1])
+
+
+def test_metaimage_header_integers_are_checked(tmp_path):
+    for fields, message in (({"HeaderSize": "-5"}, r"MetaImage HeaderSize = '-5': expected a whole number >= -1"),
+                            ({"DimSize": "5 4 -3"}, r"MetaImage DimSize = \(5, 4, -3\): entry 2 is -3"),
+                            ({"DimSize": "5 4 1e3"}, r"MetaImage DimSize = '5 4 1e3': expected whole numbers"),
+                            ({"ElementNumberOfChannels": "0"},
+                             r"MetaImage ElementNumberOfChannels = '0': expected a whole number"),
+                            ({"CompressedData": "True", "CompressedDataSize": "x"},
+                             r"MetaImage CompressedDataSize = 'x': expected a whole number >= 1")):
+        p = _metaimage(tmp_path, **fields)
+        with pytest.raises(LoadError, match=rf"v\.mha: {message}"):
+            load_volume_file(p)
+
+
+def test_an_unforeseen_failure_is_still_a_load_error_naming_the_file(tmp_path, monkeypatch):
+    p = tmp_path / "v.nrrd"
+    p.write_bytes(_nrrd_text(_nrrd_plain(), SMALL.tobytes()))
+
+    def broken(path):
+        raise KeyError("surprise")
+    monkeypatch.setitem(lvox.io.formats._OPENERS, "nrrd", broken)
+    with pytest.raises(LoadError, match=r"v\.nrrd: unexpected failure reading NRRD \(KeyError: 'surprise'\)"):
+        load_volume_file(p)
+
+
+def test_sniffers_read_a_damaged_gzip_without_a_library_error(tmp_path):
+    from lvox.io.load import detect, load
+
+    gz = gzip.compress(_nifti_bytes(), mtime=0)
+    p = tmp_path / "v.nii.gz"
+    p.write_bytes(gz[:10] + b"-inf" + gz[10:])  # zlib says "invalid code lengths set" at once (was a zlib.error)
+    assert detect_volume_format(p) == "gzip"
+    assert detect(p) == ("volume", "nifti", "extension")  # the content tells nothing, the name does
+    with pytest.raises(LoadError, match=r"v\.nii\.gz: the extension '\.nii\.gz' promises gzip-compressed NIfTI but "
+                                        r"the content is gzip-compressed data that is not NIfTI"):
+        load(p)
+
+
+def test_vti_with_a_compressed_block_size_its_file_cannot_hold_is_refused(tmp_path):
+    # VTK allocates each zlib block as its header says (a fuzzed header asked for 4 GB and killed the
+    # process); a size beyond the file is refused before VTK reads it.
+    import base64
+    import struct
+
+    pv = pytest.importorskip("pyvista")
+    g = pv.ImageData(dimensions=(8, 8, 8))
+    g.point_data["hu"] = np.arange(512, dtype=np.int16)
+    path = tmp_path / "c.vti"
+    g.save(path)
+    text = path.read_bytes()
+    good = base64.b64encode(struct.pack("<4I", 1, 32768, 1024, struct.unpack("<4I", base64.b64decode(
+        text.split(b'format="binary"')[1].split(b">")[1].strip()[:24]))[3]))
+    bad = base64.b64encode(struct.pack("<4I", 1, 32768, 1024, 2**31 - 1))
+    assert good in text
+    path.write_bytes(text.replace(good, bad, 1))
+    with pytest.raises(LoadError, match="compressed block sizes its file cannot hold"):
+        load_volume_file(path)

@@ -1,10 +1,13 @@
 """Raw volumes: every dtype, byte order and axis order; slice folders; size diagnostics; sidecars;
-the memory guard and downsampling; NaN and outside-of-field values; the real Stanford bunny; a
-fuzz test that only lvox errors come out of malformed specs and files."""
+the memory guard and downsampling; NaN and outside-of-field values; the real Stanford bunny; the
+fuzzing pass' findings (issue 15: note files and FIFOs in slice folders, unbounded spacing, errors
+naming no file, huge dims); a fuzz test that only lvox errors, each naming a file, come out of
+malformed specs and files."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import tempfile
 import tracemalloc
@@ -16,8 +19,9 @@ import pytest
 from hypothesis import given, HealthCheck, settings, strategies as st
 
 from lvox.errors import LoadError, LvoxError, LvoxWarning
-from lvox.io.raw import (candidate_dims, load_raw, load_raw_folder, RAW_DTYPES, read_sidecar, save_sidecar,
-                         sidecar_path, slice_files)
+import lvox.io.raw
+from lvox.io.raw import (candidate_dims, find_slices, load_raw, load_raw_folder, RAW_DTYPES, read_sidecar,
+                         save_sidecar, sidecar_path, slice_files)
 
 BUNNY_DIR = Path(__file__).parents[2] / "../shared/data/stanford_bunny_ct_half"
 BUNNY = BUNNY_DIR / "bunny_256x256x180_int16be.raw"
@@ -412,6 +416,330 @@ def test_real_bunny_downsampled_and_via_sidecar(tmp_path):
     assert np.allclose(v.spacing, (1.351564, 1.351564, 2.0))
 
 
+# ------------------------------------------------------------------------------ issue 15 (fuzzing pass)
+
+
+NOTES = {"README.txt": "Stanford CT bunny, 361 slices of 512x512 16-bit big-endian\n",
+         "_comment": "x" * 81,  # the note that used to be read as a slice: "slice file has 81 bytes"
+         "exit.set": "exit\n", "load.par": "p 512 512 361\n"}
+
+
+def bunny_like_folder(folder: Path, n: int = 5, notes=NOTES) -> np.ndarray:
+    """The bunny CT as distributed, in small: numbered headerless 4x3 int16 big-endian slices
+    named 1, 2, ... (no padding), beside the archive's note files. Returns the voxels (nz, ny, nx)."""
+    folder.mkdir()
+    hu = np.random.default_rng(15).integers(-1024, 2000, size=(n, 3, 4)).astype(np.int16)
+    for z in range(n):
+        (folder / str(z + 1)).write_bytes(hu[z].astype(">i2").tobytes())
+    for name, text in notes.items():
+        (folder / name).write_text(text)
+    return hu
+
+
+def test_bunny_distribution_folder_skips_its_note_files(tmp_path):
+    folder = tmp_path / "bunny"
+    hu = bunny_like_folder(folder, n=12)  # 12 slices: '10' must sort after '9'
+    v = load_raw_folder(folder, dims=(4, 3), dtype="int16", endian="big")  # notes only: no warning
+    assert v.dims == (4, 3, 12)
+    np.testing.assert_array_equal(v.hu, hu)
+    assert sorted(v.metadata["skipped_files"]) == sorted(NOTES)
+    assert v.metadata["slice_pattern"] == "#" and v.metadata["warnings"] == []
+    (note,) = v.metadata["notes"]
+    assert "skipped 4 entries" in note and all(name in note for name in NOTES), note
+    found = find_slices(folder)
+    assert [p.name for p in found.files] == [str(z) for z in range(1, 13)] and found.size == 24
+    assert all(not s.suspicious for s in found.skipped)
+    # The same through the sidecar, lvox.io.load and `lvox info`.
+    save_sidecar(folder, dims=(4, 3), dtype="int16", endian="big", spacing=(0.5, 0.5, 1.0))
+    from lvox.io.load import load
+
+    np.testing.assert_array_equal(load(folder).hu, hu)
+    np.testing.assert_array_equal(load_raw(folder).hu, hu)
+
+
+def test_bunny_distribution_folder_via_lvox_info(tmp_path, capsys):
+    from lvox.cli import main
+
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    save_sidecar(folder, dims=(4, 3), dtype="int16", endian="big")
+    assert main(["info", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "raw slice folder" in out and "dims 4x3x5" in out and "warning" not in out, out
+
+
+def test_bunny_distribution_folder_without_dims_names_the_folder(tmp_path):
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder)
+    assert str(info.value).startswith(f"{folder}: ") and "dims=(nx, ny)" in str(info.value)
+    # A square slice size is proposed from the slices' common size, never from a note's.
+    square = tmp_path / "square"
+    square.mkdir()
+    for z in (1, 2, 3):
+        (square / str(z)).write_bytes(bytes(2 * 8 * 8))
+    (square / "_comment").write_text("x" * 81)
+    with pytest.raises(LoadError, match="8x8 as 16-bit"):
+        load_raw_folder(square)
+
+
+def test_slice_pattern_with_prefix_and_odd_names(tmp_path):
+    folder = tmp_path / "scan"
+    folder.mkdir()
+    for z in (1, 2, 10):
+        (folder / f"slice{z:03d}.raw").write_bytes(np.full((2, 2), z, "<i2").tobytes())
+    (folder / "slice_scout.raw").write_bytes(bytes(100))  # no number: a note
+    (folder / "x\u00b2").write_bytes(bytes(8))  # '²' is a digit to str.isdigit but no number to int()
+    (folder / "\u0663").write_bytes(bytes(8))  # an Arabic-Indic 3: not an ASCII number, so no slice
+    (folder / "sub7").mkdir()
+    v = load_raw_folder(folder, dims=(2, 2))
+    assert v.hu[:, 0, 0].tolist() == [1, 2, 10] and v.metadata["slice_pattern"] == "slice#.raw"
+    assert sorted(v.metadata["skipped_files"]) == sorted(["slice_scout.raw", "x\u00b2", "\u0663", "sub7"])
+
+
+def test_file_of_the_slice_size_named_otherwise_is_skipped_with_a_warning(tmp_path):
+    folder = tmp_path / "bunny"
+    hu = bunny_like_folder(folder)
+    (folder / "scout").write_bytes(bytes(24))  # a slice's size but no number in its name
+    (folder / "extra_7").write_bytes(bytes(24))  # another name pattern, the slices' size
+    with pytest.warns(LvoxWarning) as record:
+        v = load_raw_folder(folder, dims=(4, 3), endian="big")
+    messages = [str(w.message) for w in record]
+    assert any("skipped extra_7" in m and "named unlike the slices" in m for m in messages), messages
+    assert not any("scout" in m for m in messages)  # no number at all: a note, like README.txt
+    np.testing.assert_array_equal(v.hu, hu)
+    assert "extra_7" in v.metadata["skipped_files"] and len(v.metadata["warnings"]) == 1
+
+
+def test_a_numbered_file_of_another_size_is_an_error_not_a_skip(tmp_path):
+    # Named like the slices: a truncated slice, whose silent skip would shift every slice after it.
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    (folder / "3").write_bytes(bytes(20))
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder, dims=(4, 3), endian="big")
+    assert str(info.value).startswith(str(folder / "3")) and "20 bytes" in str(info.value)
+
+
+def test_no_consistent_slice_series_is_an_error_naming_the_folder(tmp_path):
+    folder = tmp_path / "two"
+    folder.mkdir()
+    for prefix in ("a", "b"):
+        for z in (1, 2):
+            (folder / f"{prefix}{z}.raw").write_bytes(bytes(8))
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder, dims=(2, 2))
+    message = str(info.value)
+    assert message.startswith(f"{folder}: ") and "'a#.raw'" in message and "'b#.raw'" in message, message
+    # When the sizes differ, the slice size of the dims decides.
+    for z in (1, 2):
+        (folder / f"b{z}.raw").write_bytes(bytes(18))
+    v = load_raw_folder(folder, dims=(3, 3), dtype="uint16")
+    assert v.dims == (3, 3, 2) and v.metadata["skipped_files"] == ["a1.raw", "a2.raw"]
+    only_notes = tmp_path / "notes"
+    only_notes.mkdir()
+    for name, text in NOTES.items():
+        (only_notes / name).write_text(text)
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(only_notes, dims=(4, 3))
+    assert str(info.value).startswith(f"{only_notes}: ") and "no slice files" in str(info.value)
+    assert "load.par" in str(info.value)
+
+
+needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+
+
+@needs_fifo
+@pytest.mark.timeout(60)
+def test_fifo_named_like_a_slice_is_skipped_never_opened(tmp_path):
+    folder = tmp_path / "bunny"
+    hu = bunny_like_folder(folder)
+    os.mkfifo(folder / "6")  # opening it would block until a writer came
+    (folder / "7").symlink_to(tmp_path / "gone")  # a dangling link
+    with pytest.warns(LvoxWarning) as record:
+        v = load_raw_folder(folder, dims=(4, 3), endian="big")
+    messages = " | ".join(str(w.message) for w in record)
+    assert "skipped 6: a FIFO (named pipe)" in messages and "skipped 7" in messages, messages
+    np.testing.assert_array_equal(v.hu, hu)
+    assert {"6", "7"} <= set(v.metadata["skipped_files"])
+
+
+@needs_fifo
+@pytest.mark.timeout(60)
+def test_fifo_data_or_sidecar_is_refused_without_blocking(tmp_path, monkeypatch):
+    fifo = tmp_path / "v.raw"
+    os.mkfifo(fifo)
+    with pytest.raises(LoadError, match="is a FIFO"):
+        load_raw(fifo, dims=(1, 1, 1))
+    path = write_raw(tmp_path / "w.raw", np.zeros((2, 2, 2)), "int16")
+    os.mkfifo(sidecar_path(path))
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(str(sidecar_path(path))) and "FIFO" in str(info.value)
+    # A slice swapped for a FIFO between listing and reading is refused when opened, not waited on.
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    listed = lvox.io.raw.find_slices
+
+    def swap(*args, **kwargs):
+        found = listed(*args, **kwargs)
+        (folder / "2").unlink()
+        os.mkfifo(folder / "2")
+        return found
+
+    monkeypatch.setattr(lvox.io.raw, "find_slices", swap)
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder, dims=(4, 3), endian="big")
+    assert str(info.value).startswith(str(folder / "2")) and "FIFO" in str(info.value)
+
+
+@pytest.mark.parametrize("field, value, needle", [
+    ("spacing", [1e300, 1, 1], "spacing[0]"),  # inf in float32: was loaded silently
+    ("spacing", [1, 1, 2e6], "spacing[2]"),
+    ("spacing", [1, -1, 1], "spacing[1]"),
+    ("spacing", [1, 1e-6, 1], "spacing[1]"),  # the lower bound is exclusive, as in Volume
+    ("spacing", [1e-300, 1, 1], "spacing[0]"),  # was "world_from_voxel is singular", naming no file
+    ("spacing", [10**400, 1, 1], "spacing[0]"),  # an integer beyond any float
+    ("origin", [0, 1e300, 0], "origin[1]"),
+    ("origin", [0, 0, -2e9], "origin[2]"),
+])
+def test_spacing_and_origin_must_be_finite_and_bounded(tmp_path, field, value, needle):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    # As arguments: the error names the data file.
+    with pytest.raises(LoadError) as info:
+        load_raw(path, dims=(2, 2, 2), **{field: value})
+    message = str(info.value)
+    assert message.startswith(f"{path}: ") and needle in message, message
+    assert ("1e+06 (mm)" if field == "spacing" else "1e+09 (mm)") in message  # the bound is stated
+    # In the sidecar: the error names the sidecar.
+    side = sidecar_path(path)
+    side.write_text(json.dumps({"lvox_raw": 1, "dims": [2, 2, 2], field: value}))
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(f"{side}: ") and needle in str(info.value), str(info.value)
+    with pytest.raises(LoadError, match=re.escape(needle)):
+        save_sidecar(path, dims=(2, 2, 2), **{field: value})
+
+
+@pytest.mark.parametrize("text", ['[1e999, 1, 1]', '[NaN, 1, 1]', '[Infinity, 1, 1]', '[-Infinity, 1, 1]'])
+def test_non_finite_spacing_in_a_sidecar_is_named(tmp_path, text):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    side = sidecar_path(path)
+    side.write_text('{"lvox_raw": 1, "dims": [2, 2, 2], "spacing": %s}' % text)
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(f"{side}: ") and "spacing[0]" in str(info.value)
+
+
+def test_spacing_at_the_bounds_loads_and_stays_finite_in_float32(tmp_path):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    v = load_raw(path, dims=(2, 2, 2), spacing=(1e6, 1e6, 2e-6), origin=(-1e9, 1e9, 0))
+    assert np.isfinite(v.world_from_voxel.astype(np.float32)).all()
+    assert np.isfinite(np.asarray(v.world_bounds(), np.float32)).all()
+    with pytest.raises(LoadError) as info:  # downsampling must not carry the spacing past the bound
+        load_raw(path, dims=(2, 2, 2), spacing=(1e6, 1, 1), downsample=2)
+    assert str(info.value).startswith(f"{path}: ") and "downsample: got 2" in str(info.value)
+
+
+def test_a_placement_volume_refuses_names_the_file(tmp_path, monkeypatch):
+    # The spec checks keep Volume's own placement errors ("world_from_voxel is singular") out of
+    # reach; should one slip through, it still names the file that gave the placement.
+    monkeypatch.setattr(lvox.io.raw, "affine_from_spacing", lambda spacing, origin: np.diag([0.0, 1, 1, 1]))
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    save_sidecar(path, dims=(2, 2, 2), spacing=(0.5, 0.5, 0.5))
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(f"{sidecar_path(path)}: ") and "singular" in str(info.value)
+    with pytest.raises(LoadError) as info:
+        load_raw(path, spacing=(1, 1, 1))
+    assert str(info.value).startswith(f"{path}: ") and "singular" in str(info.value)
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder, dims=(4, 3))
+    assert str(info.value).startswith(f"{folder}: ") and "singular" in str(info.value)
+
+
+def test_huge_dims_are_refused_before_anything_is_allocated(tmp_path):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    huge = [10**9, 10**9, 10**9]
+    with pytest.raises(LoadError) as info:
+        load_raw(path, dims=huge)
+    assert str(info.value).startswith(f"{path}: ") and "file has 16 bytes" in str(info.value)
+    save_sidecar(path, dims=huge)
+    with pytest.raises(LoadError, match="file has 16 bytes"):
+        load_raw(path)
+    with pytest.raises(LoadError, match="file has 16 bytes"):
+        load_raw(path, dims=[10**30, 10**30, 10**30], dtype="float64")
+    folder = tmp_path / "bunny"
+    bunny_like_folder(folder)
+    with pytest.raises(LoadError) as info:
+        load_raw_folder(folder, dims=huge[:2])
+    assert "needs 2000000000000000000" in str(info.value)
+
+
+def test_huge_dims_of_a_sparse_file_meet_the_memory_guard(tmp_path):
+    path = tmp_path / "sparse.raw"
+    with open(path, "wb") as f:
+        f.truncate(2 * 1024**3)  # a 2 GiB hole: no disk space, and the size matches the dims
+    with pytest.raises(LoadError) as info:
+        load_raw(path, dims=(1024, 1024, 1024), memory_limit=2**20)
+    assert str(info.value).startswith(f"{path}: ") and "above the limit" in str(info.value)
+    # An enormous plane read at a large factor: a small output, but a huge working block.
+    flat = tmp_path / "flat.raw"
+    with open(flat, "wb") as f:
+        f.truncate(4096 * 4096)
+    with pytest.raises(LoadError) as info:
+        load_raw(flat, dims=(4096, 4096, 1), dtype="uint8", downsample=64, memory_limit=2**20)
+    assert "blocks of 1 plane(s) of 4096x4096" in str(info.value) and "above the limit" in str(info.value)
+
+
+@pytest.mark.parametrize("dims, needle", [
+    ([0, 2, 2], "dims[0]: got 0"), ([2, -3, 2], "dims[1]: got -3"), ([2, 2, 2.5], "dims[2]: got 2.5"),
+    ([2, 2, 2.0], "dims[2]: got 2.0"), ([2, True, 2], "dims[1]: got True"), ([2, 2, "2"], "dims[2]"),
+    ([2, 2], "expected (nx, ny, nz)"), ([[2], 2, 2], "dims[0]"),
+])
+def test_bad_dims_are_named_load_errors(tmp_path, dims, needle):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    with pytest.raises(LoadError) as info:
+        load_raw(path, dims=dims)
+    assert str(info.value).startswith(f"{path}: ") and needle in str(info.value), str(info.value)
+    sidecar_path(path).write_text(json.dumps({"lvox_raw": 1, "dims": dims}))
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(f"{sidecar_path(path)}: ") and needle in str(info.value), str(info.value)
+
+
+def test_offset_beyond_the_file_is_named(tmp_path):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    for offset in (17, 10**30):
+        with pytest.raises(LoadError) as info:
+            load_raw(path, dims=(1, 1, 1), offset=offset)
+        assert str(info.value).startswith(f"{path}: ") and "beyond the end of the file (16 bytes)" in str(info.value)
+    save_sidecar(path, offset=100)
+    with pytest.raises(LoadError) as info:
+        load_raw(path)  # no dims either: the offset is the first thing wrong
+    assert str(info.value).startswith(f"{sidecar_path(path)}: ") and "offset: got 100" in str(info.value)
+
+
+def test_downsample_beyond_the_dims_is_refused(tmp_path):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 3, 4)), "int16")
+    assert load_raw(path, dims=(4, 3, 2), downsample=4).dims == (1, 1, 1)
+    with pytest.raises(LoadError, match="downsample: got 5"):
+        load_raw(path, dims=(4, 3, 2), downsample=5)
+    with pytest.raises(LoadError, match="downsample: got"):
+        load_raw(path, dims=(4, 3, 2), downsample=10**40)
+
+
+def test_sidecar_integer_too_long_to_convert_is_a_load_error(tmp_path):
+    path = write_raw(tmp_path / "v.raw", np.zeros((2, 2, 2)), "int16")
+    sidecar_path(path).write_text('{"lvox_raw": 1, "dims": [2, 2, %s]}' % ("1" * 5000))
+    with pytest.raises(LoadError) as info:
+        load_raw(path)
+    assert str(info.value).startswith(f"{sidecar_path(path)}: ")
+
+
 # ------------------------------------------------------------------------------ fuzz
 
 
@@ -428,9 +756,11 @@ def raw_cases(draw):
     for name in ("slope", "intercept", "outside_value"):
         if draw(st.booleans()):
             spec[name] = draw(_finite_or_not)
-    if draw(st.booleans()):
-        odd = st.one_of(st.floats(-1, 1e6), st.just(float("nan")))
-        spec["spacing"] = tuple(draw(odd if draw(st.integers(0, 5)) == 0 else st.floats(0.1, 10)) for _ in range(3))
+    odd = st.one_of(st.floats(-1, 1e6), st.sampled_from([float("nan"), 1e300, -1e300, 1e-7, 1e-300, 10**400]))
+    for name in ("spacing", "origin"):
+        if draw(st.booleans()):
+            usual = st.floats(0.1, 10) if name == "spacing" else st.floats(-500, 500)
+            spec[name] = tuple(draw(odd if draw(st.integers(0, 5)) == 0 else usual) for _ in range(3))
     itemsize = np.dtype(RAW_DTYPES[dtype]).itemsize
     size = spec["offset"] + int(np.prod(dims)) * itemsize
     if draw(st.integers(0, 9)) == 0:  # now and then a malformed field
@@ -466,10 +796,12 @@ def test_fuzz_only_lvox_errors(case):
                 v = load_raw(path, **options)
             else:
                 v = load_raw(path, **spec, **options)
-        except LvoxError:
+        except LvoxError as e:
+            assert e.path in (str(path), str(sidecar_path(path))), str(e)  # issue 15: every error names a file
             return
         nx, ny, nz = v.metadata["stored_dims"]
         f = options["downsample"]
         assert v.dims == (-(-nx // f), -(-ny // f), -(-nz // f))
         assert v.hu.dtype in (np.int16, np.float32)
         assert np.isfinite(v.hu).all()
+        assert np.isfinite(v.world_from_voxel.astype(np.float32)).all()

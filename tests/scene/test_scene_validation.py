@@ -70,7 +70,7 @@ CASES = [
     ("json-list-not-object", '[{"lvox_scene": 1}]', None, ["expected a JSON object", "list"], ()),
     ("missing-camera", _del(["camera"]), "camera", ["required field is missing"], ()),
     ("fov-too-wide", _set(["camera", "fov_y"], 200), "camera.fov_y", ["less than 180", "200"], ()),
-    ("fov-zero", _set(["camera", "fov_y"], 0), "camera.fov_y", ["greater than 0", "got 0"], ()),
+    ("fov-zero", _set(["camera", "fov_y"], 0), "camera.fov_y", ["greater than or equal to 0.001", "got 0"], ()),
     ("look-at-equals-position", _set(["camera", "look_at"], [0, 0, 5]), "camera",
      ["equals position", "[0.0, 0.0, 5.0]"], ()),
     ("up-parallel-to-view", _set(["camera", "up"], [0, 0, 2]), "camera",

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import io
 import math
 import os
 import sys
@@ -32,8 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from lvox.errors import LoadError, LvoxError, LvoxWarning
+from lvox.io.files import special_kind
 from lvox.io.memory import check_memory, downsample_blocks, to_storage
-from lvox.volume import Volume
+from lvox.volume import MAX_VOXEL_MM, MAX_WORLD_MM, Volume
 
 #: HU given to padding and to values outside the reconstruction circle.
 AIR_HU = -1000
@@ -149,6 +151,10 @@ class _Log:
 # Finding and reading headers
 
 
+#: Largest |RescaleSlope| and |RescaleIntercept| accepted.
+_MAX_RESCALE = 1e9
+
+
 def _input_paths(path_or_files):
     """(paths, root, explicit): explicit files must be DICOM; files found in folders may be skipped."""
     if isinstance(path_or_files, (str, os.PathLike)):
@@ -167,7 +173,7 @@ def _input_paths(path_or_files):
             found = sorted(Path(d, name) for d, _, names in os.walk(item) for name in names)
             paths += found
             explicit += [False] * len(found)
-        elif item.is_file():
+        elif item.exists():  # a file, or something special that _scan refuses by name
             paths.append(item)
             explicit.append(True)
         else:
@@ -180,6 +186,14 @@ def _input_paths(path_or_files):
         except ValueError:  # paths on different drives
             root = Path(".")
     return paths, root, explicit
+
+
+def _special(path: Path) -> str | None:
+    """What ``path`` is when it is not a regular file ("a FIFO (named pipe)", ...), else None."""
+    try:
+        return special_kind(os.stat(path).st_mode)
+    except OSError:
+        return None  # gone or unreadable: reading it reports that
 
 
 def _label(path: Path, root: Path) -> str:
@@ -224,6 +238,21 @@ def _text(ds, keyword: str) -> str:
     return "" if value is None else str(value).strip()
 
 
+class _BoundedReader(io.BufferedReader):
+    """A file whose ``read(n)`` never asks for more than what is left of it. pydicom reads a damaged
+    element's declared length (up to 4 GiB) in one call, and Python allocates that much before it
+    finds the file shorter; clamped, a damaged length costs only the file's own bytes."""
+
+    def __init__(self, path, mode: str = "rb"):
+        super().__init__(io.FileIO(os.fspath(path), "r"))
+        self._size = os.fstat(self.fileno()).st_size
+
+    def read(self, size: int | None = -1) -> bytes:
+        if size is not None and size > 65536:  # small reads (tags, lengths) cannot hurt
+            size = max(0, min(size, self._size - self.tell()))
+        return super().read(size)
+
+
 def _read_header(path: Path, label: str):
     """The parsed header, or a reason string when the file is not DICOM / unreadable.
 
@@ -235,14 +264,16 @@ def _read_header(path: Path, label: str):
     try:
         # pydicom opens the file read-only ("rb"); nothing here ever writes to an input file.
         try:
-            ds = pydicom.dcmread(str(path), defer_size=_DEFER_BYTES)
+            with _BoundedReader(path) as fp:
+                ds = pydicom.dcmread(fp, defer_size=_DEFER_BYTES)
         except InvalidDicomError:
             # Old files without the 128-byte preamble start straight with group 0008 (or 0002).
             with open(path, "rb") as f:
                 start = f.read(2)
             if start not in (b"\x08\x00", b"\x02\x00"):
                 return None, "not a DICOM file (no 'DICM' marker)", False
-            ds = pydicom.dcmread(str(path), defer_size=_DEFER_BYTES, force=True)
+            with _BoundedReader(path) as fp:
+                ds = pydicom.dcmread(fp, defer_size=_DEFER_BYTES, force=True)
             if "SOPClassUID" not in ds and "Rows" not in ds:
                 return None, "not a DICOM file (no 'DICM' marker)", False
     except Exception as e:  # pydicom raises many types on corrupt files; all mean "unreadable"
@@ -258,6 +289,10 @@ def _read_header(path: Path, label: str):
         ts = str(meta.get("TransferSyntaxUID") or "") if meta is not None else ""
     except Exception as e:
         return None, f"unreadable DICOM header ({type(e).__name__}: {e})", True
+    if frames > 1:
+        problem = _frames_problem(path, ds, frames, rows, columns)
+        if problem:
+            return None, problem, True
     if not ts:
         ts = "1.2.840.10008.1.2"  # files without meta information are implicit VR little endian
     modality = _text(ds, "Modality").upper()
@@ -268,6 +303,28 @@ def _read_header(path: Path, label: str):
     return header, "", True
 
 
+def _frames_problem(path: Path, ds, frames: int, rows: int, columns: int) -> str:
+    """Why NumberOfFrames cannot be true of this file ('' when it can). Checked before any per-frame
+    work, so a damaged count (10^9) costs nothing: each frame needs its pixels (uncompressed) or at
+    least an 8-byte item header (encapsulated) inside the file."""
+    try:
+        elem = ds.get_item(_PIXEL_DATA, keep_deferred=True) if _PIXEL_DATA in ds else None
+        length = getattr(elem, "length", None)
+        bits = _int(ds, "BitsAllocated", 16)
+        samples = max(_int(ds, "SamplesPerPixel", 1), 1)
+        size = os.stat(path).st_size
+    except Exception:  # an unreadable element: the pixel checks later say what is wrong
+        return ""
+    if length is not None and length != 0xFFFFFFFF and rows > 0 and columns > 0 and bits > 0:
+        frame_bytes = max(rows * columns * samples * bits // 8, 1)
+        if frames > length // frame_bytes:
+            return (f"NumberOfFrames is {frames} but the pixel data ({length} bytes) hold "
+                    f"{length // frame_bytes} frame(s) of {rows}x{columns} at {bits} bits")
+    elif frames > size // 8:
+        return f"NumberOfFrames is {frames}, more frames than the file's {size} bytes can hold"
+    return ""
+
+
 def _scan(path_or_files, log: _Log):
     """Headers of every DICOM file, grouped by SeriesInstanceUID (in first-seen order)."""
     paths, root, explicit = _input_paths(path_or_files)
@@ -275,6 +332,12 @@ def _scan(path_or_files, log: _Log):
     skipped = 0
     for path, must in zip(paths, explicit):
         label = _label(path, root)
+        kind = _special(path)
+        if kind:  # opening a FIFO would block forever; a device would be read without end
+            if must:
+                raise LoadError(f"is {kind}, not a regular file; expected a DICOM file", path=path)
+            log.warn(f"skipped {label}: {kind}, not a regular file")
+            continue
         header, reason, dicom_like = _read_header(path, label)
         if header is None:
             if must:
@@ -349,6 +412,10 @@ def _choose(groups: dict, series, root: Path, log: _Log) -> str:
         return uid
     if not images:
         if not groups:
+            skipped = [w for w in log.warnings if w.startswith("skipped ")]
+            if skipped:  # say why the DICOM-looking files were refused, not only that none were left
+                more = f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""
+                raise LoadError(f"no readable DICOM files: {skipped[0]}{more}", path=root)
             raise LoadError("no DICOM files found", path=root)
         found = ", ".join(sorted({s.modality or "?" for s in infos.values()}))
         cut = [h.label for headers in groups.values() for h in headers if h.rows and h.columns and not h.has_pixels
@@ -457,11 +524,20 @@ def _frames_of(h: _Header) -> list[_Frame]:
                              label)
         center = _numbers(value("FrameVOILUTSequence", "WindowCenter"), "WindowCenter", 1, label)
         width = _numbers(value("FrameVOILUTSequence", "WindowWidth"), "WindowWidth", 1, label)
-        thickness = _numbers(value("PixelMeasuresSequence", "SpacingBetweenSlices"), "SpacingBetweenSlices", 1, label)
+        thickness_key = "SpacingBetweenSlices"
+        thickness = _numbers(value("PixelMeasuresSequence", thickness_key), thickness_key, 1, label)
         if thickness is None:
-            thickness = _numbers(value("PixelMeasuresSequence", "SliceThickness"), "SliceThickness", 1, label)
-        if spacing is not None and (spacing <= 0).any():
-            raise LoadError(f"PixelSpacing: got {spacing.tolist()}, expected two positive numbers (mm)", path=label)
+            thickness_key = "SliceThickness"
+            thickness = _numbers(value("PixelMeasuresSequence", thickness_key), thickness_key, 1, label)
+        if spacing is not None and not ((spacing > 0) & (spacing <= MAX_VOXEL_MM)).all():
+            raise LoadError(f"PixelSpacing: got {spacing.tolist()}, expected two positive lengths up to "
+                            f"{MAX_VOXEL_MM:g} mm", path=label)
+        if thickness is not None and thickness[0] > MAX_VOXEL_MM:
+            raise LoadError(f"{thickness_key}: got {thickness[0]:g}, expected a length up to {MAX_VOXEL_MM:g} mm",
+                            path=label)
+        if position is not None and not (np.abs(position) <= MAX_WORLD_MM).all():
+            raise LoadError(f"ImagePositionPatient: got {position.tolist()}, expected coordinates within "
+                            f"±{MAX_WORLD_MM:g} mm", path=label)
         row_cos = col_cos = None
         if iop is not None:
             row_cos, col_cos = iop[:3], iop[3:]
@@ -474,6 +550,10 @@ def _frames_of(h: _Header) -> list[_Frame]:
             position = position + offsets[index] * np.cross(row_cos, col_cos)
         if slope is not None and slope[0] == 0:
             raise LoadError("RescaleSlope: got 0, expected a non-zero number", path=label)
+        for key, number in (("RescaleSlope", slope), ("RescaleIntercept", intercept)):
+            # Beyond this no stored value maps to a meaningful HU, and int/float32 conversions overflow.
+            if number is not None and abs(number[0]) > _MAX_RESCALE:
+                raise LoadError(f"{key}: got {number[0]:g}, expected a number within ±{_MAX_RESCALE:g}", path=label)
         frames.append(_Frame(
             header=h, index=index, position=position, row_cos=row_cos, col_cos=col_cos, pixel_spacing=spacing,
             slope=1.0 if slope is None else float(slope[0]),
@@ -650,7 +730,8 @@ class _Pixels:
         decoder = _decoder_for(h.transfer_syntax, h.path)
         ds = self.full.get(id(h))
         if ds is None:
-            ds = pydicom.dcmread(str(h.path), force=True)
+            with _BoundedReader(h.path) as fp:
+                ds = pydicom.dcmread(fp, force=True)
             self.full[id(h)] = ds
         arr, _ = decoder.as_array(ds, index=frame.index if h.frames > 1 else None)
         return arr.reshape(arr.shape[-2:]) if arr.ndim == 3 and arr.shape[0] == 1 else arr

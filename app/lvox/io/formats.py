@@ -18,6 +18,15 @@ All of them store x fastest, which is the (nz, ny, nx) array order of :class:`~l
 The bytes a load needs are estimated from the header and checked against the memory limit before any
 voxel is read; ``downsample`` block-averages while reading, ``storage`` picks int16 or float32.
 
+Headers are untrusted: each field a reader takes is checked before use, and a bad one is a
+:class:`~lvox.errors.LoadError` naming the file and the field. Counts are positive (Python integers,
+so no product overflows); offsets and declared sizes must fit in the file (a deflate stream expands
+at most 1032-fold, so that bounds compressed data too); voxel types come from a fixed list; the
+placement must be finite, with voxel steps of 1e-6 to 1e6 mm and the origin within 1e9 mm, so that it
+stays usable in float32. Detached data files must be regular files (a FIFO or ``/dev/zero`` is
+refused without being opened). Compressed data are read in bounded steps: a decompression bomb costs
+no more memory than the voxels its header declares, which the memory check has already allowed.
+
 Examples
 --------
 >>> import numpy as np, tempfile, pathlib
@@ -30,15 +39,19 @@ Examples
 
 from __future__ import annotations
 
+import ast
 import bz2
 import gzip
+import io
 import math
+import mmap
 import os
 import re
 import struct
 import warnings
 import zipfile
 import zlib
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -46,9 +59,11 @@ from typing import Callable
 import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
+from lvox.io.files import regular_file, special_kind
 from lvox.io.raw import AIR_HU
 from lvox.io.memory import STORAGE_DTYPES, check_memory, downsample_blocks, to_storage
-from lvox.volume import affine_from_spacing, Volume
+from lvox.volume import (MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, affine_from_spacing, Volume,
+                         world_from_voxel_problem)
 
 #: Extension -> the content that extension promises.
 VOLUME_EXTENSIONS = {
@@ -100,7 +115,8 @@ def detect_volume_format(path: str | os.PathLike) -> str | None:
     ...     detect_volume_format(p)
     'nrrd'
     """
-    with open(path, "rb") as f:
+    path = regular_file(path, what="volume")  # a FIFO or device would block the read below
+    with _open_file(path) as f:
         head = f.read(_SNIFF_BYTES)
     if head.startswith(b"\x93NUMPY"):
         return "npy"
@@ -109,7 +125,7 @@ def detect_volume_format(path: str | os.PathLike) -> str | None:
     if re.match(rb"NRRD000\d", head):
         return "nrrd"
     if head.startswith(b"\x1f\x8b"):
-        with open(path, "rb") as f:
+        with _open_file(path) as f:
             compressed = f.read(1 << 16)
         try:  # a decompressor object, unlike gzip.open, gives what there is of a damaged stream
             inner = zlib.decompressobj(16 + zlib.MAX_WBITS).decompress(compressed, 544)
@@ -150,6 +166,9 @@ class _Source:
     holds_all: bool = True                      # reading keeps the whole file's voxels in memory
     metadata: dict = field(default_factory=dict)
     close: Callable[[], None] = lambda: None
+    # Runs after the memory check, before the output is allocated: can the file hold what its header
+    # declares? (Compressed data can only be bounded, not measured, without reading it.)
+    precheck: Callable[[], None] = lambda: None
 
     @property
     def integral(self) -> bool:
@@ -174,42 +193,63 @@ def _whole(load: Callable[[], np.ndarray]) -> Callable[[int, int], np.ndarray]:
     return read
 
 
+_READ_ERRORS = (OSError, EOFError, zlib.error, ValueError)  # what gzip, bz2 and file reads raise on bad data
+_STEP_BYTES = 1 << 24  # the most one read asks for: a damaged count never becomes one huge buffer
+
+
 class _Stream:
     """Slices read in order from a (possibly compressed) byte stream, so only one chunk is in memory.
 
-    ``open_data`` returns a binary file object positioned at the first voxel; a request for an
-    earlier slice than the last one reopens it (the second pass of a NaN scan does that once)."""
+    ``open_data`` returns a binary file object; its first ``skip`` bytes (or as many as the callable
+    ``skip`` returns, asked once) come before the first voxel and are read past in bounded steps. A
+    request for an earlier slice than the last one reopens it (the second pass of a NaN scan does
+    that once)."""
 
-    def __init__(self, open_data, shape, dtype: np.dtype, path, what: str):
+    def __init__(self, open_data, shape, dtype: np.dtype, path, what: str, skip: int | Callable[[], int] = 0):
         self.open_data, self.shape, self.dtype, self.path, self.what = open_data, shape, dtype, path, what
+        self.skip = skip
         self.plane = shape[1] * shape[2] * dtype.itemsize
         self.file, self.next = None, 0
 
-    def _bytes(self, n: int) -> bytes:
+    def _bytes(self, n: int, keep: bool = True, short: str | None = None) -> bytes:
         chunks, got = [], 0
         try:
             while got < n:
-                chunk = self.file.read(min(n - got, 1 << 24))
+                chunk = self.file.read(min(n - got, _STEP_BYTES))
                 if not chunk:
                     break
-                chunks.append(chunk)
+                if keep:
+                    chunks.append(chunk)
                 got += len(chunk)
-        except (OSError, EOFError, zlib.error, ValueError) as e:
+        except _READ_ERRORS as e:
             hint = " (truncated file?)" if isinstance(e, EOFError) else ""
             raise LoadError(f"cannot read the {self.what} data: {e}{hint}", path=self.path) from None
         if got < n:
             total = self.shape[0] * self.plane
             done = self.next * self.plane + got
-            raise LoadError(f"{self.what} data ends after {done} of {total} bytes (truncated file?)", path=self.path)
+            raise LoadError(short or f"{self.what} data ends after {done} of {total} bytes (truncated file?)",
+                            path=self.path)
         return b"".join(chunks)
+
+    def _open(self):
+        if callable(self.skip):
+            self.skip = self.skip()
+        self.close()
+        try:
+            self.file = self.open_data()
+        except _READ_ERRORS as e:
+            raise LoadError(f"cannot read the {self.what} data: {e}", path=self.path) from None
+        self.next = 0
+        if self.skip:
+            self._bytes(self.skip, keep=False, short=f"{self.what} data ends before its first voxel at byte "
+                        f"{self.skip} (truncated file, or a wrong data offset?)")
 
     def __call__(self, k0: int, k1: int) -> np.ndarray:
         k1 = min(k1, self.shape[0])
         if self.file is None or self.next > k0:
-            self.close()
-            self.file, self.next = self.open_data(), 0
+            self._open()
         if k0 > self.next:
-            self._bytes((k0 - self.next) * self.plane)
+            self._bytes((k0 - self.next) * self.plane, keep=False)
             self.next = k0
         data = self._bytes((k1 - k0) * self.plane)
         self.next = k1
@@ -222,14 +262,12 @@ class _Stream:
 
 
 class _Decompressed:
-    """A decompressing reader that also closes the file beneath it."""
+    """A decompressing reader of ``path`` from byte ``start`` that also closes the file beneath it."""
 
-    def __init__(self, path: Path, start: int, kind: str, skip: int = 0):
-        self.raw = open(path, "rb")
+    def __init__(self, path: Path, start: int, kind: str):
+        self.raw = _open_file(path)
         self.raw.seek(start)
         self.stream = gzip.GzipFile(fileobj=self.raw) if kind == "gzip" else bz2.BZ2File(self.raw)
-        if skip:
-            self.stream.read(skip)
 
     def read(self, n: int) -> bytes:
         return self.stream.read(n)
@@ -239,11 +277,45 @@ class _Decompressed:
         self.raw.close()
 
 
-def _check_dtype(dtype: np.dtype, path) -> np.dtype:
+def _decompressed_size(data_path: Path, start: int, kind: str, what: str, path: Path) -> int:
+    """Bytes in the decompressed stream, counted in bounded steps (memory stays one step)."""
+    total = 0
+    try:
+        with closing(_Decompressed(data_path, start, kind)) as stream:
+            while chunk := stream.read(_STEP_BYTES):
+                total += len(chunk)
+    except _READ_ERRORS as e:
+        raise LoadError(f"cannot read the {what} data: {e}", path=path) from None
+    return total
+
+
+#: Deflate (gzip, zlib) expands at most 1032-fold (258 bytes from every 2 bits), so a compressed
+#: stream of n bytes can never hold more than 1032 n bytes: a header promising more is damaged.
+_MAX_DEFLATE_RATIO = 1032
+
+
+def _check_deflated(declared: int, compressed: int, what: str, path, fields: str) -> None:
+    if declared > _MAX_DEFLATE_RATIO * max(compressed, 0):
+        raise LoadError(f"{fields} declare {declared} bytes of voxel data, but {what} holds only {max(compressed, 0)} "
+                        f"compressed bytes, which can expand to at most {_MAX_DEFLATE_RATIO * max(compressed, 0)} "
+                        "(damaged header or truncated file?)", path=path)
+
+
+def _check_dtype(dtype: np.dtype, path, field: str = "voxel type") -> np.dtype:
     dtype = np.dtype(dtype)
-    if dtype.kind not in "iuf" or dtype.itemsize > 8 or dtype.fields is not None:
-        raise LoadError(f"unsupported voxel type {dtype} (expected integers or floats, one value per voxel)", path=path)
+    if dtype.kind not in "iuf" or dtype.itemsize > 8 or dtype.fields is not None or dtype.subdtype is not None:
+        raise LoadError(f"unsupported {field} {dtype} (expected integers or floats, one value per voxel)", path=path)
     return dtype
+
+
+def _check_counts(dims, field: str, path, label: str = "entry {}", first: int = 0) -> list[int]:
+    """``dims`` as Python ints (so products never overflow), each a positive count."""
+    counts = [int(d) for d in dims]
+    for axis, n in enumerate(counts):
+        if n < 1:
+            raise LoadError(f"{field} = {tuple(counts)}: {label.format(axis + first)} is {n}, expected a positive "
+                            "voxel count (an empty or damaged header?)", path=path)
+    return counts
 
 
 def _spatial_shape(dims_xyz, path, what="volume") -> tuple[int, int, int]:
@@ -263,6 +335,45 @@ def _spatial_shape(dims_xyz, path, what="volume") -> tuple[int, int, int]:
     return nz, ny, nx
 
 
+def _shown(values) -> str:
+    return "(" + ", ".join(f"{float(v):g}" for v in values) + ")"
+
+
+def _check_numbers(values, field: str, path, *, count: int | None = None, spacing: bool = False,
+                   unknown_nan: bool = False) -> np.ndarray:
+    """A header's list of numbers as floats, checked: ``count`` of them, each finite (NaN passes when
+    ``unknown_nan``: a format's "not known"); a ``spacing`` from MIN_VOXEL_MM to MAX_VOXEL_MM, anything
+    else within MAX_WORLD_MM. Beyond those, float32 positions in the renderer overflow or lose all precision."""
+    with np.errstate(invalid="ignore"):  # a signalling NaN from a file raises the flag: it is refused below
+        v = np.asarray(values, dtype=float).ravel()
+    if count is not None and v.size != count:
+        raise LoadError(f"{field} has {v.size} values, expected {count}", path=path)
+    limit = MAX_VOXEL_MM if spacing else MAX_WORLD_MM
+    for i, x in enumerate(v):
+        if np.isnan(x) and unknown_nan:
+            continue
+        where = f"{field} = {_shown(v)}: entry {i} is {x:g}," if v.size > 1 else f"{field} is {x:g},"
+        if not np.isfinite(x):
+            raise LoadError(f"{where} not a finite number", path=path)
+        if spacing and x <= 0:
+            raise LoadError(f"{where} expected a positive spacing", path=path)
+        if spacing and x < MIN_VOXEL_MM:
+            raise LoadError(f"{where} below the {MIN_VOXEL_MM:g} mm lvox accepts (a damaged header?)", path=path)
+        if abs(x) > limit:
+            raise LoadError(f"{where} beyond the {limit:g} mm lvox accepts (a damaged header?)", path=path)
+    return v
+
+
+def _check_world(m: np.ndarray, path, fields: str) -> np.ndarray:
+    """The placement assembled from ``fields`` must be finite and usable by lvox's float32 core."""
+    if not np.isfinite(m).all():
+        raise LoadError(f"{fields} give a non-finite placement {np.round(m[:3], 6).tolist()}", path=path)
+    problem = world_from_voxel_problem(m, fields)
+    if problem:
+        raise LoadError(problem, path=path)
+    return m
+
+
 def _matrix(columns, origin) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = np.asarray(columns, float)
@@ -270,74 +381,202 @@ def _matrix(columns, origin) -> np.ndarray:
     return m
 
 
+def _open_file(path: Path):
+    """``path`` opened for binary reading, refusing anything but a regular file: non-blocking, so a
+    FIFO put in the place of a file after it was checked cannot hang the open; fstat says what opened."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        kind = special_kind(os.fstat(fd).st_mode)
+        if kind is not None:
+            raise LoadError(f"is {kind}, not a regular file", path=path)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _memmap(path: Path, dtype, offset: int, shape, order: str = "C") -> np.memmap:
+    """A read-only map of ``path``: nothing is read until a slice is used, and the file cannot change."""
+    with _open_file(path) as f:
+        return np.memmap(f, dtype=dtype, mode="r", offset=offset, shape=shape, order=order)
+
+
+def _data_file(path: Path, name: str, field: str) -> Path:
+    """The data file that ``field`` of the header ``path`` names: it must exist and be a regular file
+    (a FIFO or device would block the reader or feed it without end)."""
+    if "\0" in name:
+        raise LoadError(f"{field} names the data file {name[:60]!r}, which holds a NUL byte (damaged header?)",
+                        path=path)
+    data = Path(name) if os.path.isabs(name) else path.parent / name
+    try:
+        regular_file(data, what="data")
+    except LoadError as e:
+        problem = "does not exist" if not os.path.exists(data) else e.message
+        raise LoadError(f"the data file {name!r} named by {field} {problem} ({data})", path=path) from None
+    return data
+
+
 # --------------------------------------------------------------------------------------------------
-# numpy
+# numpy: the .npy header is parsed here, in bounded reads, so that no length or shape in it reaches
+# numpy's allocator unchecked.
+
+_NPY_MAX_HEADER = 10000  # numpy's own limit (np.load's max_header_size)
+
+
+def _npy_header(f, path, what: str) -> tuple[tuple[int, ...], bool, np.dtype, int]:
+    """(shape, fortran_order, dtype, offset of the data) of the .npy stream ``f``, read from its start."""
+    prefix = f.read(10)
+    if len(prefix) < 10 or not prefix.startswith(b"\x93NUMPY"):
+        raise LoadError(f"{what} is not a numpy array (no \\x93NUMPY magic, or fewer than 10 bytes)", path=path)
+    version = (prefix[6], prefix[7])
+    if version == (1, 0):
+        length, start = struct.unpack("<H", prefix[8:10])[0], 10
+    elif version in ((2, 0), (3, 0)):
+        more = f.read(2)
+        if len(more) < 2:
+            raise LoadError(f"{what} ends inside its header (truncated file?)", path=path)
+        length, start = struct.unpack("<I", prefix[8:10] + more)[0], 12
+    else:
+        raise LoadError(f"{what} has .npy format version {version[0]}.{version[1]}; numpy writes 1.0, 2.0 or 3.0",
+                        path=path)
+    if length > _NPY_MAX_HEADER:
+        raise LoadError(f"{what} header length is {length} bytes, above numpy's limit of {_NPY_MAX_HEADER} "
+                        "(damaged file?)", path=path)
+    text = f.read(length)
+    if len(text) < length:
+        raise LoadError(f"{what} ends inside its {length}-byte header (truncated file?)", path=path)
+    try:
+        with warnings.catch_warnings():  # a bad escape in the text warns in Python itself: no lvox warning
+            warnings.simplefilter("ignore")
+            header = ast.literal_eval(text.decode("utf-8" if version[0] == 3 else "latin-1"))
+    except (SyntaxError, ValueError, TypeError, MemoryError, RecursionError, UnicodeDecodeError):
+        header = None
+    if not isinstance(header, dict) or set(header) != {"descr", "fortran_order", "shape"}:
+        raise LoadError(f"{what} header {text[:80].decode('latin-1')!r} is not numpy's dict of 'descr', "
+                        "'fortran_order' and 'shape'", path=path)
+    shape, fortran, descr = header["shape"], header["fortran_order"], header["descr"]
+    if not isinstance(shape, tuple) or not all(type(n) is int for n in shape):
+        raise LoadError(f"{what} header 'shape' is {shape!r}, expected a tuple of whole numbers", path=path)
+    if not isinstance(fortran, bool):
+        raise LoadError(f"{what} header 'fortran_order' is {fortran!r}, expected True or False", path=path)
+    if not isinstance(descr, str):
+        raise LoadError(f"{what} header 'descr' is {str(descr)[:60]}: a record type; lvox reads one integer or float "
+                        "per voxel", path=path)
+    try:
+        with warnings.catch_warnings():  # numpy deprecates some old type codes; any such type is refused below
+            warnings.simplefilter("ignore", DeprecationWarning)
+            dtype = np.dtype(descr)
+    except (TypeError, ValueError, SyntaxError):
+        raise LoadError(f"{what} header 'descr' {descr[:40]!r} is not a numpy type", path=path) from None
+    return shape, fortran, dtype, start + length
+
+
+def _volume_shape(shape, what: str, path) -> tuple[int, int, int]:
+    if len(shape) != 3 or min(shape) < 1:
+        raise LoadError(f"{what} header 'shape' is {shape}: a volume must be a non-empty 3D array (nz, ny, nx)",
+                        path=path)
+    return shape
 
 
 def _open_npy(path: Path) -> _Source:
-    try:
-        with open(path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
-                np.lib.format.read_array_header_2_0
-            shape, _fortran, dtype = read_header(f)
-            offset = f.tell()
-    except Exception as e:  # numpy's header parser can raise ValueError, EOFError, tokenize errors...
-        raise LoadError(f"not a readable .npy array header: {type(e).__name__}: {e}", path=path) from None
-    needed = offset + math.prod(shape) * dtype.itemsize
-    if dtype.kind != "O" and path.stat().st_size < needed:
-        raise LoadError(f".npy file has {path.stat().st_size} bytes but its {shape} array of {dtype} needs {needed} "
+    with _open_file(path) as f:
+        shape, fortran, dtype, offset = _npy_header(f, path, ".npy file")
+    dtype = _check_dtype(dtype, path)
+    shape = _volume_shape(shape, ".npy file", path)
+    needed = offset + math.prod(shape) * dtype.itemsize  # Python ints: no overflow whatever the header says
+    size = path.stat().st_size
+    if size < needed:
+        raise LoadError(f".npy file has {size} bytes but its {shape} array of {dtype} needs {needed} "
                         "(truncated file?)", path=path)
-    try:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)  # read-only map: the header costs nothing
-    except (ValueError, OSError, EOFError) as e:
-        raise LoadError(f"not a readable .npy array: {e}", path=path) from None
-    if arr.ndim != 3 or min(arr.shape) < 1:
-        raise LoadError(f"volume must be a non-empty 3D array (nz, ny, nx), got shape {arr.shape}", path=path)
-    dtype = _check_dtype(arr.dtype, path)
-    return _Source(tuple(arr.shape), dtype, np.eye(4), lambda k0, k1: arr[k0:k1], holds_all=False)
+    arr = _memmap(path, dtype, offset, shape, "F" if fortran else "C")
+    return _Source(tuple(shape), dtype, np.eye(4), lambda k0, k1: arr[k0:k1], holds_all=False)
 
 
-def _npz_member_header(z: zipfile.ZipFile, name: str):
-    with z.open(name) as f:
-        version = np.lib.format.read_magic(f)
-        reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-        shape, _fortran, dtype = reader(f)
-    return shape, dtype
+# zipfile reports a damaged archive or member in many ways; each of these is one of them.
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, zlib.error, ValueError, struct.error,
+               NotImplementedError, RuntimeError)
+# The placement arrays an .npz may hold beside 'hu', and the shape each must have.
+_NPZ_PLACEMENT = {"world_from_voxel": (4, 4), "spacing": (3,), "origin": (3,)}
+
+
+def _npz_array(z: zipfile.ZipFile, info: zipfile.ZipInfo, path, what: str, *, header_only=False):
+    """(shape, fortran_order, dtype, values or None) of one .npy member, reading only what it declares."""
+    with z.open(info) as f:
+        shape, fortran, dtype, offset = _npy_header(f, path, what)
+        dtype = _check_dtype(dtype, path, f"{what} type")
+        if not all(n >= 0 for n in shape):
+            raise LoadError(f"{what} has shape {shape}, expected non-negative sizes", path=path)
+        nbytes = math.prod(shape) * dtype.itemsize
+        if offset + nbytes > info.file_size:
+            raise LoadError(f"{what} holds {info.file_size} bytes but its {shape} array of {dtype} needs "
+                            f"{offset + nbytes} (truncated or damaged archive?)", path=path)
+        if header_only:
+            return shape, fortran, dtype, None
+        values = np.empty(math.prod(shape), dtype)
+        view, got = memoryview(values).cast("B"), 0
+        while got < nbytes:
+            n = f.readinto(view[got: got + _STEP_BYTES])
+            if not n:
+                raise LoadError(f"{what} ends after {got} of {nbytes} data bytes (truncated archive?)", path=path)
+            got += n
+    return shape, fortran, dtype, values.reshape(shape, order="F" if fortran else "C")
+
+
+def _npz_placement(z: zipfile.ZipFile, members: dict, path) -> np.ndarray:
+    arrays = {}
+    for key, expected in _NPZ_PLACEMENT.items():
+        if key in members:
+            shape, _f, _d, _v = _npz_array(z, members[key], path, f"array {key!r}", header_only=True)
+            if tuple(shape) != expected:
+                raise LoadError(f"array {key!r} has shape {shape}, expected {expected}", path=path)
+            arrays[key] = np.asarray(_npz_array(z, members[key], path, f"array {key!r}")[3], float)
+    if "world_from_voxel" in arrays:
+        m = arrays["world_from_voxel"]
+        _check_numbers(m[:3, :3], "array 'world_from_voxel' (columns: voxel steps)", path)
+        _check_numbers(m[:3, 3], "array 'world_from_voxel' (last column: origin)", path)
+        if not np.array_equal(m[3], [0, 0, 0, 1]):
+            raise LoadError(f"array 'world_from_voxel' has last row {m[3].tolist()}, expected [0, 0, 0, 1]", path=path)
+        return _check_world(m, path, "array 'world_from_voxel'")
+    spacing = _check_numbers(arrays.get("spacing", (1, 1, 1)), "array 'spacing'", path, spacing=True)
+    origin = _check_numbers(arrays.get("origin", (0, 0, 0)), "array 'origin'", path)
+    return _check_world(affine_from_spacing(spacing, origin), path, "arrays 'spacing' and 'origin'")
 
 
 def _open_npz(path: Path) -> _Source:
     try:
-        with zipfile.ZipFile(path) as z:
-            members = {(n[:-4] if n.endswith(".npy") else n): n for n in z.namelist()}
+        with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
+            members = {(i.filename[:-4] if i.filename.endswith(".npy") else i.filename): i for i in z.infolist()}
             if "hu" not in members:
                 raise LoadError(f"archive has no 'hu' array (has: {', '.join(members) or 'nothing'})", path=path)
-            shape, dtype = _npz_member_header(z, members["hu"])
-        with np.load(path, allow_pickle=False) as npz:
-            if "world_from_voxel" in npz:
-                m = np.asarray(npz["world_from_voxel"], float)
-            else:
-                m = affine_from_spacing(npz["spacing"] if "spacing" in npz else (1, 1, 1),
-                                        npz["origin"] if "origin" in npz else (0, 0, 0))
+            shape, _fortran, dtype, _ = _npz_array(z, members["hu"], path, "array 'hu'", header_only=True)
+            m = _npz_placement(z, members, path)
     except LoadError:
         raise
-    except (ValueError, OSError, KeyError, zipfile.BadZipFile, EOFError) as e:
-        hint = " (truncated file?)" if isinstance(e, zipfile.BadZipFile) else ""
-        raise LoadError(f"not a readable .npz volume: {e}{hint}", path=path) from None
-    if len(shape) != 3 or min(shape) < 1:
-        raise LoadError(f"volume must be a non-empty 3D array (nz, ny, nx), got shape {shape}", path=path)
+    except _ZIP_ERRORS as e:  # the archive itself is damaged; its arrays' headers are checked above
+        hint = " (truncated file?)" if isinstance(e, (zipfile.BadZipFile, EOFError)) else ""
+        raise LoadError(f"not a readable .npz (zip) archive: {type(e).__name__}: {e}{hint}", path=path) from None
+    shape = _volume_shape(shape, "array 'hu'", path)
+    info = members["hu"]
+
+    def precheck():
+        if info.compress_type == zipfile.ZIP_DEFLATED:
+            _check_deflated(math.prod(shape) * dtype.itemsize, info.compress_size, "its deflated member 'hu.npy'",
+                            path, f"shape {shape} of {dtype}")
 
     def load():
         try:
-            with np.load(path, allow_pickle=False) as npz:
-                return npz["hu"]
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as e:
-            raise LoadError(f"cannot read the 'hu' array: {e}", path=path) from None
-    return _Source(tuple(shape), _check_dtype(dtype, path), m, _whole(load))
+            with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
+                return _npz_array(z, z.getinfo(info.filename), path, "array 'hu'")[3]
+        except LoadError:
+            raise
+        except _ZIP_ERRORS as e:
+            raise LoadError(f"cannot read the 'hu' array: {type(e).__name__}: {e}", path=path) from None
+    return _Source(tuple(shape), dtype, m, _whole(load), precheck=precheck)
 
 
 # --------------------------------------------------------------------------------------------------
-# NRRD (pynrrd)
+# NRRD: the header's lines are split here (bounded, exact integers) and each field's value is parsed by
+# pynrrd on its own, so an error names the field. The data are read here, never whole by pynrrd.
 
 _NRRD_TYPES = {
     "i1": ("signed char", "int8", "int8_t"),
@@ -352,6 +591,8 @@ _NRRD_TYPES = {
     "f8": ("double",),
 }
 _NRRD_TYPE_OF = {name: code for code, names in _NRRD_TYPES.items() for name in names}
+_NRRD_ENCODINGS = {"raw": "raw", "gzip": "gzip", "gz": "gzip", "bzip2": "bzip2", "bz2": "bzip2", "ascii": "ascii",
+                   "text": "ascii", "txt": "ascii"}
 
 # lvox's frame is LPS; these flip a space's axes into it.
 _NRRD_SPACES = {
@@ -362,135 +603,322 @@ _NRRD_SPACES = {
 }
 _UNITS_TO_MM = {"mm": 1.0, "millimeter": 1.0, "millimeters": 1.0, "cm": 10.0, "m": 1000.0, "meter": 1000.0,
                 "um": 1e-3, "µm": 1e-3, "micron": 1e-3, "microns": 1e-3}
+_NRRD_MAX_HEADER = 1 << 20  # real headers are a few KiB; the bound keeps a damaged file from being read whole
+_NRRD_MAX_DIMENSION = 16    # teem's NRRD_DIM_MAX
+# The fields whose values pynrrd parses for lvox.
+_NRRD_PARSED = ("type", "encoding", "endian", "space", "space directions", "spacings", "space origin", "space units",
+                "data file", "datafile")
 
 
-def _nrrd_world(header, axes, path):
+@dataclass
+class _NrrdHeader:
+    fields: dict          # pynrrd's parsed value of each field lvox reads
+    raw: dict             # each field's text
+    data_start: int       # byte just past the blank line that ends the header (or the file's end)
+    ended: bool           # whether that blank line is there
+
+
+def _nrrd_read_header(path: Path) -> _NrrdHeader:
+    import nrrd
+
+    with _open_file(path) as f:
+        head = f.read(_NRRD_MAX_HEADER + 1)
+    lines = io.BytesIO(head).readlines()  # split at b"\n" only, as pynrrd does
+    magic = lines[0].decode("ascii", "replace").rstrip()
+    if not re.fullmatch(r"NRRD000[1-5]", magic):
+        raise LoadError(f"NRRD magic line {magic[:20]!r} is not NRRD0001 to NRRD0005", path=path)
+    raw, offset, ended = {}, len(lines[0]), False
+    for number, line in enumerate(lines[1:], 2):
+        offset += len(line)
+        if offset > _NRRD_MAX_HEADER:
+            raise LoadError(f"NRRD header has no blank line within its first {_NRRD_MAX_HEADER >> 20} MiB (a damaged "
+                            "header, or data without the blank line before it?)", path=path)
+        text = line.decode("ascii", "ignore").rstrip()
+        if text.startswith("#"):
+            continue
+        if not text:
+            ended = True
+            break
+        match = re.match(r"([^:]*):=?(.*)", text)
+        if not match or not match.group(1).strip():
+            raise LoadError(f"NRRD header line {number} {text[:60]!r} is not 'field: value' (damaged header?)",
+                            path=path)
+        key, value = match.group(1).strip(), match.group(2).strip()
+        if key in raw:
+            raise LoadError(f"NRRD header line {number} repeats the field {key!r}", path=path)
+        raw[key] = value
+        if key in ("data file", "datafile") and value.upper().startswith("LIST"):
+            break  # file names follow, one a line (refused below)
+    fields = {}
+    for key, value in raw.items():
+        if key not in _NRRD_PARSED:
+            continue  # integers are parsed exactly elsewhere (pynrrd goes through float64); the rest lvox ignores
+        try:
+            fields.update(nrrd.read_header([magic, f"{key}: {value}"]))
+        except Exception as e:  # pynrrd's value parsers raise NRRDError, ValueError, IndexError...
+            raise LoadError(f"NRRD field {key!r} = {value[:60]!r} cannot be read ({type(e).__name__}: {e})",
+                            path=path) from None
+    return _NrrdHeader(fields, raw, offset, ended)
+
+
+def _nrrd_int(header: _NrrdHeader, names, path, default=None, low=0) -> int | None:
+    key = next((n for n in names if n in header.raw), None)
+    if key is None:
+        return default
+    value = header.raw[key]
+    if not re.fullmatch(r"[+-]?\d{1,19}", value) or int(value) < low:
+        raise LoadError(f"NRRD {key!r} = {value[:60]!r}: expected a whole number >= {low}", path=path)
+    return int(value)
+
+
+def _nrrd_sizes(header: _NrrdHeader, path) -> list[int]:
+    for key in ("dimension", "type", "encoding", "sizes"):
+        if key not in header.raw:
+            raise LoadError(f"NRRD header has no {key!r} field", path=path)
+    dimension = _nrrd_int(header, ["dimension"], path, low=1)
+    if dimension > _NRRD_MAX_DIMENSION:
+        raise LoadError(f"NRRD 'dimension' = {dimension}: expected at most {_NRRD_MAX_DIMENSION} axes", path=path)
+    tokens = header.raw["sizes"].split()
+    if not all(re.fullmatch(r"[+-]?\d{1,19}", t) for t in tokens):
+        raise LoadError(f"NRRD 'sizes' = {header.raw['sizes'][:60]!r}: expected whole numbers", path=path)
+    if len(tokens) != dimension:
+        raise LoadError(f"NRRD 'sizes' has {len(tokens)} values but 'dimension' is {dimension}; expected one per axis",
+                        path=path)
+    return _check_counts(tokens, "NRRD 'sizes'", path)
+
+
+def _nrrd_per_axis(header: _NrrdHeader, key: str, n: int, path) -> np.ndarray | None:
+    """A per-axis field (one entry per axis, in file order), checked to have ``n`` entries."""
+    value = header.fields.get(key)
+    if value is None:
+        return None
+    value = np.asarray(value, dtype=float)
+    if value.ndim == 0 or len(value) != n:
+        count = 1 if value.ndim == 0 else len(value)
+        raise LoadError(f"NRRD {key!r} has {count} entries but 'dimension' is {n}; expected one per axis", path=path)
+    return value
+
+
+def _nrrd_world(header: _NrrdHeader, sizes, axes, path):
     """world_from_voxel (LPS mm) of the spatial axes ``axes`` of an NRRD header."""
-    space = str(header.get("space", "")).strip().lower()
+    fields = header.fields
+    space = str(fields.get("space", "")).strip().lower()
     if space and space not in _NRRD_SPACES:
-        raise LoadError(f"NRRD space {header['space']!r} is not a 3D space lvox knows "
+        raise LoadError(f"NRRD space {fields['space']!r} is not a 3D space lvox knows "
                         f"(expected one of {', '.join(sorted(_NRRD_SPACES))})", path=path)
     flip = np.array(_NRRD_SPACES.get(space, (1, 1, 1)), float)
     columns = np.zeros((3, 3))
-    if "space directions" in header and header["space directions"] is not None:
-        directions = np.asarray(header["space directions"], float)
+    directions = _nrrd_per_axis(header, "space directions", len(sizes), path)
+    if directions is not None:
+        used = "'space directions'"
         for c, axis in enumerate(axes):
-            v = directions[axis]
-            columns[: min(3, len(v)), c] = v[:3]
+            columns[: min(3, directions.shape[1]), c] = directions[axis][:3]
     else:
-        spacings = np.asarray(header.get("spacings", [1.0] * int(header["dimension"])), float)
+        used = "'spacings'"
+        spacings = _nrrd_per_axis(header, "spacings", len(sizes), path)
+        # NaN is NRRD's "no spacing known" (a unit step); anything else must be a real spacing.
+        spacings = _check_numbers(np.ones(len(sizes)) if spacings is None else spacings, "NRRD 'spacings'", path,
+                                  spacing=True, unknown_nan=True)
         for c, axis in enumerate(axes):
-            s = spacings[axis]
-            columns[c, c] = s if np.isfinite(s) and s != 0 else 1.0
+            columns[c, c] = 1.0 if np.isnan(spacings[axis]) else spacings[axis]
     if len(axes) == 2:  # one slice: a unit step along the slice normal
         n = np.cross(columns[:, 0], columns[:, 1])
         columns[:, 2] = n / (np.linalg.norm(n) or 1.0)
     origin = np.zeros(3)
-    if header.get("space origin") is not None:
-        o = np.asarray(header["space origin"], float)
-        origin[: min(3, len(o))] = np.where(np.isfinite(o[:3]), o[:3], 0.0)
+    if fields.get("space origin") is not None:
+        o = _check_numbers(fields["space origin"], "NRRD 'space origin'", path)
+        if directions is not None and len(o) != directions.shape[1]:
+            raise LoadError(f"NRRD 'space origin' has {len(o)} values but 'space directions' have "
+                            f"{directions.shape[1]}", path=path)
+        if len(o) > 3:
+            raise LoadError(f"NRRD 'space origin' has {len(o)} values; lvox reads 3D spaces", path=path)
+        origin[: len(o)] = o
+        used += " and 'space origin'"
     # "space units" name the unit of each world axis; lvox works in mm.
-    units = [str(u).strip().lower() for u in (header.get("space units") or [])][:3]
+    units = [str(u).strip().lower() for u in (fields.get("space units") or [])][:3]
     unknown = sorted({u for u in units if u and u not in _UNITS_TO_MM})
     if unknown:
         warnings.warn(f"{path}: NRRD space units {unknown} are unknown; assuming millimetres", LvoxWarning,
                       stacklevel=4)
     to_mm = np.ones(3)
     to_mm[: len(units)] = [_UNITS_TO_MM.get(u, 1.0) for u in units]
-    m = _matrix(to_mm[:, None] * columns, to_mm * origin)
-    return np.diag([*flip, 1.0]) @ m, space or None
+    m = np.diag([*flip, 1.0]) @ _matrix(to_mm[:, None] * columns, to_mm * origin)
+    return _check_world(m, path, f"NRRD {used}" + (" (in mm)" if units else "")), space or None
 
 
-def _nrrd_data_file(header, path: Path) -> Path | None:
-    name = header.get("data file", header.get("datafile"))
-    if name is None:
-        return None
-    name = str(name).strip()
-    if name.upper().startswith("LIST") or "%" in name:
-        raise LoadError(f"NRRD data split over several files ({name!r}) is not supported", path=path)
-    data = Path(name) if os.path.isabs(name) else path.parent / name
-    if not data.is_file():
-        raise LoadError(f"the data file {name!r} named by the header does not exist ({data})", path=path)
-    return data
+def _nrrd_spatial_axes(header: _NrrdHeader, sizes, path) -> list[int]:
+    """The spatial axes: those with a direction (or, without directions, the first three and any
+    other of size > 1). Any other ("none") axis must have size 1."""
+    directions = _nrrd_per_axis(header, "space directions", len(sizes), path)
+    if directions is None:
+        return [a for a in range(len(sizes)) if a < 3 or sizes[a] != 1]
+    if directions.ndim != 2 or directions.shape[1] > 3:
+        raise LoadError(f"NRRD 'space directions' are vectors of {directions.shape[-1]} numbers; lvox reads 3D "
+                        "spaces", path=path)
+    # pynrrd writes a "none" axis as a row of NaN; a row with some NaN or an infinity is damaged.
+    none = [bool(np.isnan(v).all()) for v in directions]
+    for axis, v in enumerate(directions):
+        if not none[axis]:
+            _check_numbers(v, f"NRRD 'space directions' of axis {axis}", path)
+    extra = [a for a in range(len(sizes)) if none[a] and sizes[a] != 1]
+    if extra:
+        raise LoadError(f"NRRD sizes {tuple(sizes)} have non-spatial axes {extra} of size "
+                        f"{[sizes[a] for a in extra]} (vectors, channels or time); lvox reads one 3D scalar "
+                        "volume", path=path)
+    return [a for a in range(len(sizes)) if not none[a]]
+
+
+def _skip_lines(data_path: Path, start: int, lines: int, path) -> int:
+    """The byte just past ``lines`` more newlines from ``start``, found in bounded reads."""
+    if not lines:
+        return start
+    with _open_file(data_path) as f:
+        f.seek(start)
+        position = start
+        while chunk := f.read(1 << 20):
+            at = -1
+            while lines and (at := chunk.find(b"\n", at + 1)) >= 0:
+                lines -= 1
+            if not lines:
+                return position + at + 1
+            position += len(chunk)
+    raise LoadError(f"NRRD 'line skip' goes past the end of {data_path.name} ({lines} more lines to skip)",
+                    path=path)
 
 
 def _open_nrrd(path: Path) -> _Source:
-    import nrrd
-
-    try:
-        with open(path, "rb") as fh:
-            header = nrrd.read_header(fh)
-            data_start = fh.tell()
-    except Exception as e:  # pynrrd raises NRRDError, ValueError, StopIteration... on bad headers
-        raise LoadError(f"not a readable NRRD header: {type(e).__name__}: {e} (damaged or truncated header?)",
-                        path=path) from None
-    for key in ("dimension", "type", "encoding", "sizes"):
-        if key not in header:
-            raise LoadError(f"NRRD header has no {key!r} field", path=path)
-    type_name = str(header["type"]).strip().lower()
+    header = _nrrd_read_header(path)
+    sizes = _nrrd_sizes(header, path)
+    fields = header.fields
+    type_name = str(fields["type"]).strip().lower()
     if type_name not in _NRRD_TYPE_OF:
-        raise LoadError(f"unsupported NRRD voxel type {header['type']!r} (expected integers or floats)", path=path)
-    encoding = str(header["encoding"]).strip().lower()
-    if encoding not in ("raw", "gzip", "gz", "bzip2", "bz2", "ascii", "text", "txt"):
-        raise LoadError(f"unsupported NRRD encoding {header['encoding']!r} (raw, gzip, bzip2 or ascii)", path=path)
+        raise LoadError(f"unsupported NRRD voxel type {fields['type']!r} (expected integers or floats)", path=path)
+    encoding = str(fields["encoding"]).strip().lower()
+    if encoding not in _NRRD_ENCODINGS:
+        raise LoadError(f"unsupported NRRD encoding {fields['encoding']!r} (raw, gzip, bzip2 or ascii)", path=path)
+    kind = _NRRD_ENCODINGS[encoding]
     code = _NRRD_TYPE_OF[type_name]
-    endian = str(header.get("endian", "little")).strip().lower()
+    endian = str(fields.get("endian", "little")).strip().lower()
+    if endian not in ("little", "big"):
+        raise LoadError(f"NRRD 'endian' = {fields['endian']!r}: expected little or big", path=path)
     dtype = np.dtype(code if code[1] == "1" else ("<" if endian == "little" else ">") + code)
-    sizes = [int(s) for s in np.atleast_1d(header["sizes"])]
-    # The spatial axes are those with a direction; any other ("none") axis must have size 1.
-    directions = header.get("space directions")
-    if directions is not None:
-        spatial = [a for a, v in enumerate(np.asarray(directions, float)) if np.isfinite(v).all()]
-        extra = [a for a in range(len(sizes)) if a not in spatial and sizes[a] != 1]
-        if extra:
-            raise LoadError(f"NRRD sizes {tuple(sizes)} have non-spatial axes {extra} of size "
-                            f"{[sizes[a] for a in extra]} (vectors, channels or time); lvox reads one 3D scalar "
-                            "volume", path=path)
-    else:
-        spatial = [a for a in range(len(sizes)) if a < 3 or sizes[a] != 1]
+    spatial = _nrrd_spatial_axes(header, sizes, path)
     shape = _spatial_shape([sizes[a] for a in spatial], path, "NRRD volume")
-    spatial = spatial[:3]
-    world, space = _nrrd_world(header, spatial, path)
-    data_file = _nrrd_data_file(header, path)
-    data_path, start = (data_file, 0) if data_file else (path, data_start)
-    needed = math.prod(sizes) * dtype.itemsize
-    line_skip = int(header.get("line skip", header.get("lineskip", 0)) or 0)
-    byte_skip = int(header.get("byte skip", header.get("byteskip", 0)) or 0)
+    world, space = _nrrd_world(header, sizes, spatial[:3], path)
+    name = fields.get("data file", fields.get("datafile"))
+    data_file = None
+    if name is not None:
+        name = str(name).strip()
+        if name.upper().startswith("LIST") or "%" in name:
+            raise LoadError(f"NRRD data split over several files ({name!r}) is not supported", path=path)
+        data_file = _data_file(path, name, "the header")
+    elif not header.ended:
+        raise LoadError("NRRD header ends without the blank line that comes before the data (truncated file?)",
+                        path=path)
+    data_path, start = (data_file, 0) if data_file else (path, header.data_start)
+    values = math.prod(sizes)  # Python ints: no overflow whatever the header says
+    needed = values * dtype.itemsize
+    line_skip = _nrrd_int(header, ["line skip", "lineskip"], path, default=0)
+    byte_skip = _nrrd_int(header, ["byte skip", "byteskip"], path, default=0, low=-1)
+    start = _skip_lines(data_path, start, line_skip, path)
+    available = data_path.stat().st_size - start
+    where = "" if data_path == path else f" in {data_path.name}"
     meta = {"space": space, "encoding": encoding, "data_file": str(data_file) if data_file else None}
-    if encoding == "raw" and not line_skip:
+    if kind == "raw":
         offset = _check_raw_size(data_path, start, byte_skip, needed, sizes, type_name, path)
-        # A read-only map: nothing is read until a slice is used, and the file cannot change.
-        data = np.memmap(data_path, dtype=dtype, mode="r", offset=offset, shape=shape)
+        data = _memmap(data_path, dtype, offset, shape)
         return _Source(shape, dtype, world, lambda k0, k1: data[k0:k1], holds_all=False, metadata=meta)
-    if encoding in ("gzip", "gz", "bzip2", "bz2") and not line_skip and byte_skip >= 0:
-        kind = "gzip" if encoding.startswith("gz") else "bzip2"
-        stream = _Stream(lambda: _Decompressed(data_path, start, kind, byte_skip), shape, dtype, path, "NRRD")
-        return _Source(shape, dtype, world, stream, holds_all=False, metadata=meta, close=stream.close)
+    if kind in ("gzip", "bzip2"):
+        def precheck():
+            if kind == "gzip":
+                _check_deflated(needed + max(byte_skip, 0), available, f"the gzip data{where}", path,
+                                f"NRRD sizes {tuple(sizes)} of {type_name}")
 
-    def load():  # ascii data, skipped lines, data at the end of a compressed stream: pynrrd reads it whole
-        try:
-            with open(path, "rb") as fh:
-                fh.seek(data_start)
-                data = nrrd.read_data(header, fh, str(path), index_order="C")
-        except (Exception,) as e:  # NRRDError, zlib.error, OSError, ValueError from a damaged data part
-            reason = str(e)
-            if "Size of the data does not equal" in reason:
-                reason = f"the data holds fewer or more values than sizes {tuple(sizes)} need (truncated?)"
-            raise LoadError(f"cannot read the NRRD data: {reason}", path=path) from None
-        return data.reshape(shape)
-    return _Source(shape, dtype, world, _whole(load), metadata=meta)
+        def open_data():
+            return _Decompressed(data_path, start, kind)
+
+        def data_at_end() -> int:  # byte skip -1: the data are the last bytes of the decompressed stream
+            total = _decompressed_size(data_path, start, kind, "NRRD", path)
+            if total < needed:
+                raise LoadError(f"NRRD data{where} decompress to {total} bytes but sizes {tuple(sizes)} of "
+                                f"{type_name} need {needed} (truncated file?)", path=path)
+            return total - needed
+        # byte skip counts decompressed bytes.
+        read = _Stream(open_data, shape, dtype, path, "NRRD", byte_skip if byte_skip >= 0 else data_at_end)
+        return _Source(shape, dtype, world, read, holds_all=False, metadata=meta, close=read.close,
+                       precheck=precheck)
+    # ascii
+    if byte_skip == -1:
+        raise LoadError("NRRD 'byte skip' = -1 (data at the end of the file) does not apply to ascii data", path=path)
+    start += byte_skip
+
+    def precheck():  # every value takes at least one character and one separator
+        if available - byte_skip < 2 * values - 1:
+            raise LoadError(f"NRRD ascii data{where} has {max(available - byte_skip, 0)} bytes, too few for the "
+                            f"{values} values sizes {tuple(sizes)} need (truncated file?)", path=path)
+    return _Source(shape, dtype, world, _whole(lambda: _read_ascii(data_path, start, values, dtype, shape, path)),
+                   metadata=meta, precheck=precheck)
+
+
+def _read_ascii(data_path: Path, start: int, count: int, dtype: np.dtype, shape, path) -> np.ndarray:
+    """``count`` whitespace-separated numbers from ``start``, parsed a bounded chunk at a time."""
+    out = np.empty(count, dtype)
+    parse = np.float64 if dtype.kind == "f" else np.int64 if dtype.kind == "i" else np.uint64
+    got, tail = 0, b""
+    with _open_file(data_path) as f:
+        f.seek(start)
+        while True:
+            chunk = f.read(1 << 20)
+            text = tail + chunk
+            cut = len(text) if not chunk else max(text.rfind(c) for c in (b" ", b"\n", b"\t", b"\r")) + 1
+            if chunk and cut == 0 and len(text) > 4096:
+                raise LoadError(f"NRRD ascii data has a {len(text)}-byte run without a separator (not ascii "
+                                "numbers?)", path=path)
+            tokens, tail = text[:cut].split(), text[cut:]
+            if got + len(tokens) > count:
+                raise LoadError(f"NRRD ascii data hold more than the {count} values sizes need", path=path)
+            if tokens:
+                try:
+                    with np.errstate(over="ignore", invalid="ignore"):  # float overflow is an inf, found later
+                        values = np.array(tokens).astype(parse)
+                except (ValueError, OverflowError):
+                    bad = next((t for t in tokens if not _parses(t, parse)), tokens[0])
+                    raise LoadError(f"NRRD ascii data near value {got}: {bad[:30]!r} ... is not a list of "
+                                    f"{dtype} numbers", path=path) from None
+                if dtype.kind in "iu":
+                    info = np.iinfo(dtype)
+                    if values.min() < info.min or values.max() > info.max:
+                        raise LoadError(f"NRRD ascii data near value {got} hold numbers outside the {dtype} range "
+                                        f"[{info.min}, {info.max}]", path=path)
+                with np.errstate(over="ignore"):
+                    out[got: got + len(tokens)] = values
+                got += len(tokens)
+            if not chunk:
+                break
+    if got < count:
+        raise LoadError(f"NRRD ascii data hold {got} values but sizes need {count} (truncated file?)", path=path)
+    return out.reshape(shape)
+
+
+def _parses(token: bytes, parse) -> bool:
+    try:
+        np.array([token]).astype(parse)
+    except (ValueError, OverflowError):
+        return False
+    return True
 
 
 def _check_raw_size(data_path: Path, start: int, byte_skip: int, needed: int, sizes, type_name, path) -> int:
     """The byte offset of raw NRRD data, after checking that the file holds exactly that many bytes."""
     size = data_path.stat().st_size
     if byte_skip == -1:  # the data are the last bytes of the file
+        available = size - start
         start = size - needed
-        available = size if start < 0 else needed
     else:
         start += byte_skip
         available = size - start
-    if available != needed:
+    # With -1 the data are the file's last bytes: they need only fit after the header.
+    if available < needed or (byte_skip != -1 and available != needed):
         where = "" if data_path == path else f" in {data_path.name}"
         raise LoadError(f"NRRD data{where} has {max(available, 0)} bytes but sizes {tuple(sizes)} of {type_name} need "
                         f"{needed}" + (" (truncated file?)" if available < needed else ""), path=path)
@@ -498,60 +926,167 @@ def _check_raw_size(data_path: Path, start: int, byte_skip: int, needed: int, si
 
 
 # --------------------------------------------------------------------------------------------------
-# NIfTI (nibabel)
+# NIfTI: the header is read and checked here, field by field; nibabel turns the checked header into
+# its affine. The extensions between header and data are skipped, never parsed (their sizes are
+# 32-bit counts that nibabel would allocate).
 
 _NIFTI_UNITS_TO_MM = {"meter": 1000.0, "mm": 1.0, "micron": 1e-3, "unknown": 1.0}
+_NIFTI_SPACE_UNITS = {0: "unknown", 1: "meter", 2: "mm", 3: "micron"}
+_NIFTI_TYPES = {2: "u1", 4: "i2", 8: "i4", 16: "f4", 64: "f8", 256: "i1", 512: "u2", 768: "u4", 1024: "i8",
+                1280: "u8"}
+_NIFTI_OTHER_TYPES = {1: "binary", 32: "complex64", 128: "RGB24", 1536: "float128", 1792: "complex128",
+                      2048: "complex256", 2304: "RGBA32"}
+_NIFTI_XFORM_CODES = range(6)  # unknown, scanner, aligned, Talairach, MNI, template
+_NIFTI_VERSIONS = {348: (1, 352), 540: (2, 544)}  # sizeof_hdr -> (version, first byte a single file's data may use)
+
+
+def _nifti_header_block(path: Path, compressed: bool) -> bytes:
+    """The first 540 bytes (at most) of the header, read without decompressing more than that."""
+    with _open_file(path) as f:
+        head = f.read(1 << 16)
+    if not compressed:
+        return head[:540]
+    try:  # a decompressor object gives what there is of a damaged stream, and no more than asked
+        return zlib.decompressobj(16 + zlib.MAX_WBITS).decompress(head, 540)
+    except zlib.error as e:
+        raise LoadError(f"not a readable gzip stream: {e}", path=path) from None
+
+
+def _nifti_fields(block: bytes, path: Path):
+    """(nibabel header class, the header's fields in its byte order, NIfTI version, single file or pair)."""
+    import nibabel as nib
+
+    for order in "<>":  # sizeof_hdr tells the byte order
+        size = struct.unpack(order + "i", block[:4])[0] if len(block) >= 4 else 0
+        if size in _NIFTI_VERSIONS:
+            break
+    else:
+        raise LoadError(f"NIfTI sizeof_hdr is not 348 or 540 (first bytes {block[:4]!r})", path=path)
+    version = _NIFTI_VERSIONS[size][0]
+    if len(block) < size:
+        raise LoadError(f"NIfTI-{version} header is truncated: {len(block)} of {size} bytes", path=path)
+    module = nib.nifti1 if version == 1 else nib.nifti2
+    fields = np.frombuffer(block[:size], dtype=module.header_dtype.newbyteorder(order)).copy()[0]
+    magic = bytes(fields["magic"])[:3]
+    single = magic in (b"n+1", b"n+2")
+    cls = getattr(module, f"Nifti{version}{'' if single else 'Pair'}Header")
+    return cls, fields, version, single
+
+
+def _nifti_check(fields, version: int, single: bool, path: Path):
+    """Each field lvox reads, checked: (dims, dtype, data offset, slope, inter, space units, affine source)."""
+    ndim = int(fields["dim"][0])
+    if not 1 <= ndim <= 7:
+        raise LoadError(f"NIfTI dim[0] = {ndim}: expected a dimension count in 1..7", path=path)
+    dims = _check_counts(fields["dim"][1: ndim + 1], f"NIfTI dim[1..{ndim}]", path, "dim[{}]", first=1)
+    code = int(fields["datatype"])
+    if code not in _NIFTI_TYPES:
+        name = _NIFTI_OTHER_TYPES.get(code)
+        what = f"({name}) is not a type lvox reads" if name else "is not a NIfTI type code (damaged header?)"
+        raise LoadError(f"NIfTI datatype {code} {what}; lvox reads 8- to 64-bit integers, float32 and float64",
+                        path=path)
+    order = fields.dtype["sizeof_hdr"].byteorder
+    dtype = np.dtype(_NIFTI_TYPES[code]).newbyteorder(order)
+    offset = float(fields["vox_offset"])
+    least = _NIFTI_VERSIONS[348 if version == 1 else 540][1] if single else 0
+    if not (np.isfinite(offset) and offset.is_integer() and offset >= least):
+        raise LoadError(f"NIfTI vox_offset = {offset:g}: expected a whole byte offset of at least {least}", path=path)
+    slope, inter = float(fields["scl_slope"]), float(fields["scl_inter"])
+    if np.isinf(slope):
+        raise LoadError(f"NIfTI scl_slope = {slope}: expected a finite number (0 or NaN for no scaling)", path=path)
+    if slope == 0 or np.isnan(slope):  # NIfTI's "no scaling"
+        slope, inter = 1.0, 0.0
+    elif not np.isfinite(inter):
+        raise LoadError(f"NIfTI scl_inter = {inter} with scl_slope = {slope:g}: expected a finite number", path=path)
+    if dtype.kind in "iu":  # integers scaled past float32's range would be infinite HU
+        info = np.iinfo(dtype)
+        if abs(slope) * max(-float(info.min), float(info.max)) + abs(inter) > float(np.finfo(np.float32).max):
+            raise LoadError(f"NIfTI scl_slope = {slope:g}, scl_inter = {inter:g} scale {dtype} values beyond float32",
+                            path=path)
+    units_code = int(fields["xyzt_units"]) & 0x07
+    if units_code not in _NIFTI_SPACE_UNITS:
+        raise LoadError(f"NIfTI xyzt_units = {int(fields['xyzt_units'])} gives space unit code {units_code}, expected "
+                        "0 (unknown), 1 (m), 2 (mm) or 3 (micron)", path=path)
+    for key in ("sform_code", "qform_code"):
+        if int(fields[key]) not in _NIFTI_XFORM_CODES:
+            raise LoadError(f"NIfTI {key} = {int(fields[key])}: expected 0..5", path=path)
+    # The fields behind the affine nibabel will choose (sform, else qform, else pixdim).
+    source = "sform" if int(fields["sform_code"]) else "qform" if int(fields["qform_code"]) else "pixdim"
+    if source == "sform":
+        for row in ("srow_x", "srow_y", "srow_z"):
+            _check_numbers(fields[row], f"NIfTI {row}", path)
+    else:
+        for axis in range(1, 4):  # a missing axis (2D) may leave its pixdim 0, as nibabel reads it: a unit step
+            pixdim = float(fields["pixdim"][axis])
+            if not (axis > ndim and pixdim == 0):
+                _check_numbers([pixdim], f"NIfTI pixdim[{axis}]", path, spacing=True)
+        if source == "qform":
+            _check_numbers([fields[k] for k in ("quatern_b", "quatern_c", "quatern_d")], "NIfTI quatern_b/c/d", path)
+            _check_numbers([fields[k] for k in ("qoffset_x", "qoffset_y", "qoffset_z")], "NIfTI qoffset_x/y/z", path)
+            bcd = np.array([fields[k] for k in ("quatern_b", "quatern_c", "quatern_d")], float)
+            if bcd @ bcd > 1 + 1e-6:
+                raise LoadError(f"NIfTI quatern_b/c/d = {_shown(bcd)} are no rotation (their squares add up to "
+                                f"{bcd @ bcd:g}, more than 1)", path=path)
+    return dims, dtype, int(offset), slope, inter, _NIFTI_SPACE_UNITS[units_code], source
+
+
+def _nifti_affine(cls, fields, source: str, path) -> np.ndarray:
+    """nibabel's affine (RAS+) of the checked header: sform, qform or the pixdim fallback."""
+    from nibabel.spatialimages import HeaderDataError
+
+    fixed = np.array([fields])  # a copy, so the fixes below stay here
+    pixdim = fixed["pixdim"][0]
+    if pixdim[0] not in (-1, 1):  # qfac: the standard reads anything else as 1
+        pixdim[0] = 1
+    pixdim[1:4] = np.where(pixdim[1:4] == 0, 1, pixdim[1:4])  # only a missing axis's pixdim can be 0 here
+    fixed["pixdim"][0] = pixdim
+    try:
+        header = cls(binaryblock=fixed.tobytes(), check=False)
+        return np.asarray(header.get_best_affine(), float)
+    except (HeaderDataError, ValueError) as e:
+        raise LoadError(f"NIfTI {source} does not give an affine: {e}", path=path) from None
+
+
+def _nifti_image_file(path: Path, single: bool) -> Path:
+    if single:
+        return path
+    for suffix in (".img", ".IMG"):  # the pair's data: same name, .img
+        image = path.with_suffix(suffix)
+        if os.path.lexists(image):
+            return _data_file(path, image.name, "the .hdr/.img pair")
+    raise LoadError(f"the NIfTI image file {path.with_suffix('.img').name} does not exist", path=path)
 
 
 def _open_nifti(path: Path, compressed: bool) -> _Source:
-    import nibabel as nib
-
-    try:
-        img = nib.load(path)
-        header = img.header
-        dims = header.get_data_shape()
-        stored = _check_dtype(header.get_data_dtype(), path)
-        affine = np.asarray(img.affine, float)
-        units = header.get_xyzt_units()[0] or "unknown"
-        slope, inter = img.dataobj.slope, img.dataobj.inter
-        offset = int(img.dataobj.offset)
-        image_file = Path(img.file_map["image"].filename)
-        sform, qform = int(header["sform_code"]), int(header["qform_code"])
-    except LoadError:
-        raise
-    except Exception as e:  # nibabel's ImageFileError, HeaderDataError, OSError...
-        hint = " (truncated or damaged gzip stream?)" if compressed else ""
-        raise LoadError(f"not a readable NIfTI file: {type(e).__name__}: {e}{hint}", path=path) from None
+    cls, fields, version, single = _nifti_fields(_nifti_header_block(path, compressed), path)
+    dims, stored, offset, slope, inter, units, source = _nifti_check(fields, version, single, path)
     shape = _spatial_shape(dims, path, "NIfTI volume")
     nz, ny, nx = shape
-    slope = 1.0 if slope is None or not np.isfinite(slope) or slope == 0 else float(slope)
-    inter = 0.0 if inter is None or not np.isfinite(inter) else float(inter)
+    needed = math.prod(dims) * stored.itemsize
+    image_file = path if compressed else _nifti_image_file(path, single)
     if not compressed:
-        if not image_file.is_file():
-            raise LoadError(f"the NIfTI image file {image_file.name} does not exist", path=path)
-        needed = offset + nx * ny * nz * stored.itemsize
         size = image_file.stat().st_size
-        if size < needed:
+        if size < offset + needed:
             where = "" if image_file == path else f" {image_file.name}"
-            raise LoadError(f"NIfTI file{where} has {size} bytes but a {dims} volume of {stored} at offset {offset} "
-                            f"needs {needed} (truncated file?)", path=path)
-    scale = _NIFTI_UNITS_TO_MM.get(units, 1.0)
-    affine[:3, :] *= scale
-    world = np.diag([-1.0, -1.0, 1.0, 1.0]) @ affine  # RAS+ -> LPS
-
-    meta = {"affine_from": "sform" if sform > 0 else "qform" if qform > 0 else "pixdim",
-            "space_units": units, "scl_slope": slope, "scl_inter": inter}
+            raise LoadError(f"NIfTI file{where} has {size} bytes but a {tuple(dims)} volume of {stored} at offset "
+                            f"{offset} needs {offset + needed} (truncated file?)", path=path)
+    affine = _nifti_affine(cls, fields, source, path)
+    affine[:3, :] *= _NIFTI_UNITS_TO_MM[units]
+    fields_used = {"sform": "srow_x/y/z", "qform": "quatern_b/c/d, qoffset_x/y/z and pixdim",
+                   "pixdim": "pixdim"}[source]
+    # RAS+ -> LPS
+    world = _check_world(np.diag([-1.0, -1.0, 1.0, 1.0]) @ affine, path, f"NIfTI {source} ({fields_used})")
+    meta = {"affine_from": source, "space_units": units, "scl_slope": slope, "scl_inter": inter}
     if compressed:
         # The voxels follow the header at ``offset``, x fastest: slices stream out of the gzip in order.
-        stream = _Stream(lambda: _Decompressed(path, 0, "gzip", offset), shape, stored, path, "NIfTI")
+        def precheck():
+            _check_deflated(offset + needed, path.stat().st_size, "the gzip file", path,
+                            f"NIfTI vox_offset {offset} and dims {tuple(dims)} of {stored}")
+        stream = _Stream(lambda: _Decompressed(path, 0, "gzip"), shape, stored, path, "NIfTI", offset)
         return _Source(shape, stored, world, stream, slope=slope, inter=inter, holds_all=False, metadata=meta,
-                       close=stream.close)
-    try:
-        raw = np.asanyarray(img.dataobj.get_unscaled())  # a read-only memory map
-    except Exception as e:
-        raise LoadError(f"cannot read the NIfTI data: {type(e).__name__}: {e}", path=path) from None
-    # nibabel gives (i, j, k) = x fastest in file order; lvox wants (k, j, i).
-    volume = raw.reshape((nx, ny, nz), order="A").transpose(2, 1, 0)
+                       close=stream.close, precheck=precheck)
+    # A read-only map in file order (x fastest), which is lvox's (k, j, i) in C order.
+    volume = _memmap(image_file, stored, offset, shape)
     return _Source(shape, stored, world, lambda k0, k1: volume[k0:k1], slope=slope, inter=inter, holds_all=False,
                    metadata=meta)
 
@@ -561,14 +1096,16 @@ def _open_nifti(path: Path, compressed: bool) -> _Source:
 
 _MET_TYPES = {"MET_CHAR": 1, "MET_UCHAR": 1, "MET_SHORT": 2, "MET_USHORT": 2, "MET_INT": 4, "MET_UINT": 4,
               "MET_LONG": 4, "MET_ULONG": 4, "MET_LONG_LONG": 8, "MET_ULONG_LONG": 8, "MET_FLOAT": 4, "MET_DOUBLE": 8}
+_MET_MAX_HEADER = 1 << 16
 
 
-def _metaimage_header(path: Path) -> tuple[dict, int]:
-    """The MetaImage fields and the byte length of the header (ElementDataFile is its last line)."""
+def _metaimage_header(path: Path) -> tuple[dict, int, bytes]:
+    """The MetaImage fields, the byte length of the header (ElementDataFile is its last line) and
+    the header's bytes (a file list may follow that line)."""
     fields: dict[str, str] = {}
     length = 0
-    with open(path, "rb") as f:
-        head = f.read(1 << 16)  # headers are short; the binary data may follow at once
+    with _open_file(path) as f:
+        head = f.read(_MET_MAX_HEADER)  # headers are short; the binary data may follow at once
     for raw in head.splitlines(keepends=True):
         length += len(raw)
         line = raw.decode("latin-1").strip()
@@ -576,7 +1113,7 @@ def _metaimage_header(path: Path) -> tuple[dict, int]:
             continue
         key, sep, value = line.partition("=")
         if not sep:
-            if length == len(head) and len(head) < 1 << 16:  # the file ends inside this line
+            if length == len(head) and len(head) < _MET_MAX_HEADER:  # the file ends inside this line
                 break
             raise LoadError(f"MetaImage header line {line[:60]!r} is not 'Key = Value'", path=path)
         fields[key.strip()] = value.strip()
@@ -584,21 +1121,57 @@ def _metaimage_header(path: Path) -> tuple[dict, int]:
             break
     if "ElementDataFile" not in fields:
         raise LoadError("MetaImage header ends without its ElementDataFile line (truncated file?)", path=path)
-    return fields, length
+    return fields, length, head
 
 
-def _check_metaimage(path: Path) -> dict:
-    fields, header_length = _metaimage_header(path)
+def _metaimage_int(fields: dict, key: str, default: str, path, low: int) -> int:
+    value = fields.get(key, default).strip()
+    if not re.fullmatch(r"[+-]?\d{1,19}", value) or int(value) < low:
+        raise LoadError(f"MetaImage {key} = {value[:60]!r}: expected a whole number >= {low}", path=path)
+    return int(value)
+
+
+def _metaimage_files(fields: dict, head: bytes, length: int, dims: list[int], path: Path) -> list[Path]:
+    """The data files of a MetaImage split over several files (``LIST`` or a ``%d`` pattern), each a
+    regular file, so that ITK opens no FIFO or device."""
+    name = fields["ElementDataFile"]
+    words = name.split()
+    slices = math.prod(dims[-1:])  # files hold one slice or more: there are never more files than slices
+    if words[0].upper() == "LIST":
+        names = head[length:].decode("latin-1").split()
+        if len(head) >= _MET_MAX_HEADER and len(names) < slices:
+            raise LoadError(f"MetaImage file list goes past the first {_MET_MAX_HEADER >> 10} KiB of the header",
+                            path=path)
+    else:
+        if len(words) != 4 or not all(re.fullmatch(r"[+-]?\d{1,9}", w) for w in words[1:]):
+            raise LoadError(f"MetaImage ElementDataFile = {name[:60]!r}: a file pattern needs 'name%d.raw first "
+                            "last step'", path=path)
+        first, last, step = (int(w) for w in words[1:])
+        count = len(range(first, last + 1, step)) if step else -1
+        if not 1 <= count <= slices:
+            raise LoadError(f"MetaImage ElementDataFile = {name[:60]!r} names {count if count >= 0 else 'endless'} "
+                            f"files, expected 1 to {slices} (one per slice at most)", path=path)
+        try:
+            names = [words[0] % i for i in range(first, last + 1, step)]
+        except (TypeError, ValueError, OverflowError):
+            raise LoadError(f"MetaImage ElementDataFile = {name[:60]!r}: {words[0]!r} is not a %d file pattern",
+                            path=path) from None
+    if not 1 <= len(names) <= slices:
+        raise LoadError(f"MetaImage ElementDataFile = LIST names {len(names)} files, expected 1 to {slices}",
+                        path=path)
+    return [_data_file(path, n, "ElementDataFile") for n in names]
+
+
+def _check_metaimage(path: Path) -> Callable[[], None]:
+    """Checks the header before ITK sees it; returns the check of the data's size to run after the
+    memory check (a compressed size bounds what the file can hold)."""
+    fields, header_length, head = _metaimage_header(path)
     for key in ("NDims", "DimSize", "ElementType", "ElementDataFile"):
         if key not in fields:
             raise LoadError(f"MetaImage header has no {key} field", path=path)
-    try:
-        ndims = int(fields["NDims"])
-        dims = [int(v) for v in fields["DimSize"].split()]
-        channels = int(fields.get("ElementNumberOfChannels", "1"))
-        header_size = int(fields.get("HeaderSize", "0"))
-    except ValueError as e:
-        raise LoadError(f"MetaImage header has a malformed number: {e}", path=path) from None
+    ndims = _metaimage_int(fields, "NDims", "", path, low=1)
+    channels = _metaimage_int(fields, "ElementNumberOfChannels", "1", path, low=1)
+    header_size = _metaimage_int(fields, "HeaderSize", "0", path, low=-1)
     # MetaIO sizes its buffers by NDims and trusts the counts below (a mismatch corrupts its memory).
     if not 1 <= ndims <= 8:
         raise LoadError(f"MetaImage NDims = {ndims} is not a dimension count in 1..8", path=path)
@@ -614,6 +1187,14 @@ def _check_metaimage(path: Path) -> dict:
                 raise LoadError(f"MetaImage {key} = {fields[key][:60]!r} is not a list of numbers", path=path) from None
             if len(values) != count:
                 raise LoadError(f"MetaImage {key} has {len(values)} values, NDims = {ndims} needs {count}", path=path)
+            # Placement: finite, spacings positive, all within what float32 positions can hold.
+            if key in ("ElementSpacing", "ElementSize"):
+                _check_numbers(values, f"MetaImage {key}", path, spacing=True)
+            elif key != "DimSize":
+                _check_numbers(values, f"MetaImage {key}", path)
+    if not all(re.fullmatch(r"[+-]?\d{1,19}", v) for v in fields["DimSize"].split()):
+        raise LoadError(f"MetaImage DimSize = {fields['DimSize'][:60]!r}: expected whole numbers", path=path)
+    dims = _check_counts(fields["DimSize"].split(), "MetaImage DimSize", path)
     element = fields["ElementType"].upper()
     if element not in _MET_TYPES:
         raise LoadError(f"unsupported MetaImage ElementType {fields['ElementType']!r}", path=path)
@@ -625,26 +1206,27 @@ def _check_metaimage(path: Path) -> dict:
     if data_name.upper() == "LOCAL":
         data_path, start = path, header_length
     elif data_name.upper().startswith("LIST") or "%" in data_name:
-        return fields  # data over several files: ITK checks those
+        _metaimage_files(fields, head, header_length, dims, path)
+        return lambda: None  # data over several files: ITK checks their sizes
     else:
-        data_path = Path(data_name) if os.path.isabs(data_name) else path.parent / data_name
-        if not data_path.is_file():
-            raise LoadError(f"the data file {data_name!r} named by ElementDataFile does not exist ({data_path})",
-                            path=path)
-        start = 0
-    available = data_path.stat().st_size - (start if header_size == -1 else start + max(header_size, 0))
+        data_path, start = _data_file(path, data_name, "ElementDataFile"), 0
+    available = data_path.stat().st_size - (start if header_size == -1 else start + header_size)
     where = "" if data_path == path else f" in {data_path.name}"
+    needed = math.prod(dims) * _MET_TYPES[element]  # Python ints: no overflow whatever the header says
     if not compressed:
-        needed = math.prod(dims) * _MET_TYPES[element]
         if available < needed:
             raise LoadError(f"MetaImage data{where} has {max(available, 0)} bytes but DimSize {tuple(dims)} of "
                             f"{element} needs {needed} (truncated file?)", path=path)
-    elif fields.get("CompressedDataSize", "").strip().isdigit():
-        needed = int(fields["CompressedDataSize"])
-        if available < needed:
+        return lambda: None
+    if "CompressedDataSize" in fields:
+        declared = _metaimage_int(fields, "CompressedDataSize", "", path, low=1)
+        if available < declared:
             raise LoadError(f"MetaImage compressed data{where} has {max(available, 0)} bytes but CompressedDataSize "
-                            f"is {needed} (truncated file?)", path=path)
-    return fields
+                            f"is {declared} (truncated file?)", path=path)
+        available = declared
+    # MetaIO compresses with zlib: check that the compressed bytes can hold DimSize's voxels.
+    return lambda: _check_deflated(needed, available, f"the compressed data{where}", path,
+                                   f"MetaImage DimSize {tuple(dims)} of {element}")
 
 
 _SITK_DTYPES = {"8-bit signed integer": "i1", "8-bit unsigned integer": "u1", "16-bit signed integer": "i2",
@@ -654,7 +1236,7 @@ _SITK_DTYPES = {"8-bit signed integer": "i1", "8-bit unsigned integer": "u1", "1
 
 
 def _open_metaimage(path: Path) -> _Source:
-    _check_metaimage(path)
+    precheck = _check_metaimage(path)
     try:
         import SimpleITK as sitk
     except ImportError:
@@ -679,7 +1261,7 @@ def _open_metaimage(path: Path) -> _Source:
     d, sp, o = np.eye(3), np.ones(3), np.zeros(3)
     d[:k, :k] = np.asarray(direction, float).reshape(dim, dim)[:k, :k]
     sp[:k], o[:k] = spacing[:k], origin[:k]
-    world = _matrix(d * sp, o)
+    world = _check_world(_matrix(d * sp, o), path, "MetaImage ElementSpacing, Offset and TransformMatrix")
 
     def load():
         try:
@@ -687,8 +1269,12 @@ def _open_metaimage(path: Path) -> _Source:
         except RuntimeError as e:
             raise LoadError(f"cannot read the MetaImage data (damaged file?); ITK says: {_first_line(e)}",
                             path=path) from None
-        return sitk.GetArrayFromImage(image).reshape(shape)
-    return _Source(shape, np.dtype(_SITK_DTYPES[pixel]), world, _whole(load), metadata={"space": "LPS"})
+        values = sitk.GetArrayFromImage(image)
+        if values.size != math.prod(shape):
+            raise LoadError(f"ITK read {values.size} voxels where the header promised {math.prod(shape)}", path=path)
+        return values.reshape(shape)
+    return _Source(shape, np.dtype(_SITK_DTYPES[pixel]), world, _whole(load), metadata={"space": "LPS"},
+                   precheck=precheck)
 
 
 def _first_line(e: Exception) -> str:
@@ -701,18 +1287,74 @@ def _first_line(e: Exception) -> str:
 # VTK image data (through lvox.viz._vtk, the only door to VTK)
 
 
+_VTI_NUMBERS = {"WholeExtent": (6, True), "Extent": (6, True), "Origin": (3, False), "Spacing": (3, False),
+                "Direction": (9, False)}  # attribute -> (count, whole numbers)
+_VTI_TAG = re.compile(rb"<(ImageData|Piece)\b([^>]*)>")
+
+
+def _check_vti_attributes(path: Path) -> None:
+    """The placement attributes of a VTK XML image's ImageData and Piece tags, checked before VTK
+    (which reads a damaged number as 0) and lvox's own block check see them."""
+    with _open_file(path) as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+        end = buf.find(b"<AppendedData")  # the raw data after it may hold anything
+        for tag in _VTI_TAG.finditer(buf, 0, end if end >= 0 else len(buf)):
+            element = tag.group(1).decode()
+            for key, value in re.findall(rb'(\w+)\s*=\s*"([^"]*)"', tag.group(2)):
+                key, value = key.decode(), value.decode("latin-1")
+                if key not in _VTI_NUMBERS:
+                    continue
+                count, whole = _VTI_NUMBERS[key]
+                field = f"VTK {element} {key}"
+                words = value.split()
+                if whole:
+                    if len(words) != count or not all(re.fullmatch(r"[+-]?\d{1,9}", w) for w in words):
+                        raise LoadError(f"{field} = {value[:60]!r}: expected {count} whole numbers", path=path)
+                    continue
+                try:
+                    numbers = [float(w) for w in words]
+                except ValueError:
+                    raise LoadError(f"{field} = {value[:60]!r} is not a list of numbers", path=path) from None
+                _check_numbers(numbers, field, path, count=count, spacing=key == "Spacing")
+
+
+def _check_legacy_vtk_fields(path: Path) -> None:
+    """The DIMENSIONS, SPACING (or ASPECT_RATIO) and ORIGIN lines of a legacy STRUCTURED_POINTS file."""
+    with _open_file(path) as fh:
+        head = fh.read(4096)
+    data = re.search(rb"(?mi)^[ \t]*(POINT_DATA|CELL_DATA)\b", head)
+    head = head[: data.start()] if data else head  # the placement lines come before the data
+    for line in re.finditer(rb"(?mi)^[ \t]*(DIMENSIONS|SPACING|ASPECT_RATIO|ORIGIN)\b([^\n]*)", head):
+        key, words = line.group(1).decode().upper(), line.group(2).decode("latin-1").split()
+        field = f"VTK {key}"
+        if key == "DIMENSIONS":
+            if len(words) != 3 or not all(re.fullmatch(r"\d{1,9}", w) for w in words):
+                raise LoadError(f"{field} = {' '.join(words)[:60]!r}: expected 3 whole numbers", path=path)
+            continue
+        try:
+            numbers = [float(w) for w in words]
+        except ValueError:
+            raise LoadError(f"{field} = {' '.join(words)[:60]!r} is not a list of numbers", path=path) from None
+        _check_numbers(numbers, field, path, count=3, spacing=key != "ORIGIN")
+
+
 def _open_vti(path: Path) -> _Source:
     try:
         from lvox.viz import _vtk
     except ImportError:
         raise LoadError(f"reading {path.suffix} volumes needs PyVista/VTK (pip install pyvista, or lvox[formats])",
                         path=path) from None
+    if path.suffix.lower() == ".vti":
+        _check_vti_attributes(path)
+    else:
+        _check_legacy_vtk_fields(path)
     header = _vtk.image_header(path)
     if header.components != 1:
         raise LoadError(f"VTK image array {header.array!r} has {header.components} components per voxel; lvox reads "
                         "one scalar per voxel", path=path)
     _check_dtype(header.dtype, path)
-    return _Source(header.shape, header.dtype, header.world_from_voxel, _whole(lambda: _vtk.read_image(path)[0]),
+    shape = tuple(_check_counts(header.shape, "VTK image extent (nz, ny, nx)", path, "axis {}"))
+    world = _check_world(np.asarray(header.world_from_voxel, float), path, "VTK image Origin, Spacing and Direction")
+    return _Source(shape, header.dtype, world, _whole(lambda: _vtk.read_image(path)[0]),
                    metadata={"array": header.array, "association": header.association})
 
 
@@ -776,6 +1418,7 @@ def _build(src: _Source, path: Path, fmt: str, downsample: int, storage: str | N
         raise LoadError(f"{e.message}; note that this format is read whole, which takes another {whole / 2**30:.1f} "
                         "GiB whatever the downsample factor", path=path) from None
     try:
+        src.precheck()
         return _convert(src, path, fmt, f, storage, out_shape, maybe_int16, step)
     finally:
         src.close()
@@ -864,17 +1507,15 @@ def load_volume_file(path: str | os.PathLike, *, downsample: int = 1, storage: s
     if storage is not None and storage not in STORAGE_DTYPES:
         raise LoadError(f"storage {storage!r} must be one of {', '.join(STORAGE_DTYPES)} or None", path=path)
     expected = VOLUME_EXTENSIONS.get(ext)
-    exists = path.is_file()
     if expected is None:
         hint = ""
-        if exists:
+        if path.is_file():
             found = _safe_detect(path)
             if found in _CONTENT_EXTENSION:
                 hint = f"; its content is {_CONTENT_NAMES[found]}: rename it to {_CONTENT_EXTENSION[found]}"
         raise LoadError(f"unsupported volume format {ext!r}; supported: {', '.join(VOLUME_EXTENSIONS)} "
                         f"(or a raw spec){hint}", path=path)
-    if not exists:
-        raise LoadError("is a directory, not a volume file" if path.is_dir() else "no such volume file", path=path)
+    regular_file(path, what="volume")  # missing, a folder, a FIFO or a device: refused without opening it
     if path.stat().st_size == 0:
         raise LoadError("file is empty (0 bytes)", path=path)
     found = _safe_detect(path)
@@ -890,12 +1531,17 @@ def load_volume_file(path: str | os.PathLike, *, downsample: int = 1, storage: s
         raise
     except MemoryError:
         raise LoadError("ran out of memory while reading (try downsample= or storage='int16')", path=path) from None
-    except (OSError, ValueError, EOFError, zlib.error) as e:  # a damaged file that got past the header checks
-        raise LoadError(f"cannot read {_CONTENT_NAMES[found]} data: {type(e).__name__}: {e}", path=path) from None
+    except OSError as e:  # the disk or the file system failed, not the file's content
+        raise LoadError(f"cannot read {_CONTENT_NAMES[found]} file: {e.strerror or e}", path=path) from None
+    except Exception as e:  # a backstop only: every failure the checks above foresee is a LoadError already
+        raise LoadError(f"unexpected failure reading {_CONTENT_NAMES[found]} ({type(e).__name__}: {e})",
+                        path=path) from None
 
 
 def _safe_detect(path: Path) -> str | None:
     try:
         return detect_volume_format(path)
+    except LoadError:
+        raise
     except OSError as e:
         raise LoadError(f"cannot read: {e.strerror or e}", path=path) from None

@@ -29,11 +29,12 @@ Examples
 
 from __future__ import annotations
 
-import gzip
 import importlib
 import inspect
 import os
 import re
+import stat
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -114,10 +115,12 @@ def is_dicom_file(path: str | os.PathLike) -> bool:
     True
     """
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # opening a FIFO would block: it is no DICOM file
+            return False
         with open(path, "rb") as f:
             f.seek(128)
             return f.read(4) == b"DICM"
-    except OSError:
+    except (OSError, ValueError):  # ValueError: a NUL byte in the name
         return False
 
 
@@ -153,10 +156,10 @@ def _sniff(path: Path, head: bytes) -> Detected | None:
     if _nifti(head):
         return Detected("volume", "nifti", "content")
     if head.startswith(b"\x1f\x8b"):
-        try:
-            with gzip.open(path, "rb") as f:
-                inner = f.read(352)
-        except (OSError, EOFError):
+        try:  # a decompressor object gives what there is of a damaged stream, and never more than asked
+            with open(path, "rb") as f:
+                inner = zlib.decompressobj(16 + zlib.MAX_WBITS).decompress(f.read(1 << 16), 352)
+        except (OSError, zlib.error):
             inner = b""
         return Detected("volume", "nifti", "content") if _nifti(inner) else None
     if head.startswith(b"# vtk DataFile"):

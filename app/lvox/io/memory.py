@@ -81,16 +81,30 @@ def check_memory(nbytes: int, *, shape, itemsize: int, path=None, limit: int | N
     while True:
         factor += 1
         after = math.prod(-(-int(s) // factor) for s in shape) * itemsize
-        if after <= cap or factor > 64:
+        if after <= cap or factor >= 64:
             break
+    if not voxels:
+        raise LoadError("empty volume", path=path)
+    if after > cap:  # not even downsample=64 fits: proposing a factor would mislead
+        raise LoadError(f"loading needs {format_size(nbytes)}, far above the limit of {format_size(cap)} (even "
+                        f"downsample=64 would need {format_size(after)}); raise the limit with memory_limit= or "
+                        "LVOX_MEMORY_LIMIT",
+                        path=path)
     raise LoadError(
-        f"loading needs {_gib(nbytes)}, above the limit of {_gib(cap)}; downsample={factor} would need "
-        f"{_gib(after)} (or raise the limit with memory_limit= or LVOX_MEMORY_LIMIT)",
+        f"loading needs {format_size(nbytes)}, above the limit of {format_size(cap)}; downsample={factor} would "
+        f"need {format_size(after)} (or raise the limit with memory_limit= or LVOX_MEMORY_LIMIT)",
         path=path,
-    ) if voxels else LoadError("empty volume", path=path)
+    )
 
 
-def _gib(n: float) -> str:
+def format_size(n: float) -> str:
+    """Bytes as GiB (from 1 GiB) or MiB, one decimal: how memory messages state sizes.
+
+    Examples
+    --------
+    >>> format_size(3 * 2**30), format_size(5 * 2**20)
+    ('3.0 GiB', '5.0 MiB')
+    """
     return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
 
 

@@ -30,6 +30,8 @@ import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
 from lvox.io.atomic import write_text
+from lvox.io.files import regular_file
+from lvox.io.memory import format_size, memory_limit
 from lvox.mesh import Mesh
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".vtk", ".vtp")
@@ -203,8 +205,17 @@ def _ply_problem(path: Path) -> str | None:
                 return "element 'face' has no 'vertex_indices' list property"
         if fmt == "ascii":
             tokens = bytes(buf[pos:]).split()
+            # Each property takes at least one token: a declared count the data cannot hold is damage,
+            # found before walking (a count of 10^12 would otherwise be walked record by record).
+            need = sum(count * len(props) for _name, count, props in elements)
+            if need > len(tokens):
+                big = max(elements, key=lambda e: e[1] * len(e[2]))
+                return (f"the header declares {big[1]} {big[0]!r} records but the data hold only {len(tokens)} "
+                        "values (truncated file, or a damaged element count?)")
             at = 0
             for name, count, props in elements:
+                if not props:
+                    continue
                 for _ in range(count):
                     for c, _v, prop in props:
                         if c is None:
@@ -328,6 +339,10 @@ def _read(path: Path, ext: str):
     return points, triangles.astype(np.int64), reference, "vtk"
 
 
+#: Peak bytes a mesh reader holds per byte of the file (text parsing and VTK's copies).
+_READ_BYTES_PER_FILE_BYTE = 8
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Reads a mesh file (.obj, .ply, .stl, .vtk, .vtp) into a triangle Mesh named after the file.
 
@@ -353,10 +368,16 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     ext = path.suffix.lower()
     if ext not in MESH_EXTENSIONS:
         raise LoadError(f"unsupported mesh format {ext!r}; supported: {', '.join(MESH_EXTENSIONS)}", path=path)
-    if not path.is_file():
-        raise LoadError("is a directory, not a mesh file" if path.is_dir() else "no such mesh file", path=path)
-    if path.stat().st_size == 0:
+    if path.is_dir():
+        raise LoadError("is a directory, not a mesh file", path=path)
+    size = regular_file(path, what="mesh").stat().st_size
+    if size == 0:
         raise LoadError("file is empty (0 bytes)", path=path)
+    # Readers hold the parsed arrays and VTK's copies: a few times the file's bytes.
+    need, cap = size * _READ_BYTES_PER_FILE_BYTE, memory_limit()
+    if need > cap:
+        raise LoadError(f"reading this {format_size(size)} mesh needs about {format_size(need)}, above the memory "
+                        f"limit of {format_size(cap)} (LVOX_MEMORY_LIMIT); decimate it first", path=path)
     problem = _content_problem(path, ext)
     if problem:
         raise LoadError(f"not a {ext} mesh: {problem}", path=path)

@@ -2,7 +2,8 @@
 axis order, with ``stored * slope + intercept`` giving Hounsfield units.
 
 A raw volume is one file, or a folder of slice files (the Stanford archive's format: one file per
-slice of ``nx * ny`` values, sorted by the numbers in their names, so ``2`` comes before ``10``).
+slice of ``nx * ny`` values, sorted by the numbers in their names, so ``2`` comes before ``10``;
+the notes beside them, such as ``README.txt`` or ``load.par``, are skipped: see :func:`find_slices`).
 
 The description comes from keyword arguments, from a *sidecar* JSON file, or both (arguments win
 field by field). The sidecar of a data path is that path with ``.json`` appended:
@@ -28,14 +29,17 @@ import math
 import operator
 import os
 import re
+import sys
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
-from lvox.io.memory import check_memory, downsample_blocks, to_storage
-from lvox.volume import affine_from_spacing, Volume
+from lvox.io.files import special_kind
+from lvox.io.memory import check_memory, downsample_blocks, memory_limit as _limit_bytes, to_storage
+from lvox.volume import affine_from_spacing, MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, Volume
 
 #: dtype names accepted in raw specs, and their numpy kinds.
 RAW_DTYPES = {"uint8": "u1", "int8": "i1", "uint16": "u2", "int16": "i2", "uint32": "u4", "int32": "i4",
@@ -53,22 +57,40 @@ SPEC_DEFAULTS = {"dims": None, "dtype": "int16", "endian": "little", "offset": 0
 SPEC_FIELDS = tuple(SPEC_DEFAULTS)
 #: HU given to voxels outside the field of view and to NaN/Inf values.
 AIR_HU = -1000
+# Spacing [mm] a raw spec may give and its largest origin coordinate: the bounds Volume places voxels within.
+MIN_SPACING_MM, MAX_SPACING_MM, MAX_ORIGIN_MM = MIN_VOXEL_MM, MAX_VOXEL_MM, MAX_WORLD_MM
 # Files in a slice folder that are notes, not slices.
 _NOT_SLICES = (".json", ".txt", ".md")
 # Working set of one block of slices while converting (bytes of float64 values).
 _SLAB_BYTES = 8 * 2**20
+# Bytes per value of a block while it is converted: stored values, their float64 copy, and the
+# float32 data, weights and padded copies of block averaging.
+_WORK_BYTES_PER_VALUE = 32
 _F32_MAX = float(np.finfo(np.float32).max)
 
 
 # --------------------------------------------------------------------------------- the spec
 
 
-def _number(value, name: str, where: str, path, *, positive=False, nonzero=False) -> float:
+def _number(value, name: str, where: str, path, *, nonzero=False, above: float | None = None,
+            at_most: float | None = None) -> float:
+    """A finite float; ``above`` is an exclusive lower bound, ``at_most`` bounds the magnitude (mm)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise LoadError(f"{where}{name}: got {value!r}, expected a number", path=path)
-    x = float(value)
-    if not math.isfinite(x) or (positive and x <= 0) or (nonzero and x == 0):
-        need = "a number > 0" if positive else "a non-zero number" if nonzero else "a finite number"
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond any float
+        x = math.inf
+    bad = not math.isfinite(x) or (nonzero and x == 0) or (above is not None and not x > above)
+    if at_most is not None and not abs(x) <= at_most:
+        bad = True
+    if bad:
+        if above is not None:
+            need = f"a number > {above:g} and <= {at_most:g} (mm)"
+        elif at_most is not None:
+            need = f"a number from {-at_most:g} to {at_most:g} (mm)"
+        else:
+            need = "a non-zero number" if nonzero else "a finite number"
         raise LoadError(f"{where}{name}: got {value!r}, expected {need}", path=path)
     return x
 
@@ -136,8 +158,9 @@ def check_spec(spec: dict, *, path=None, where: str = "", folder: bool = False) 
             out[name] = _integer(value, "offset", where, path, minimum=0)
         elif name in ("spacing", "origin"):
             items = _triple(value, name, where, path, "numbers > 0" if name == "spacing" else "numbers")
-            out[name] = tuple(_number(v, f"{name}[{i}]", where, path, positive=name == "spacing")
-                              for i, v in enumerate(items))
+            bounds = dict(above=MIN_SPACING_MM, at_most=MAX_SPACING_MM) if name == "spacing" else dict(
+                at_most=MAX_ORIGIN_MM)
+            out[name] = tuple(_number(v, f"{name}[{i}]", where, path, **bounds) for i, v in enumerate(items))
         elif name == "slope":
             out[name] = _number(value, name, where, path, nonzero=True)
         else:  # intercept, outside_value
@@ -170,11 +193,14 @@ def read_sidecar(path: str | os.PathLike) -> dict | None:
     True
     """
     side = sidecar_path(path)
-    if not side.is_file():
+    if not side.exists():  # one that exists but is no regular file (a FIFO) is refused by read_json
         return None
     from lvox._validation import read_json
 
-    data = read_json(side, LoadError, "raw sidecar")
+    try:
+        data = read_json(side, LoadError, "raw sidecar")
+    except ValueError as e:  # e.g. an integer of more digits than Python converts; LoadError is no ValueError
+        raise LoadError(f"invalid JSON: {e}", path=side) from None
     if not isinstance(data, dict):
         raise LoadError(f"expected a JSON object with {SIDECAR_KEY!r}, got {type(data).__name__}", path=side)
     version = data.get(SIDECAR_KEY)
@@ -214,13 +240,16 @@ def save_sidecar(raw_path: str | os.PathLike, **spec) -> Path:
     return write_text(sidecar_path(raw_path), "{\n" + body + "\n}\n")
 
 
-def _resolve(path: Path, given: dict, *, folder: bool) -> tuple[dict, Path | None, set]:
-    """Defaults, overridden by the sidecar, overridden by the arguments given; also the names
-    of the fields that the arguments or the sidecar set."""
+def _resolve(path: Path, given: dict, *, folder: bool) -> tuple[dict, Path | None, dict]:
+    """Defaults, overridden by the sidecar, overridden by the arguments given; also the sidecar's
+    path (None without one) and, for each field the arguments or the sidecar set, the path that
+    an error about it names (the data path or the sidecar)."""
     explicit = check_spec(given, path=path, folder=folder)
     side = read_sidecar(path) or {}
     spec = {**SPEC_DEFAULTS, **side, **explicit}
-    return spec, (sidecar_path(path) if side else None), set(side) | set(explicit)
+    side_path = sidecar_path(path) if side else None
+    sources = {**{k: side_path for k in side}, **{k: path for k in explicit}}
+    return spec, side_path, sources
 
 
 # ------------------------------------------------------------------------- size diagnostics
@@ -309,6 +338,23 @@ def _no_dims(path: Path, fits: str, *, folder: bool) -> LoadError:
 # ------------------------------------------------------------------------------- conversion
 
 
+def _open_regular(path: Path):
+    """``path`` opened for binary reading, refusing anything but a regular file.
+
+    Non-blocking, so that a FIFO put in a file's place after it was listed cannot hang the open;
+    fstat then tells what was opened.
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        kind = special_kind(os.fstat(fd).st_mode)
+        if kind is not None:
+            raise LoadError(f"is {kind}, not a regular file; expected raw voxel data", path=path)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 class _Reader:
     """Reads blocks along the file's slowest axis as stored values, shape (slow, mid, fast).
 
@@ -330,20 +376,24 @@ class _Reader:
     def __call__(self, start: int, stop: int) -> np.ndarray:
         _, mid, fast = self.shape
         plane = mid * fast
+        where = self.path
         try:
             if self.files is None:
                 if self._file is None:
-                    self._file = open(self.path, "rb")
+                    self._file = _open_regular(self.path)
                 self._file.seek(self.offset + start * plane * self.dtype.itemsize)
                 return self._read(self._file, (stop - start) * plane, self.path).reshape(stop - start, mid, fast)
             block = np.empty((stop - start, mid, fast), self.dtype)
             for i, name in enumerate(self.files[start:stop]):
-                with open(name, "rb") as f:
+                where = name
+                with _open_regular(name) as f:
                     f.seek(self.offset)
                     block[i] = self._read(f, plane, name).reshape(mid, fast)
             return block
+        except LoadError:  # already names its file (and LoadError is an OSError)
+            raise
         except OSError as e:
-            raise LoadError(f"cannot read: {e.strerror or e}", path=self.path) from None
+            raise LoadError(f"cannot read: {e.strerror or e}", path=where) from None
 
     def close(self):
         if self._file is not None:
@@ -401,11 +451,17 @@ def _scaled_floats(block: np.ndarray, spec: dict, outside, counts: dict) -> np.n
 
 
 def _read_volume(path: Path, spec: dict, read: _Reader, *, downsample, storage, memory_limit,
-                 sidecar: Path | None, extra_metadata: dict) -> Volume:
+                 sidecar: Path | None, sources: dict, extra_metadata: dict) -> Volume:
     nx, ny, nz = spec["dims"]
     dtype = spec["dtype"]
     stored = np.dtype(RAW_DTYPES[dtype])
     factor = _integer(downsample, "downsample", "", path, minimum=1)
+    if factor > max(nx, ny, nz):
+        # Beyond that the output is one voxel whose spacing only grows without bound.
+        raise LoadError(f"downsample: got {factor}, more than the largest of the dims {(nx, ny, nz)}", path=path)
+    if max(spec["spacing"]) * factor > MAX_SPACING_MM:
+        raise LoadError(f"downsample: got {factor}, which makes the spacing {max(spec['spacing']) * factor:g} mm, "
+                        f"beyond {MAX_SPACING_MM:g} mm", path=path)
     if storage not in (None, "int16", "float32"):
         raise LoadError(f"storage: got {storage!r}, expected 'int16', 'float32' or None", path=path)
     z_fastest = spec["order"] == "z_fastest"
@@ -424,6 +480,15 @@ def _read_volume(path: Path, spec: dict, read: _Reader, *, downsample, storage, 
     # Blocks of whole downsampling slabs; their float64 working copy stays small beside the output.
     budget = min(_SLAB_BYTES, max(2**20, out_voxels * itemsize // 8))
     step = max(1, budget // (mid * fast * 8) // factor) * factor
+    # A block holds at least one whole downsampling slab of the file's planes, whatever the
+    # output's size: an enormous plane read at a large factor must be refused here, not end in a
+    # MemoryError. The usual working set (a few slab budgets) is allowed beside any output.
+    block_bytes = min(step, slow) * mid * fast * _WORK_BYTES_PER_VALUE
+    cap = _limit_bytes(memory_limit)
+    if block_bytes > max(cap, _WORK_BYTES_PER_VALUE // 8 * _SLAB_BYTES):
+        raise LoadError(f"reading works on blocks of {min(step, slow)} plane(s) of {fast}x{mid} values, which need "
+                        f"{block_bytes / 2**20:.1f} MiB, above the limit of {cap / 2**20:.1f} MiB (raise it with "
+                        f"memory_limit= or LVOX_MEMORY_LIMIT)", path=path)
     out = np.empty(out_shape, np.int16 if itemsize == 2 else np.float32)
     counts = {"nonfinite": 0, "outside": 0}
     try:
@@ -477,7 +542,14 @@ def _read_volume(path: Path, spec: dict, read: _Reader, *, downsample, storage, 
         "sidecar": None if sidecar is None else str(sidecar),
     }
     metadata.update(extra_metadata)
-    return Volume(out, affine_from_spacing(spacing, origin), metadata)
+    try:
+        return Volume(out, affine_from_spacing(spacing, origin), metadata)
+    except LoadError as e:
+        if e.path is not None:
+            raise
+        # Volume knows no file: name the one that gave the placement (the sidecar or the data).
+        where = sources.get("spacing") or sources.get("origin") or path
+        raise LoadError(e.message, path=where) from None
 
 
 # ---------------------------------------------------------------------------------- loaders
@@ -503,7 +575,8 @@ def load_raw(path: str | os.PathLike, *, dims=None, dtype: str | None = None, en
     offset : int
         Bytes of header to skip (default 0).
     spacing, origin : 3 floats
-        Voxel size [mm] (default 1) and the world position of voxel (0, 0, 0)'s centre (default 0).
+        Voxel size [mm] (default 1; above 1e-6 and at most 1e6) and the world position of voxel
+        (0, 0, 0)'s centre (default 0; within +-1e9 mm).
     slope, intercept : float
         ``HU = stored * slope + intercept`` (default 1 and 0).
     order : {"x_fastest", "z_fastest"}
@@ -546,34 +619,173 @@ def load_raw(path: str | os.PathLike, *, dims=None, dtype: str | None = None, en
     if path.is_dir():
         return load_raw_folder(path, **given, downsample=downsample, storage=storage, memory_limit=memory_limit)
     try:
-        size = path.stat().st_size
+        st = os.stat(path)  # does not block on a FIFO
     except FileNotFoundError:
         raise LoadError("no such raw volume file", path=path) from None
     except OSError as e:
         raise LoadError(f"cannot read: {e.strerror}", path=path) from None
-    spec, side, known = _resolve(path, given, folder=False)
+    kind = special_kind(st.st_mode)
+    if kind is not None:
+        raise LoadError(f"is {kind}, not a regular file; expected a raw volume file", path=path)
+    size = st.st_size
+    spec, side, sources = _resolve(path, given, folder=False)
+    if spec["offset"] > size:
+        raise LoadError(f"offset: got {spec['offset']}, beyond the end of the file ({size} bytes)",
+                        path=sources.get("offset", path))
     if spec["dims"] is None:
-        fits = _candidates_text(size - spec["offset"], spec["dtype"] if "dtype" in known else None)
+        fits = _candidates_text(size - spec["offset"], spec["dtype"] if "dtype" in sources else None)
         raise _no_dims(path, fits, folder=False)
     stored = np.dtype(("<" if spec["endian"] == "little" else ">") + RAW_DTYPES[spec["dtype"]])
     nx, ny, nz = spec["dims"]
+    # Python integers: any dims compare exactly, and nothing is allocated before this holds.
     if size != spec["offset"] + nx * ny * nz * stored.itemsize:
         raise _size_mismatch(path, size, spec["dims"], spec["dtype"], spec["offset"], stored.itemsize)
     shape = (nx, ny, nz) if spec["order"] == "z_fastest" else (nz, ny, nx)
     read = _Reader(shape, stored, path, spec["offset"])
     return _read_volume(path, spec, read, downsample=downsample, storage=storage, memory_limit=memory_limit,
-                        sidecar=side, extra_metadata={})
+                        sidecar=side, sources=sources, extra_metadata={})
+
+
+class Skipped(NamedTuple):
+    """An entry of a slice folder that is not a slice: its ``name``, ``why``, and whether it is
+    ``suspicious`` (it looks like data: warned about, not only noted).
+
+    Examples
+    --------
+    >>> Skipped("README.txt", "a note (.txt)", False).why
+    'a note (.txt)'
+    """
+
+    name: str
+    why: str
+    suspicious: bool
+
+
+class SliceSet(NamedTuple):
+    """What :func:`find_slices` found: the slice ``files`` in slice order with their ``sizes``,
+    their name ``pattern`` (each number as ``#``), their common ``size`` in bytes, and the
+    entries ``skipped``.
+
+    Examples
+    --------
+    >>> SliceSet([], (), "#", 8, []).pattern
+    '#'
+    """
+
+    files: list[Path]
+    sizes: tuple[int, ...]
+    pattern: str
+    size: int
+    skipped: list[Skipped]
+
+
+_NUMBER = re.compile(r"[0-9]+")  # ASCII only: int() of other digit characters is not a file order
 
 
 def _natural_key(name: str):
     # Numbers compare as numbers ('2' < '10'), the rest case-insensitively.
-    return [(0, int(t), "") if t.isdigit() else (1, 0, t.lower()) for t in re.split(r"(\d+)", name) if t], name
+    parts = _NUMBER.split(name)
+    numbers = _NUMBER.findall(name)
+    key = []
+    for i, text in enumerate(parts):
+        if text:
+            key.append((1, 0, text.lower()))
+        if i < len(numbers):
+            key.append((0, int(numbers[i]), ""))
+    return key, name
+
+
+def _name_pattern(name: str) -> str | None:
+    """The name with each number as '#' ('slice007.raw' -> 'slice#.raw'); None without a number."""
+    return _NUMBER.sub("#", name) if _NUMBER.search(name) else None
+
+
+def _names_text(names: list[str], limit: int = 20) -> str:
+    more = f" and {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more
+
+
+def find_slices(folder: str | os.PathLike, slice_bytes: int | None = None) -> SliceSet:
+    """The slice files of a folder and the entries that are not slices.
+
+    Slices are regular files with a number in their name that share the folder's most common
+    (name pattern, size) pair: ``1``, ``2``, ... ``361``, or ``slice001.raw``, ...; numbers are
+    ``#`` in the pattern. They are sorted by those numbers (``2`` before ``10``). Every other
+    entry is skipped: notes (``README.txt``, ``load.par``), files named otherwise, folders, and
+    anything that is not a regular file (a FIFO, a socket), which is never opened. Hidden files
+    are ignored. ``slice_bytes``, when known, decides between equally common patterns. Files
+    named like the slices keep their place even when their size differs: a slice of the wrong
+    size is the caller's error to report, not a note to skip.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     for n in ("10", "2", "1", "load.par", ".DS_Store"):
+    ...         _ = pathlib.Path(d, n).write_bytes(b"12345678" if n.isdigit() else b"x")
+    ...     found = find_slices(d)
+    ...     [p.name for p in found.files], found.pattern, found.size, [s.name for s in found.skipped]
+    (['1', '2', '10'], '#', 8, ['load.par'])
+    """
+    folder = Path(folder)
+    try:
+        names = sorted(os.listdir(folder), key=_natural_key)
+    except OSError as e:
+        raise LoadError(f"cannot list the folder: {e.strerror}", path=folder) from None
+    skipped: list[Skipped] = []
+    candidates: list[tuple[str, int, str]] = []  # (name, size, pattern)
+    for name in names:
+        if name.startswith("."):
+            continue  # .DS_Store, AppleDouble files: not worth a note
+        pattern = _name_pattern(name)
+        try:
+            st = os.stat(folder / name)  # never open: a FIFO would block
+        except OSError as e:
+            skipped.append(Skipped(name, f"cannot read its status ({e.strerror})", pattern is not None))
+            continue
+        kind = special_kind(st.st_mode)
+        if kind == "a directory":
+            skipped.append(Skipped(name, "a folder", False))
+        elif kind is not None:
+            skipped.append(Skipped(name, f"{kind}, not a regular file, so never opened", True))
+        elif Path(name).suffix.lower() in _NOT_SLICES:
+            skipped.append(Skipped(name, f"a note ({Path(name).suffix})", False))
+        elif pattern is None:
+            skipped.append(Skipped(name, "no number in its name", False))
+        else:
+            candidates.append((name, st.st_size, pattern))
+    counts: dict[tuple[str, int], int] = {}
+    for _, size, pattern in candidates:
+        counts[pattern, size] = counts.get((pattern, size), 0) + 1
+    if not counts:
+        seen = f"; skipped {_names_text([s.name for s in skipped])}" if skipped else ""
+        raise LoadError(f"the folder holds no slice files (regular files with a number in their name, such as "
+                        f"1, 2, ... or slice001.raw){seen}", path=folder)
+    best = max(counts.values())
+    top = [key for key, n in counts.items() if n == best]
+    if slice_bytes is not None and len({p for p, _ in top}) > 1:
+        top = [key for key in top if key[1] == slice_bytes] or top
+    patterns = sorted({p for p, _ in top})
+    if len(patterns) > 1:
+        groups = "; ".join(f"{p!r} ({best} files of {s} bytes)" for p, s in sorted(top))
+        raise LoadError(f"no one series of slice files: equally many files follow the name patterns {groups} "
+                        f"(# is a number); move all but one series out of the folder", path=folder)
+    pattern = patterns[0]
+    sizes_of_pattern = sorted(s for p, s in top if p == pattern)
+    size = slice_bytes if slice_bytes in sizes_of_pattern else sizes_of_pattern[0]
+    files, sizes = [], []
+    for name, n, p in candidates:
+        if p == pattern:
+            files.append(folder / name)
+            sizes.append(n)
+        else:  # a file of the slices' size is likely a misnamed slice: worth a warning
+            skipped.append(Skipped(name, f"named unlike the slices ({pattern!r}, # a number)", n == size))
+    skipped.sort(key=lambda s: _natural_key(s.name))
+    return SliceSet(files, tuple(sizes), pattern, size, skipped)
 
 
 def slice_files(folder: str | os.PathLike) -> list[Path]:
-    """The slice files of a folder in slice order: numbers in names compare as numbers.
-
-    Hidden files and notes (.json, .txt, .md) are not slices.
+    """The slice files of a folder in slice order (see :func:`find_slices`).
 
     Examples
     --------
@@ -584,13 +796,15 @@ def slice_files(folder: str | os.PathLike) -> list[Path]:
     ...     [p.name for p in slice_files(d)]
     ['1', '2', '10']
     """
-    folder = Path(folder)
-    try:
-        entries = list(folder.iterdir())
-    except OSError as e:
-        raise LoadError(f"cannot list the folder: {e.strerror}", path=folder) from None
-    files = [p for p in entries if not p.name.startswith(".") and p.suffix.lower() not in _NOT_SLICES and p.is_file()]
-    return sorted(files, key=lambda p: _natural_key(p.name))
+    return find_slices(folder).files
+
+
+def _warn(message: str) -> None:
+    # Point the warning at the caller's code, however deep in this module it was raised.
+    frame, level = sys._getframe(1), 2
+    while frame is not None and frame.f_globals.get("__name__") == __name__:
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, LvoxWarning, stacklevel=level)
 
 
 def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None = None, endian: str | None = None,
@@ -599,10 +813,14 @@ def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None =
                     downsample: int = 1, storage: str | None = None, memory_limit: int | None = None) -> Volume:
     """Reads a folder of raw slice files, one slice of ``nx * ny`` values per file.
 
-    The files (see :func:`slice_files`) sorted by the numbers in their names are z = 0, 1, ...;
-    their count is nz, so ``dims`` may be (nx, ny). ``offset`` is skipped in each file. The other
-    options and the sidecar (``folder + ".json"``, beside the folder) are as in :func:`load_raw`;
-    ``order`` must be x_fastest.
+    The slices (see :func:`find_slices`: numbered files sharing a name pattern and a size)
+    sorted by the numbers in their names are z = 0, 1, ...; their count is nz, so ``dims`` may be
+    (nx, ny). Other entries (notes such as ``README.txt``, folders, FIFOs) are skipped: they are
+    listed in ``metadata["skipped_files"]`` and ``metadata["notes"]``, and those that look like
+    data (a file of the slices' size named otherwise, a FIFO, a dangling link) give an
+    :class:`~lvox.errors.LvoxWarning`. ``offset`` is skipped in each file. The other options and
+    the sidecar (``folder + ".json"``, beside the folder) are as in :func:`load_raw`; ``order``
+    must be x_fastest.
 
     Examples
     --------
@@ -610,9 +828,10 @@ def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None =
     >>> with tempfile.TemporaryDirectory() as d:
     ...     for z in (1, 2, 10):
     ...         _ = pathlib.Path(d, str(z)).write_bytes(np.full(6, z, ">i2").tobytes())
+    ...     _ = pathlib.Path(d, "README.txt").write_text("a scan")
     ...     v = load_raw_folder(d, dims=(3, 2), endian="big")
-    ...     v.dims, v.hu[:, 0, 0].tolist()
-    ((3, 2, 3), [1, 2, 10])
+    ...     v.dims, v.hu[:, 0, 0].tolist(), v.metadata["skipped_files"]
+    ((3, 2, 3), [1, 2, 10], ['README.txt'])
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -620,13 +839,22 @@ def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None =
         raise LoadError(what, path=folder)
     given = dict(dims=dims, dtype=dtype, endian=endian, offset=offset, spacing=spacing, origin=origin, slope=slope,
                  intercept=intercept, order=order, outside_value=outside_value)
-    files = slice_files(folder)
-    spec, side, known = _resolve(folder, given, folder=True)
-    if not files:
-        raise LoadError("the folder holds no slice files", path=folder)
+    spec, side, sources = _resolve(folder, given, folder=True)
+    stored = np.dtype(("<" if spec["endian"] == "little" else ">") + RAW_DTYPES[spec["dtype"]])
+    need = None if spec["dims"] is None else spec["offset"] + spec["dims"][0] * spec["dims"][1] * stored.itemsize
+    found = find_slices(folder, need)
+    files = found.files
+    warned = [f"{folder}: skipped {s.name}: {s.why}" for s in found.skipped if s.suspicious]
+    for message in warned:
+        _warn(message)
+    notes = []
+    if found.skipped:
+        shown = _names_text([f"{s.name} ({s.why})" for s in found.skipped])
+        notes.append(f"skipped {len(found.skipped)} entr{'y' if len(found.skipped) == 1 else 'ies'} that are not "
+                     f"slices (the slices are {files[0].name} .. {files[-1].name}): {shown}")
     if spec["dims"] is None:
-        n = files[0].stat().st_size - spec["offset"]
-        groups = ([(np.dtype(RAW_DTYPES[spec["dtype"]]).itemsize, spec["dtype"])] if "dtype" in known else
+        n = found.size - spec["offset"]
+        groups = ([(stored.itemsize, spec["dtype"])] if "dtype" in sources else
                   [(2, "16-bit"), (1, "8-bit"), (4, "32-bit")])
         squares = [f"{math.isqrt(n // k)}x{math.isqrt(n // k)} as {names}" for k, names in groups
                    if n > 0 and n % k == 0 and math.isqrt(n // k) ** 2 == n // k]
@@ -634,15 +862,12 @@ def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None =
         raise _no_dims(folder, fits, folder=True)
     if spec["order"] != "x_fastest":
         raise LoadError(f"order: got {spec['order']!r}; a slice folder holds x-fastest slices (order 'x_fastest')",
-                        path=folder)
+                        path=sources.get("order", folder))
     nx, ny = spec["dims"][:2]
     if len(spec["dims"]) == 3 and spec["dims"][2] != len(files):
         raise LoadError(f"dims give nz={spec['dims'][2]} but the folder holds {len(files)} slice files "
                         f"(first {files[0].name}, last {files[-1].name})", path=folder)
-    stored = np.dtype(("<" if spec["endian"] == "little" else ">") + RAW_DTYPES[spec["dtype"]])
-    need = spec["offset"] + nx * ny * stored.itemsize
-    for f in files:
-        size = f.stat().st_size
+    for f, size in zip(files, found.sizes):
         if size != need:
             hint = ""
             data = size - spec["offset"]
@@ -652,5 +877,7 @@ def load_raw_folder(folder: str | os.PathLike, *, dims=None, dtype: str | None =
                             f"{spec['offset']}-byte header needs {need}{hint}", path=f)
     spec["dims"] = (nx, ny, len(files))
     read = _Reader((len(files), ny, nx), stored, folder, spec["offset"], files=files)
+    extra = {"format": "raw slices", "files": len(files), "slice_pattern": found.pattern,
+             "skipped_files": [s.name for s in found.skipped], "notes": notes, "warnings": warned}
     return _read_volume(folder, spec, read, downsample=downsample, storage=storage, memory_limit=memory_limit,
-                        sidecar=side, extra_metadata={"format": "raw slices", "files": len(files)})
+                        sidecar=side, sources=sources, extra_metadata=extra)

@@ -4,12 +4,12 @@ imports Qt. It saves as an ordinary lvox scene file and loads back identically."
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
+from lvox._validation import read_json
 from lvox.errors import LoadError, LvoxError, SceneError
 from lvox.model.events import Event
 from lvox.model.history import History
@@ -23,8 +23,8 @@ def _looks_like_scene(path: Path) -> bool:
     if path.suffix.lower() != ".json" or not path.is_file():
         return False
     try:
-        head = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        head = read_json(path, LoadError, "scene")
+    except LvoxError:
         return False
     return isinstance(head, dict) and "lvox_scene" in head
 

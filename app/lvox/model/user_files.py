@@ -9,6 +9,8 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
+from lvox._validation import read_json
+from lvox.errors import LoadError, LvoxError
 from lvox.io.atomic import write_text
 
 
@@ -38,8 +40,10 @@ def recent_files(limit: int = 10) -> list[str]:
     """
     path = config_dir() / "recent.json"
     try:
-        items = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        items = read_json(path, LoadError, "recent-files list")
+    except LvoxError:
+        return []
+    if not isinstance(items, list):
         return []
     return [p for p in items if isinstance(p, str) and Path(p).exists()][:limit]
 

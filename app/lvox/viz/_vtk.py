@@ -224,6 +224,14 @@ def _vti_problem(path) -> str | None:
             if total != expected or block > max(_MAX_BLOCK, expected):
                 return (f"array {name!r} says it holds {total} bytes in blocks of {block}, its extent needs {expected} "
                         "(damaged file?)")
+            # VTK allocates each compressed block as its header says: a size the file cannot hold, or
+            # more than zlib ever makes of a block (its worst case is a few bytes per 16 KiB), is damage.
+            sizes = header[3:]
+            room = len(buf) - at
+            if b64:
+                room = room * 3 // 4
+            if any(size > block + block // 1000 + 64 for size in sizes) or sum(sizes) > room:
+                return f"array {name!r} has compressed block sizes its file cannot hold (damaged file?)"
     return None
 
 

@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -53,12 +54,30 @@ struct RayCounters {
 
 // What an integrator's preprocessing may know of the render: the film, the seed, the thread count,
 // and the render's cancel flag (long preprocessing polls it and returns early).
+// A point cloud (or other preprocessing result) would need more memory than the render may use.
+class MemoryBudgetError : public std::runtime_error {
+  public:
+    using std::runtime_error::runtime_error;
+};
+
 struct PreprocessContext {
     int width = 1, height = 1;
     uint64_t seed = 0;
     int threads = 1;
     const std::atomic<bool> *cancel = nullptr;
+    size_t memory_budget = 0;  // bytes preprocessing may allocate; 0: no limit
     bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
+    // Throws MemoryBudgetError when `count` items of `item_bytes` would exceed the budget (checked
+    // before the allocation, with the item count in the message so the user knows what to coarsen).
+    void check_budget(size_t count, size_t item_bytes, const char *what, const char *remedy) const {
+        if (memory_budget == 0) return;
+        const double need = double(count) * double(item_bytes);
+        if (need > double(memory_budget))
+            throw MemoryBudgetError(std::string("the point cloud needs ") + std::to_string(count) + " " + what +
+                                    " (" + std::to_string(int64_t(need / 1048576.0)) + " MiB), above the " +
+                                    std::to_string(int64_t(double(memory_budget) / 1048576.0)) +
+                                    " MiB this render may use; " + remedy);
+    }
 };
 
 class Integrator {

@@ -21,6 +21,7 @@ struct RenderOptions {
     int threads = 0;      // 0: all hardware threads; at most 1024
     int tile_size = 16;
     bool keep_preview = false;  // after each pass, keep the image so far for preview() (costs one copy a pass)
+    size_t memory_budget = 0;   // bytes preprocessing (the point cloud) may allocate; 0: no limit
 };
 
 // Linear RGB and AOVs, row-major, top row first. `variance` is the per-channel variance of each

@@ -1,4 +1,6 @@
+#include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -60,11 +62,14 @@ struct Sampler {
     const Scene &scene;
     const LvoxelSettings &st;
     float min_edge;  // world units
+    std::atomic<size_t> &kept;  // lvoxels kept by all threads so far
+    size_t limit;               // most lvoxels the memory budget allows
     size_t cells = 0;
 
     // Depth-first: averages sub-samples over the box, splits it into octants while the optical
     // depth across it may vary too much, and appends the lvoxels it keeps to `out`.
     void visit(const Bounds3f &box, uint64_t key, std::vector<Lvoxel> &out) {
+        if (kept.load(std::memory_order_relaxed) > limit) return;  // over budget: the caller throws
         ++cells;
         float bound = sigma_bound(scene, box);
         if (!(bound > 0.0f)) return;  // the transfer function makes all of it empty
@@ -109,6 +114,7 @@ struct Sampler {
         lv.sigma_t = mean_t;
         lv.sigma_s = mean_s;
         out.push_back(lv);
+        kept.fetch_add(1, std::memory_order_relaxed);
     }
 };
 
@@ -130,11 +136,16 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
 
     // Top-level cells in parallel; each chunk keeps its own list, joined in chunk order.
     const size_t chunk = 64;
+    ctx.check_budget((top_cells + chunk - 1) / chunk, sizeof(std::vector<Lvoxel>) + sizeof(size_t),
+                     "blocks of top-level lvoxel cells", "raise lvoxel_size");
+    // The count is known only while sampling: every thread stops once the kept lvoxels pass the budget.
+    const size_t limit = ctx.memory_budget ? ctx.memory_budget / kLvoxelCloudBytes : SIZE_MAX - 1;
+    std::atomic<size_t> kept{0};
     std::vector<std::vector<Lvoxel>> parts((top_cells + chunk - 1) / chunk);
     std::vector<size_t> visited(parts.size(), 0);
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
-        Sampler sampler{scene, st, st.min_size * voxel};
+        Sampler sampler{scene, st, st.min_size * voxel, kept, limit};
         std::vector<Lvoxel> &out = parts[b / chunk];
         for (size_t c = b; c < e; ++c) {
             int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
@@ -147,6 +158,8 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     });
     size_t total = 0;
     for (const auto &p : parts) total += p.size();
+    ctx.check_budget(kept.load() > limit ? kept.load() : total, kLvoxelCloudBytes, "lvoxels or more",
+                     "raise lvoxel_size and lvoxel_min_size");
     lvoxels.reserve(total);
     for (auto &p : parts) lvoxels.insert(lvoxels.end(), p.begin(), p.end());
 

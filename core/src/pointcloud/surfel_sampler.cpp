@@ -80,6 +80,7 @@ std::vector<Surfel> sample_uniform(const Scene &scene, const SurfelSettings &st,
     });
     std::vector<size_t> offset(n + 1, 0);
     for (size_t i = 0; i < n; ++i) offset[i + 1] = offset[i] + size_t(counts[i]);
+    ctx.check_budget(offset[n], kSurfelCloudBytes, "surfels", "raise surfel_radius");
     std::vector<Surfel> surfels(offset[n]);
     // Pass 2: place them (each triangle writes its own slots: deterministic).
     parallel_for(n, ctx.threads, 4096, [&](size_t b, size_t e) {

@@ -36,6 +36,9 @@ struct Lvoxel {
     }
 };
 
+// An lvoxel's bytes in a point cloud: itself, its share of the octree, and its cached indirect light.
+constexpr size_t kLvoxelCloudBytes = 2 * sizeof(Lvoxel) + 16;
+
 struct LvoxelSettings {
     float size = 4.0f;        // largest lvoxel edge [voxels of the finest medium]
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
