@@ -17,6 +17,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 
 from importlib import metadata
@@ -69,7 +70,9 @@ def box(size=(100.0, 100.0, 100.0), center=(0.0, 0.0, 0.0), albedo=(0.8, 0.8, 0.
 _BUILTIN: dict[str, Callable[..., dict]] = {"quad": quad, "box": box}
 
 
+@functools.lru_cache(maxsize=1)
 def _plugins() -> dict[str, metadata.EntryPoint]:
+    # Scanning the installed distributions costs ~10 ms: once per process, not once per scene entry.
     return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 

@@ -114,7 +114,8 @@ const FieldTable<PcbSettings> &pcb_fields() {
         {"lvoxel_adaptive", field(&P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: fixed grid)")},
         {"lvoxel_samples", field(&P::lvoxel_samples, "sub-samples averaged per lvoxel")},
         {"lvoxel_split", field(&P::lvoxel_split, "split while sigma_t may vary by more than this optical depth across an lvoxel")},
-        {"lvoxel_max_optical_size", field(&P::lvoxel_max_optical_size, "split lvoxels optically thicker than this")},
+        {"lvoxel_max_optical_size", field(&P::lvoxel_max_optical_size, "split lvoxels optically thicker than this; those still thicker at "
+                                   "lvoxel_min_size are gathered per step, not cached (their centre is self-shadowed)")},
         {"lvoxel_light_samples", field(&P::lvoxel_light_samples, "area-light samples when caching an lvoxel's light")},
     };
     return fields;

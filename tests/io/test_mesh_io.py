@@ -224,7 +224,7 @@ def _binary_stl(triangles: int, body: int) -> bytes:
     ("x.vtk", b"solid x\n", r"x\.vtk: not a \.vtk mesh: content is not legacy VTK"),
     ("b.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 7\n",
      r"b\.obj: (face indices must refer to the 2 vertices, got 1\.\.7|"
-     r"mesh cells refer to point 6 but there are 2 points)"),
+     r"not a \.obj mesh: a face refers to vertex 7, but the file has 2|mesh cells refer to point 6 but there are 2 points)"),
     ("n.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", r"n\.obj: OBJ file has no faces \(\d+ vertices read, no triangles\)"),
     ("z.obj", b"\x00\x01\x02binary", r"z\.obj: not a \.obj mesh: content is binary, not OBJ text"),
 ])

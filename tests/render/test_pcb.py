@@ -394,3 +394,23 @@ def test_the_view_sampler_and_the_lvoxel_cache_render_the_demo():
     r = lvox.render(s, "pcbex", gather_samples=8, surfel_sampler="view", volume_direct="cache")
     assert np.isfinite(r.image).all() and r.image.mean() > 0
     assert r.stats["point_cloud"]["surfels"] > 0
+
+
+def test_an_optically_thick_block_gets_its_indirect_light(tmp_path):
+    # sigma_t x voxel = 50: every lvoxel is thicker than the split can make it, and the indirect light
+    # it would cache at its centre is self-shadowed (the block's face came out black). Thick lvoxels
+    # are gathered where the camera ray scatters instead; the face then agrees with mc.
+    from lvox.bench.presets import stability
+
+    scenes = {bs.name: bs for bs in stability(48, 36, folder=str(tmp_path)).scenes}
+    dense, room = scenes["dense-medium"].build(), scenes["room"].build()
+    mc = lvox.render(dense, "mc", spp=256, max_depth=2)
+    front = np.squeeze(lvox.render(dense, "direct", spp=16).aovs["depth"])
+    behind = np.squeeze(lvox.render(room, "direct", spp=16).aovs["depth"])
+    hidden = behind - front > 50.0  # where the block hides the room; its inside, away from mixed edge pixels
+    face = hidden.copy()
+    face[1:-1, 1:-1] &= hidden[:-2, 1:-1] & hidden[2:, 1:-1] & hidden[1:-1, :-2] & hidden[1:-1, 2:]
+    assert face.sum() > 30
+    pcbex = lvox.render(dense, "pcbex")
+    ratio = pcbex.image[face].mean() / mc.image[face].mean()
+    assert 0.7 < ratio < 1.4, ratio

@@ -36,11 +36,10 @@ STABILITY_LIMITS: dict[str, str] = {
                            "indirect light (FLIP 0.16 against pcbex's 0.06).",
     "camera-inside-volume": "pcb fails here by design (FLIP 0.35): seen from inside the fog, everything lacks the "
                             "fog's in-scattered indirect light, which only pcbex's lvoxels carry (0.053).",
-    "dense-medium": "pcb and pcbex are at 1.3x their error in the room (0.075 against 0.059), about as much as mc's "
-                    "own error grows here. But with sigma_t x voxel = 50 every lvoxel is optically thick: the light "
-                    "cached at its centre is self-shadowed, so the block's face gets 0.00 where mc gives 0.01, and "
-                    "its contact shadow on the floor is noisier. volume_indirect=gather (per-step gathers) recovers "
-                    "the face.",
+    "dense-medium": "pcb and pcbex are at 1.2x their error in the room, about as much as mc's own error grows here. "
+                    "With sigma_t x voxel = 50 every lvoxel is optically thick, and indirect light cached at its "
+                    "centre would be self-shadowed (the block's face came out at 0.1x mc's radiance): such lvoxels "
+                    "are gathered per step instead, and the face is within a few percent of mc.",
     "crease-15": "Fine at the default surfel radius (FLIP 0.021, mc 0.020). With discs 2.5x larger (1% of the scene "
                  "radius) the narrow wedge leaks a block of lit pixels near its edge (0.063): the reason the default "
                  "stays at 0.4%.",

@@ -266,6 +266,7 @@ def _read_header(path: Path, label: str):
         try:
             with _BoundedReader(path) as fp:
                 ds = pydicom.dcmread(fp, defer_size=_DEFER_BYTES)
+            ds.fileobj_type = _BoundedReader  # deferred values are read through it too
         except InvalidDicomError:
             # Old files without the 128-byte preamble start straight with group 0008 (or 0002).
             with open(path, "rb") as f:
@@ -274,6 +275,7 @@ def _read_header(path: Path, label: str):
                 return None, "not a DICOM file (no 'DICM' marker)", False
             with _BoundedReader(path) as fp:
                 ds = pydicom.dcmread(fp, defer_size=_DEFER_BYTES, force=True)
+            ds.fileobj_type = _BoundedReader
             if "SOPClassUID" not in ds and "Rows" not in ds:
                 return None, "not a DICOM file (no 'DICM' marker)", False
     except Exception as e:  # pydicom raises many types on corrupt files; all mean "unreadable"

@@ -104,6 +104,9 @@ def _ply_header(buf) -> tuple[str, list, int]:
     start = buf.find(b"\n", end)
     if start < 0:
         raise ValueError("the file ends right after end_header (truncated file?)")
+    if bytes(buf[end:start]).strip() != b"end_header" or (end > 0 and buf[end - 1: end] not in (b"\n", b"\r")):
+        # A reader that splits words differently would start the data elsewhere: damage either way.
+        raise ValueError(f"the end_header line reads {bytes(buf[end:start]).strip()[:40]!r} (damaged header?)")
     fmt, elements = None, []
     for number, raw in enumerate(bytes(buf[:end]).decode("latin-1").splitlines()[1:], start=2):
         words = raw.split()
@@ -242,6 +245,31 @@ def _ply_problem(path: Path) -> str | None:
     return None
 
 
+_OBJ_REFERENCE = re.compile(rb"(?:^|\s)([-+]?\d+)(?:/([-+]?\d*))?(?:/([-+]?\d*))?")
+
+
+def _obj_problem(path: Path) -> str | None:
+    """A face that refers to a vertex, texture coordinate or normal the file does not have, or None.
+    VTK's OBJ reader follows such an index out of its arrays and crashes the process, so every face
+    is checked here first (regular expressions and numpy: a fraction of a second per 100k faces)."""
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+        counts = [len(re.findall(rb"(?m)^" + key + rb"[ \t]", buf)) for key in (b"v", b"vt", b"vn")]
+        faces = b"\n".join(re.findall(rb"(?m)^f[ \t]([^\r\n]*)", buf))
+    references = _OBJ_REFERENCE.findall(faces)
+    for column, (name, count) in enumerate(zip(("vertex", "texture coordinate", "normal"), counts)):
+        found = [g[column] for g in references if g[column]]
+        if not found:
+            continue
+        try:
+            index = np.array(found).astype(np.int64)
+        except (ValueError, OverflowError):
+            return f"a face has a {name} index that is not a number"
+        if (index == 0).any() or (index > count).any() or (index < -count).any():
+            bad = int(index[(index == 0) | (index > count) | (index < -count)][0])
+            return f"a face refers to {name} {bad}, but the file has {count} (1-based; negative counts back)"
+    return None
+
+
 def _content_problem(path: Path, ext: str) -> str | None:
     """Why the first bytes do not look like ``ext``, or None."""
     with open(path, "rb") as fh:
@@ -272,6 +300,8 @@ def _content_problem(path: Path, ext: str) -> str | None:
             return f"content is VTK XML {match.group(1).decode()}, not PolyData"
     if ext == ".obj" and (b"\0" in head or found in ("PLY", "legacy VTK", "VTK XML")):
         return f"content is {found or 'binary'}, not OBJ text"
+    if ext == ".obj":
+        return _obj_problem(path)
     if ext == ".stl":
         is_ascii = head.lstrip().startswith(b"solid") and (b"facet" in head or b"endsolid" in head)
         if not is_ascii:

@@ -429,7 +429,11 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                     Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
                 }
                 out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                if (indirect_cache && std::fabs(g) < 1e-3f) {
+                // The cache holds what an lvoxel gathers at its centre: right where the box is optically
+                // thin, black inside a thick one (a box of bone that the split could not make thinner,
+                // whose lit skin is a fraction of it). Thick boxes are gathered where the ray scatters.
+                const bool thin = lv && max_component(lv->sigma_t) * 2.0f * lv->half <= settings_.lvoxel_max_optical_size;
+                if (indirect_cache && std::fabs(g) < 1e-3f && (thin || !lv)) {
                     if (lv) out.L += w_s * ms.albedo * lvoxel_indirect(scene, size_t(lv - cloud_->lvoxels.data()), counters) *
                                      (1.0f / p_light);
                 } else if (with_lvoxels_) {

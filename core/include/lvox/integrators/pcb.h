@@ -72,7 +72,7 @@ struct PcbSettings {
     bool lvoxel_adaptive = true;
     int lvoxel_samples = 16;
     float lvoxel_split = 1.0f;
-    float lvoxel_max_optical_size = 2.0f;
+    float lvoxel_max_optical_size = 2.0f;  // and above it the indirect light is gathered per step, not cached
     int lvoxel_light_samples = 1;  // 4 cost the demo 1.1 s for no change: gathers average many lvoxels
 
     void validate() const;
