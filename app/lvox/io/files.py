@@ -73,6 +73,29 @@ def regular_file(path: str | os.PathLike, *, what: str = "file", max_bytes: int 
     return path
 
 
+def open_regular(path: str | os.PathLike, *, what: str = "file"):
+    """``path`` opened for binary reading, refusing anything but a regular file. Opened non-blocking and
+    checked with fstat, so a FIFO put in a file's place after it was checked cannot hang the open.
+
+    Examples
+    --------
+    >>> try:
+    ...     open_regular("/dev/null", what="raw voxel data")
+    ... except LoadError as e:
+    ...     print(e)
+    /dev/null: is a character device, not a regular file; expected raw voxel data
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        kind = special_kind(os.fstat(fd).st_mode)
+        if kind is not None:
+            raise LoadError(f"is {kind}, not a regular file; expected {what}", path=path)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 def read_text(path: str | os.PathLike, *, what: str, max_bytes: int | None = None,
               error_type: type[Exception] = LoadError) -> str:
     """The UTF-8 text of a regular file of at most ``max_bytes`` (default :data:`MAX_TEXT_BYTES`);

@@ -59,7 +59,7 @@ from typing import Callable
 import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
-from lvox.io.files import regular_file, special_kind
+from lvox.io.files import open_regular, regular_file
 from lvox.io.raw import AIR_HU
 from lvox.io.memory import STORAGE_DTYPES, check_memory, downsample_blocks, to_storage
 from lvox.volume import (MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, affine_from_spacing, Volume,
@@ -382,17 +382,8 @@ def _matrix(columns, origin) -> np.ndarray:
 
 
 def _open_file(path: Path):
-    """``path`` opened for binary reading, refusing anything but a regular file: non-blocking, so a
-    FIFO put in the place of a file after it was checked cannot hang the open; fstat says what opened."""
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    try:
-        kind = special_kind(os.fstat(fd).st_mode)
-        if kind is not None:
-            raise LoadError(f"is {kind}, not a regular file", path=path)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
+    """``path`` opened for binary reading; anything but a regular file is refused (see open_regular)."""
+    return open_regular(path, what="volume data")
 
 
 def _memmap(path: Path, dtype, offset: int, shape, order: str = "C") -> np.memmap:
@@ -1304,17 +1295,8 @@ def _check_vti_attributes(path: Path) -> None:
                 if key not in _VTI_NUMBERS:
                     continue
                 count, whole = _VTI_NUMBERS[key]
-                field = f"VTK {element} {key}"
-                words = value.split()
-                if whole:
-                    if len(words) != count or not all(re.fullmatch(r"[+-]?\d{1,9}", w) for w in words):
-                        raise LoadError(f"{field} = {value[:60]!r}: expected {count} whole numbers", path=path)
-                    continue
-                try:
-                    numbers = [float(w) for w in words]
-                except ValueError:
-                    raise LoadError(f"{field} = {value[:60]!r} is not a list of numbers", path=path) from None
-                _check_numbers(numbers, field, path, count=count, spacing=key == "Spacing")
+                _check_words(value.split(), f"VTK {element} {key}", path, count=count, whole=whole,
+                             spacing=key == "Spacing", signed=True)
 
 
 def _check_legacy_vtk_fields(path: Path) -> None:
@@ -1325,16 +1307,24 @@ def _check_legacy_vtk_fields(path: Path) -> None:
     head = head[: data.start()] if data else head  # the placement lines come before the data
     for line in re.finditer(rb"(?mi)^[ \t]*(DIMENSIONS|SPACING|ASPECT_RATIO|ORIGIN)\b([^\n]*)", head):
         key, words = line.group(1).decode().upper(), line.group(2).decode("latin-1").split()
-        field = f"VTK {key}"
-        if key == "DIMENSIONS":
-            if len(words) != 3 or not all(re.fullmatch(r"\d{1,9}", w) for w in words):
-                raise LoadError(f"{field} = {' '.join(words)[:60]!r}: expected 3 whole numbers", path=path)
-            continue
-        try:
-            numbers = [float(w) for w in words]
-        except ValueError:
-            raise LoadError(f"{field} = {' '.join(words)[:60]!r} is not a list of numbers", path=path) from None
-        _check_numbers(numbers, field, path, count=3, spacing=key != "ORIGIN")
+        _check_words(words, f"VTK {key}", path, count=3, whole=key == "DIMENSIONS", spacing=key != "ORIGIN",
+                     signed=False)
+
+
+def _check_words(words: list[str], field: str, path: Path, *, count: int, whole: bool, spacing: bool,
+                 signed: bool) -> None:
+    """A header field of ``count`` whole numbers (of at most 9 digits), or of finite placement numbers."""
+    value = " ".join(words)[:60]
+    if whole:
+        pattern = r"[+-]?\d{1,9}" if signed else r"\d{1,9}"
+        if len(words) != count or not all(re.fullmatch(pattern, w) for w in words):
+            raise LoadError(f"{field} = {value!r}: expected {count} whole numbers", path=path)
+        return
+    try:
+        numbers = [float(w) for w in words]
+    except ValueError:
+        raise LoadError(f"{field} = {value!r} is not a list of numbers", path=path) from None
+    _check_numbers(numbers, field, path, count=count, spacing=spacing)
 
 
 def _open_vti(path: Path) -> _Source:

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
-from lvox.io.files import special_kind
+from lvox.io.files import open_regular, special_kind
 from lvox.io.memory import check_memory, downsample_blocks, memory_limit as _limit_bytes, to_storage
 from lvox.volume import affine_from_spacing, MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, Volume
 
@@ -339,20 +339,8 @@ def _no_dims(path: Path, fits: str, *, folder: bool) -> LoadError:
 
 
 def _open_regular(path: Path):
-    """``path`` opened for binary reading, refusing anything but a regular file.
-
-    Non-blocking, so that a FIFO put in a file's place after it was listed cannot hang the open;
-    fstat then tells what was opened.
-    """
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    try:
-        kind = special_kind(os.fstat(fd).st_mode)
-        if kind is not None:
-            raise LoadError(f"is {kind}, not a regular file; expected raw voxel data", path=path)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
+    """``path`` opened for binary reading; anything but a regular file is refused (see open_regular)."""
+    return open_regular(path, what="raw voxel data")
 
 
 class _Reader:
