@@ -85,6 +85,25 @@ def test_ply_element_without_properties_and_a_huge_count_is_not_walked(tmp_path)
         assert mesh.triangle_count == 1
 
 
+@pytest.mark.parametrize("damage", [b"comment seed\x0belement vertex 3\n", b"comment seed\nelement vertex 3\n"])
+def test_ply_header_lines_end_at_newlines_only_as_for_vtk(tmp_path, damage):
+    # A vertical tab is a line break to str.splitlines() but not to VTK: the two must read the same header
+    # (the mismatch let a file through that crashed VTK).
+    import struct
+
+    from lvox.io.mesh import load_mesh
+
+    p = tmp_path / "v.ply"
+    p.write_bytes(b"ply\nformat binary_little_endian 1.0\n" + damage + b"property float x\nproperty float y\n"
+                  b"property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                  + struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<B3i", 3, 0, 1, 2))
+    if b"\x0b" in damage:
+        with pytest.raises(LoadError, match="header line 4 'property float x' is not valid PLY"):
+            load_mesh(p)
+    else:
+        assert load_mesh(p).triangle_count == 1
+
+
 def _one_slice(tmp_path, name="frames"):
     folder = tmp_path / name
     write_ct_series(folder, np.zeros((1, 4, 4), np.int16))

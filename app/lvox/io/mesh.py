@@ -108,7 +108,9 @@ def _ply_header(buf) -> tuple[str, list, int]:
         # A reader that splits words differently would start the data elsewhere: damage either way.
         raise ValueError(f"the end_header line reads {bytes(buf[end:start]).strip()[:40]!r} (damaged header?)")
     fmt, elements = None, []
-    for number, raw in enumerate(bytes(buf[:end]).decode("latin-1").splitlines()[1:], start=2):
+    # Lines end at "\n" only, as for VTK's reader: splitlines() would also break at \x0b or \x1c, and a
+    # "comment ...\x0belement vertex 32" would then declare an element VTK never sees (and crashes on).
+    for number, raw in enumerate(bytes(buf[:end]).decode("latin-1").split("\n")[1:], start=2):
         words = raw.split()
         if not words or words[0] in ("comment", "obj_info"):
             continue
