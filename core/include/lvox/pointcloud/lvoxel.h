@@ -37,7 +37,7 @@ struct Lvoxel {
 };
 
 // An lvoxel's bytes in a point cloud: itself, its share of the octree, and its cached indirect light.
-constexpr size_t kLvoxelCloudBytes = 2 * sizeof(Lvoxel) + 16;
+constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 16;
 
 struct LvoxelSettings {
     float size = 4.0f;        // largest lvoxel edge [voxels of the finest medium]

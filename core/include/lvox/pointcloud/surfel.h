@@ -44,8 +44,9 @@ struct SurfelSettings {
 // Disc radius over the radius of a disc of the surfel's own area: overlapping discs leave no holes
 // between stratified neighbours.
 constexpr float kSurfelCover = 1.5f;
-// A surfel's bytes in a point cloud: itself and its share of the octree.
-constexpr size_t kSurfelCloudBytes = 2 * sizeof(Surfel);
+// A surfel's bytes in a point cloud: itself and its share of the octree (measured: ~136 B a point in all
+// on the demo, so three times the surfel bounds it).
+constexpr size_t kSurfelCloudBytes = 3 * sizeof(Surfel);
 
 // The radius the uniform sampler aims for at point p (the near field is scaled by it too).
 float surfel_target_radius(const Scene &scene, const SurfelSettings &settings, const PreprocessContext &ctx,
