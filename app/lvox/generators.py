@@ -133,8 +133,8 @@ def generate(name: str, params: dict[str, Any] | None = None) -> list[Mesh] | Vo
     _check_volume_memory(name, params or {})
     try:
         out = fn(**(params or {}))
-    except (TypeError, ValueError) as e:
-        raise SceneError(f"generator {name!r} rejected its params {params!r}: {e}") from None
+    except (TypeError, ValueError, OverflowError) as e:  # OverflowError: float(10**400)
+        raise SceneError(f"generator {name!r} rejected its params {str(params)[:200]}: {e}") from None
     if isinstance(out, dict) and "hu" in out:
         return Volume.from_spacing(out["hu"], out.get("spacing", (1, 1, 1)), out.get("origin", (0, 0, 0)),
                                    metadata={"generator": name})

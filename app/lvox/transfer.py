@@ -46,7 +46,8 @@ def _check_sorted(points: list, curve: str) -> list:
     if not points:
         raise ValueError(f"{curve} needs at least one control point")
     for i in range(1, len(points)):
-        if not points[i][0] > points[i - 1][0]:
+        # Compared as the core stores them (float32): 1e-320 after 0 is increasing only in float64.
+        if not np.float32(points[i][0]) > np.float32(points[i - 1][0]):
             raise ValueError(
                 f"point {i} has HU {points[i][0]:g}, not greater than point {i - 1}'s {points[i - 1][0]:g}; "
                 f"{curve} points must be sorted by strictly increasing HU"
@@ -132,13 +133,16 @@ class TransferFunction(ValidatedModel):
         """
         from lvox import _core
 
-        return _core.TransferFunction(
-            np.asarray(self.opacity, dtype=np.float32),
-            np.asarray(self.color, dtype=np.float32),
-            float(self.density_scale),
-            lut_size,
-            list(self.extinction_color),
-        )
+        try:
+            return _core.TransferFunction(
+                np.asarray(self.opacity, dtype=np.float32),
+                np.asarray(self.color, dtype=np.float32),
+                float(self.density_scale),
+                lut_size,
+                list(self.extinction_color),
+            )
+        except ValueError as e:  # the model mirrors the core's checks; this is the backstop
+            raise TransferFunctionError(f"transfer function {self.name!r}: {e}") from None
 
     # ----------------------------------------------------------------------------- files
 

@@ -520,13 +520,13 @@ FAMILIES: dict[str, tuple[Callable[[], tuple[Seed, ...]], bool, float]] = {
     "dicom_real": (dicom_real_seeds, False, 10.0),
     "dicom_synthetic": (lambda: dicom_synthetic_seeds(False), False, 10.0),
     "dicom_compressed": (lambda: dicom_synthetic_seeds(True), True, 10.0),
-    "raw_real": (raw_real_seeds, False, 5.0),
-    "raw_synthetic": (raw_synthetic_seeds, False, 5.0),
+    "raw_real": (raw_real_seeds, False, 10.0),
+    "raw_synthetic": (raw_synthetic_seeds, False, 10.0),
     "volume_python": (lambda: volume_seeds("python"), False, 5.0),
     "volume_native": (lambda: volume_seeds("native"), True, 5.0),
     "mesh": (mesh_seeds, True, 5.0),
-    "scene": (scene_seeds, False, 5.0),
-    "transfer_function": (transfer_function_seeds, False, 5.0),
+    "scene": (scene_seeds, False, 10.0),
+    "transfer_function": (transfer_function_seeds, False, 10.0),
 }
 
 

@@ -18,6 +18,8 @@ pytestmark = pytest.mark.timeout(120)
 # and a binary PLY whose "end_header" line goes on ("end_header99999999999") crash VTK's readers.
 @example(case=families.Case("mesh", "obj", "room.obj", "text", [("number", 144, "100000")]))
 @example(case=families.Case("mesh", "ply_binary", "room.ply", "bytes", [("insert", True, 62467, b"99999999999")]))
+# and an ascii PLY vertex line "2-1e30875 550 275" (VTK: "Memory allocation bombed", then SIGSEGV).
+@example(case=families.Case("mesh", "ply_ascii", "room.ply", "bytes", [("insert", False, 818682, b"-1e308")]))
 def test_mutated_meshes_in_a_child(case):
     pytest.importorskip("pyvista")
     families.check(case)

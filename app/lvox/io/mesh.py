@@ -91,6 +91,7 @@ def _read_obj(path: Path):
 
 
 _PLY_INDEX_LISTS = ("vertex_indices", "vertex_index")
+_PLY_NUMBER = re.compile(rb"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?(nan|inf|NaN|Inf|NAN|INF)")
 _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
               "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
               "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
@@ -224,6 +225,10 @@ def _ply_problem(path: Path) -> str | None:
                 for _ in range(count):
                     for c, _v, prop in props:
                         if c is None:
+                            # VTK's ascii reader is undefined on a value that is not a number (a fuzzed
+                            # "2-1e30875" made it allocate without bound and crash).
+                            if not _PLY_NUMBER.fullmatch(tokens[at]):
+                                return f"element {name!r} has the value {tokens[at][:20]!r}, not a number"
                             at += 1
                             continue
                         if at >= len(tokens) or not tokens[at].isdigit():
