@@ -20,6 +20,11 @@ pytestmark = pytest.mark.timeout(120)
 @example(case=families.Case("mesh", "ply_binary", "room.ply", "bytes", [("insert", True, 62467, b"99999999999")]))
 # and an ascii PLY vertex line "2-1e30875 550 275" (VTK: "Memory allocation bombed", then SIGSEGV).
 @example(case=families.Case("mesh", "ply_ascii", "room.ply", "bytes", [("insert", False, 818682, b"-1e308")]))
+# and (after the check that ascii PLY values are numbers) an ascii PLY whose data end inside a record that
+# has a scalar after a list property: lvox's own check raised IndexError.
+@example(case=families.Case("mesh", "ply_ascii", "room.ply", "text", [
+    ("line_delete", 61227, 22087), ("line_dup", 3077, 39940), ("line_swap", 55972, 34148),
+    ("line_dup", 53089, 21512), ("number", 39961, "1e308"), ("line_delete", 45968, 57536)]))
 def test_mutated_meshes_in_a_child(case):
     pytest.importorskip("pyvista")
     families.check(case)

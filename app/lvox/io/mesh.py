@@ -227,6 +227,8 @@ def _ply_problem(path: Path) -> str | None:
                         if c is None:
                             # VTK's ascii reader is undefined on a value that is not a number (a fuzzed
                             # "2-1e30875" made it allocate without bound and crash).
+                            if at >= len(tokens):
+                                return f"element {name!r} ends early (truncated file?)"
                             if not _PLY_NUMBER.fullmatch(tokens[at]):
                                 return f"element {name!r} has the value {tokens[at][:20]!r}, not a number"
                             at += 1
