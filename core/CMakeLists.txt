@@ -46,7 +46,9 @@ add_library(lvox_core STATIC
   src/lights.cpp
   src/majorant_grid.cpp
   src/medium.cpp
+  src/integrator_registry.cpp
   src/render.cpp
+  src/settings.cpp
   src/scene.cpp
   src/transfer_function.cpp
   src/vecmath.cpp
@@ -93,6 +95,7 @@ if(LVOX_BUILD_TESTS)
     tests/geometry_test.cpp
     tests/octree_test.cpp
     tests/rng_test.cpp
+    tests/settings_test.cpp
     tests/transfer_function_test.cpp
   )
   target_link_libraries(lvox_core_tests PRIVATE lvox_core GTest::gtest GTest::gtest_main)

@@ -24,7 +24,8 @@ from lvox.errors import (
     TransferFunctionError,
 )
 from lvox.mesh import Mesh
-from lvox.render import available_integrators, integrator_settings, render, RenderResult
+from lvox.integrators import available_integrators, integrator_settings
+from lvox.render import render, RenderResult
 from lvox.scene import Camera, Film, Scene
 from lvox.transfer import preset, preset_names, TransferFunction
 from lvox.volume import Volume

@@ -19,30 +19,25 @@ from lvox.io.atomic import temporary_sibling
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff")
 
 
-def _parse_set(items: Sequence[str]) -> dict:
-    """NAME=VALUE pairs: numbers become int or float, true/false become bools, the rest stay strings
-    (the integrator then checks each against its own setting)."""
+def _parse_set(items: Sequence[str], integrator: str) -> dict:
+    """NAME=VALUE pairs, each typed by the integrator's spec of NAME (``lvox render --list-settings``)
+    and checked against it."""
+    from lvox.integrators import parse_setting
+
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise SettingsError(f"--set expects NAME=VALUE, got {item!r}")
-        if value.lower() in ("true", "false"):
-            out[key] = value.lower() == "true"
-            continue
-        try:
-            out[key] = int(value)
-        except ValueError:
-            try:
-                out[key] = float(value)
-            except ValueError:
-                out[key] = value
+        out[key] = parse_setting(integrator, key, value)
     return out
 
 
 def _add_render_options(p: argparse.ArgumentParser, integrator_default: str | None) -> None:
+    from lvox.integrators import available_integrators
+
     p.add_argument("--integrator", default=integrator_default,
-                   help="direct, pcb, pcbex or mc; default: the scene's")
+                   help=f"{', '.join(available_integrators())}; default: the scene's")
     p.add_argument("--width", type=int, help="film width in pixels (default: the scene's)")
     p.add_argument("--height", type=int, help="film height in pixels (default: the scene's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scene's)")
@@ -50,7 +45,8 @@ def _add_render_options(p: argparse.ArgumentParser, integrator_default: str | No
     p.add_argument("--threads", type=int, default=0, help="worker threads (0: all cores)")
     p.add_argument("--exposure", type=float, default=0.0, help="exposure in stops for PNG/TIFF output")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="any integrator setting, e.g. --set step_size=0.25 (repeatable)")
+                   help="any integrator setting, e.g. --set step_size=0.25 (repeatable; --list-settings "
+                        "INTEGRATOR lists them)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -62,12 +58,15 @@ def build_parser() -> argparse.ArgumentParser:
     >>> build_parser().parse_args(["render", "s.json", "-o", "out.exr"]).output
     'out.exr'
     """
+
     parser = argparse.ArgumentParser(prog="lvox", description="Global-illumination rendering of CT scans.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("render", help="render a scene file to an image")
-    p.add_argument("scene", help="scene file (.json)")
-    p.add_argument("-o", "--output", required=True, help="output image (.exr with AOVs, .png, .tif)")
+    p.add_argument("scene", nargs="?", help="scene file (.json)")
+    p.add_argument("-o", "--output", help="output image (.exr with AOVs, .png, .tif); required with a scene")
+    p.add_argument("--list-settings", metavar="INTEGRATOR",
+                   help="print an integrator's settings (type, default, allowed values, what each does) and exit")
     _add_render_options(p, None)
 
     p = sub.add_parser("demo", help="render the built-in demo scene")
@@ -157,7 +156,7 @@ def _render(scene, args, outputs: Sequence[Path], save_scene: str | None = None)
     from lvox.progress import ProgressBar
     from lvox.render import render
 
-    settings = _parse_set(args.set)
+    settings = _parse_set(args.set, args.integrator or scene.integrator.name)
     if args.spp is not None:
         settings["spp"] = args.spp
     if not abs(args.exposure) <= MAX_EXPOSURE_STOPS:
@@ -341,7 +340,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     >>> main(["info", "/nonexistent/scene.json"])  # the message goes to stderr
     1
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command == "render" and args.list_settings is None and (args.scene is None or args.output is None):
+        parser.error("render needs a scene file and -o/--output (or --list-settings INTEGRATOR)")
     try:
         with _plain_warnings():
             return _main(args)
@@ -379,6 +381,11 @@ def _main(args) -> int:
     if args.command == "render":
         from lvox.scene import Scene
 
+        if args.list_settings:
+            from lvox.integrators import settings_table
+
+            print(settings_table(args.list_settings))
+            return 0
         return _render(Scene.load(args.scene), args, [Path(args.output)])
     if args.command == "demo":
         from lvox.demo import demo_scene

@@ -23,117 +23,18 @@ from typing import Any, Callable
 import numpy as np
 
 from lvox import _core
+from lvox._assemble import assemble
+from lvox.denoise import denoise_image, require, split_settings
 from lvox.errors import MemoryLimitError, RenderCancelled, SettingsError
-
-#: Every integrator lvox defines, built or not.
-KNOWN_INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
+from lvox.integrators import MAX_FILM_SIZE, MAX_THREADS, validate_settings
+from lvox.io.memory import memory_limit
+from lvox.scene import Scene
 
 #: ``mc``'s ``max_depth`` counts scattering events (surface or medium) on a path. 1 is direct light
 #: only (what ``direct`` computes); this depth, direct light plus one indirect bounce, is what
 #: point-based color bleeding computes, so PCB is compared with ``mc`` at it. -1 is unlimited.
 #: (Mitsuba 3 counts path vertices instead: its ``max_depth`` is one more.)
 PCB_MATCHING_DEPTH = 2
-
-
-def available_integrators() -> list[str]:
-    """The integrators this build can run.
-
-    Examples
-    --------
-    >>> "direct" in available_integrators()
-    True
-    """
-    return list(_core.available_integrators())
-
-
-def check_integrator(name: str) -> None:
-    """Raises SettingsError for unknown or not-yet-built integrators, naming the available ones.
-
-    Examples
-    --------
-    >>> check_integrator("nope")
-    Traceback (most recent call last):
-    ...
-    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct, mc, pcb, pcbex
-    """
-    available = available_integrators()
-    if name in available:
-        return
-    if name in KNOWN_INTEGRATORS:
-        raise SettingsError(f"integrator {name!r} is not built in this version of lvox yet; available: "
-                            f"{', '.join(available)}")
-    raise SettingsError(f"unknown integrator {name!r}; available: {', '.join(available)}")
-
-
-def integrator_settings(name: str) -> dict[str, tuple[Any, str]]:
-    """The settings of an integrator: name -> (default, description). Every integrator also takes the
-    denoise settings (``denoise``, ``denoise_guides``; see :mod:`lvox.denoise`).
-
-    Examples
-    --------
-    >>> integrator_settings("direct")["spp"][0]
-    16
-    >>> integrator_settings("mc")["denoise"][0]
-    'none'
-    """
-    from lvox.denoise import DENOISE_SETTINGS
-
-    check_integrator(name)
-    out = {k: (round(v, 7) if isinstance(v, float) else v, doc) for k, (v, doc) in _core.integrator_settings(name).items()}
-    out.update({k: (spec["default"], spec["doc"]) for k, spec in DENOISE_SETTINGS.items()})
-    return out
-
-
-def validate_settings(name: str, settings: dict[str, Any], *, when_unavailable: str = "raise") -> dict[str, Any]:
-    """Checks setting names, types and ranges against the integrator; returns them normalised.
-
-    Whole floats become ints for integer settings (JSON writes ``4.0`` as readily as ``4``).
-    With ``when_unavailable="ignore"``, settings of a known integrator that is not built yet are
-    passed through unchecked (a scene file may name one that a later lvox provides).
-
-    Examples
-    --------
-    >>> validate_settings("direct", {"spp": 4.0})
-    {'spp': 4}
-    >>> validate_settings("direct", {"spp": 0})
-    Traceback (most recent call last):
-    ...
-    lvox.errors.SettingsError: integrator 'direct': spp must be in [1, 1048576], got 0
-    """
-    from lvox.denoise import split_settings
-
-    if name not in available_integrators() and when_unavailable == "ignore" and name in KNOWN_INTEGRATORS:
-        return dict(settings)
-    check_integrator(name)
-    split_settings(settings)  # the denoise settings are checked here, the integrator's own below
-    defaults = _core.integrator_settings(name)
-    for key in settings:
-        if key not in defaults and key not in ("denoise", "denoise_guides"):
-            raise SettingsError(f"integrator {name!r} has no setting {key!r}; its settings are: "
-                                f"{', '.join(sorted(integrator_settings(name)))}")
-    out: dict[str, Any] = {}
-    for key, value in settings.items():
-        if key in ("denoise", "denoise_guides"):
-            out[key] = value
-            continue
-        if key in defaults and isinstance(defaults[key][0], int) and not isinstance(defaults[key][0], bool):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-        default = defaults[key][0] if key in defaults else None
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected true or false")
-        elif isinstance(default, str):
-            if not isinstance(value, str):
-                raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a string")
-        elif isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SettingsError(f"setting {key!r} of integrator {name!r} got {value!r}, expected a number")
-        out[key] = value
-    try:
-        _core.validate_settings(name, split_settings(out)[1])
-    except ValueError as e:
-        raise SettingsError(str(e)) from None
-    return out
 
 
 @dataclass
@@ -235,8 +136,6 @@ def _fmt_bytes(n: float) -> str:
     return f"{n} B"
 
 
-#: Most worker threads a render takes (the core's limit).
-MAX_THREADS = 1024
 #: Bytes a render holds per pixel: the core's film and its AOVs (17 floats), their running sums,
 #: the preview copy, the arrays handed to Python, the noisy colour and the denoiser's buffers.
 _BYTES_PER_PIXEL = 200
@@ -258,8 +157,6 @@ def film_memory(width: int, height: int, *, denoised: bool = False, previews: bo
 def _check_render_memory(film_bytes: int, volume_bytes: int, width: int, height: int) -> int:
     """Raises MemoryLimitError when the film and the volumes leave nothing of the memory limit;
     returns the bytes left for the point cloud."""
-    from lvox.io.memory import memory_limit
-
     cap = memory_limit()
     left = cap - film_bytes - volume_bytes
     if left <= 0:
@@ -296,7 +193,7 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         is set. A callable of three parameters also gets a dict with ``denoise_seconds`` and the
         ``noisy`` image.
     **settings
-        Integrator settings (``lvox.render.integrator_settings(name)`` lists them); they override
+        Integrator settings (``lvox.integrator_settings(name)`` lists them); they override
         the scene's when it names the same integrator. ``denoise="oidn"`` denoises the image (and each
         preview) with Intel Open Image Denoise; the noisy image is kept as the AOV ``color_noisy``.
 
@@ -313,9 +210,6 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     >>> float(render(s, spp=1).image.max())
     0.0
     """
-    from lvox._assemble import assemble
-    from lvox.scene import Scene
-
     if not isinstance(scene, Scene):
         scene = Scene.load(scene)
     name = integrator or scene.integrator.name
@@ -325,14 +219,12 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
     width = scene.film.width if width is None else int(width)
     height = scene.film.height if height is None else int(height)
     seed = scene.seed if seed is None else int(seed)
-    if not (1 <= width <= 16384 and 1 <= height <= 16384):
-        raise SettingsError(f"width and height must be in [1, 16384], got {width}x{height}")
+    if not (1 <= width <= MAX_FILM_SIZE and 1 <= height <= MAX_FILM_SIZE):
+        raise SettingsError(f"width and height must be in [1, {MAX_FILM_SIZE}], got {width}x{height}")
     if threads is not None and not 0 <= threads <= MAX_THREADS:
         raise SettingsError(f"threads must be in [0, {MAX_THREADS}] (0: all cores), got {threads}")
     if seed < 0:
         raise SettingsError(f"seed must be >= 0, got {seed}")
-
-    from lvox.denoise import denoise_image, require, split_settings
 
     post, core_settings = split_settings(merged)
     denoising = post["denoise"] == "oidn"

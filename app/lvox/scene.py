@@ -30,14 +30,13 @@ from pydantic import Discriminator, Field, PrivateAttr, Tag, field_validator, mo
 
 from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import SceneError
+from lvox.integrators import check_integrator, MAX_FILM_SIZE, validate_settings
 from lvox.io.atomic import write_text
 from lvox.transfer import preset, preset_names, TransferFunction
 from lvox.volume import MAX_WORLD_MM, world_from_voxel_problem
 
 #: Format tag and version of scene files.
 FORMAT_KEY, FORMAT_VERSION = "lvox_scene", 1
-#: Integrators lvox knows of (not all may be built; see ``lvox.available_integrators()``).
-INTEGRATORS = ("direct", "pcb", "pcbex", "mc")
 
 #: Largest radiance, intensity or irradiance (any unit) a scene may hold: the core adds and scales
 #: them in float32 (largest 3.4e38), so a light of 1e300 would turn into inf.
@@ -86,8 +85,8 @@ class Film(_Model):
     64
     """
 
-    width: Annotated[int, Field(ge=1, le=16384)] = 320
-    height: Annotated[int, Field(ge=1, le=16384)] = 240
+    width: Annotated[int, Field(ge=1, le=MAX_FILM_SIZE)] = 320
+    height: Annotated[int, Field(ge=1, le=MAX_FILM_SIZE)] = 240
 
 
 class Camera(_Model):
@@ -496,14 +495,18 @@ class IntegratorSpec(_Model):
     {'spp': 4}
     """
 
-    name: Literal["direct", "pcb", "pcbex", "mc"] = "direct"
+    name: str = "direct"  # one of lvox.available_integrators()
     settings: dict[str, Any] = {}
+
+    @field_validator("name")
+    @classmethod
+    def _known(cls, name):
+        check_integrator(name)
+        return name
 
     @model_validator(mode="after")
     def _settings(self):
-        from lvox.render import validate_settings
-
-        validate_settings(self.name, self.settings, when_unavailable="ignore")
+        validate_settings(self.name, self.settings)
         return self
 
 

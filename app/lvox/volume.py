@@ -20,6 +20,9 @@ import numpy as np
 
 from lvox.errors import LoadError
 
+#: The HU of air, given to voxels without data: outside a scan's field of view or reconstruction
+#: circle, padding, and NaN/Inf values.
+AIR_HU = -1000
 #: Longest voxel edge lvox accepts (1 km): anything longer is a damaged header, and float32 math
 #: on it would overflow.
 MAX_VOXEL_MM = 1e6

@@ -3,8 +3,9 @@
 #include <memory>
 
 #include "common.h"
-#include "integrator_registry.h"
+#include "make_integrator.h"
 #include "lvox/integrators/pcb.h"
+#include "lvox/render.h"
 
 namespace lvox::bindings {
 
@@ -20,12 +21,12 @@ struct PointCloudHandle {
 PointCloudHandle build_cloud(std::shared_ptr<const Scene> scene, const std::string &name, const py::dict &settings,
                              int width, int height, uint64_t seed, int threads) {
     if (!scene->built()) throw py::value_error("build() the scene before building its point cloud");
-    if (name != "pcb" && name != "pcbex")
-        throw py::value_error("a point cloud comes from 'pcb' or 'pcbex', not '" + name + "'");
-    if (width < 1 || height < 1 || width > 32768 || height > 32768)
-        throw py::value_error("film width and height must be in [1, 32768]");
-    if (threads < 0 || threads > 1024) throw py::value_error("threads must be in [0, 1024]");
+    if (width < 1 || height < 1 || width > kMaxFilmSize || height > kMaxFilmSize)
+        throw py::value_error("film width and height must be in [1, " + std::to_string(kMaxFilmSize) + "]");
+    if (threads < 0 || threads > kMaxThreads)
+        throw py::value_error("threads must be in [0, " + std::to_string(kMaxThreads) + "]");
     auto integrator = std::dynamic_pointer_cast<PcbIntegrator>(make_integrator(name, settings));
+    if (!integrator) throw py::value_error("integrator '" + name + "' builds no point cloud (pcb and pcbex do)");
     PreprocessContext ctx;
     ctx.width = width;
     ctx.height = height;
@@ -139,7 +140,7 @@ void bind_pointcloud(py::module_ &m) {
                     } else {
                         CloudQuery q;
                         q.cut_solid_angle = cluster_cut;
-                        q.lvoxels = h.integrator->name() == "pcbex";
+                        q.lvoxels = h.integrator->with_lvoxels();
                         r = h.integrator->octree().trace(Ray{p, dir}, q, counters);
                     }
                     RGB total = r.L();

@@ -1,4 +1,4 @@
-// Bindings for rendering: the integrator registry and the render loop that waits with the
+// Bindings for rendering: the integrator registry (walked, never listed) and the render loop that waits with the
 // interpreter lock released, polling for progress, cancellation and Ctrl-C.
 #include <chrono>
 #include <functional>
@@ -9,9 +9,8 @@
 #include <thread>
 
 #include "common.h"
-#include "integrator_registry.h"
-#include "lvox/integrators/direct.h"
-#include "lvox/integrators/path.h"
+#include "make_integrator.h"
+#include "lvox/integrator_registry.h"
 #include "lvox/integrators/pcb.h"
 #include "lvox/render.h"
 
@@ -19,159 +18,67 @@ namespace lvox::bindings {
 
 namespace {
 
-// One setting of an integrator: its default and how to store a Python value into the struct.
-template <typename S>
-struct SettingField {
-    // Functions, not py::objects: this table is static and outlives the interpreter.
-    std::function<py::object()> default_value;
-    std::function<void(S &, py::handle)> set;
-    const char *doc;
-};
-
-template <typename S, typename T>
-SettingField<S> field(T S::*member, const char *doc) {
-    return {[member]() { S defaults; return py::cast(defaults.*member); },
-            [member](S &s, py::handle v) { s.*member = v.cast<T>(); }, doc};
+// A Python value as a setting value: bool before int (a bool is an int in Python), ints beyond 64 bits
+// as floats (the range check then names them); anything else is an error naming the setting.
+SettingValue to_setting_value(const std::string &integrator, const std::string &key, py::handle v) {
+    if (py::isinstance<py::bool_>(v)) return v.cast<bool>();
+    if (py::isinstance<py::int_>(v)) {
+        try {
+            return v.cast<int64_t>();
+        } catch (const py::cast_error &) {
+            return v.cast<double>();
+        }
+    }
+    if (py::isinstance<py::float_>(v)) return v.cast<double>();
+    if (py::isinstance<py::str>(v)) return v.cast<std::string>();
+    throw py::value_error("setting '" + key + "' of integrator '" + integrator + "' got " + std::string(py::repr(v)) +
+                          ", of the wrong type");
 }
 
-template <typename S>
-using FieldTable = std::map<std::string, SettingField<S>>;
-
-// Shadow rays are the same in `direct` and `pcb`/`pcbex`: one description for both tables.
-constexpr const char *kShadowStepDoc = "longest shadow-ray march step [voxels] (march only)";
-constexpr const char *kShadowOpticalStepDoc =
-    "march: largest optical depth of the majorant per step (0: by length only); 0.5 keeps its Jensen bias under 1%";
-constexpr const char *kShadowEstimatorDoc =
-    "shadow rays through media: 'march' in optical-depth steps over the majorant grid (the default: unbiased on thin "
-    "dense bone to 0.2%, smooth, and no cost in empty space) or 'ratio' tracking (unbiased, noisier)";
-
-const FieldTable<DirectSettings> &direct_fields() {
-    static const FieldTable<DirectSettings> fields = {
-        {"spp", field(&DirectSettings::spp, "camera samples per pixel")},
-        {"light_samples", field(&DirectSettings::light_samples, "area-light samples per shading point")},
-        {"step_size", field(&DirectSettings::step_size, "camera-ray marching step [voxels]")},
-        {"shadow_step_size", field(&DirectSettings::shadow_step_size, kShadowStepDoc)},
-        {"shadow_optical_step", field(&DirectSettings::shadow_optical_step, kShadowOpticalStepDoc)},
-        {"shadow_estimator", field(&DirectSettings::shadow_estimator, kShadowEstimatorDoc)},
-        {"min_transmittance", field(&DirectSettings::min_transmittance, "Russian roulette threshold of the march")},
-    };
-    return fields;
-}
-
-const FieldTable<PathSettings> &path_fields() {
-    static const FieldTable<PathSettings> fields = {
-        {"spp", field(&PathSettings::spp, "total samples per pixel")},
-        {"pass_spp", field(&PathSettings::pass_spp, "samples per pixel in each progressive pass")},
-        {"time_budget", field(&PathSettings::time_budget, "seconds after which no new pass starts (0: none)")},
-        {"max_depth", field(&PathSettings::max_depth,
-                            "scattering events per path: 1 direct light, 2 direct + one bounce (PCB), -1 unlimited")},
-        {"rr_depth", field(&PathSettings::rr_depth, "scattering events before Russian roulette starts")},
-        {"light_samples", field(&PathSettings::light_samples, "area-light samples per scattering vertex")},
-    };
-    return fields;
-}
-
-const FieldTable<PcbSettings> &pcb_fields() {
-    using P = PcbSettings;
-    static const FieldTable<PcbSettings> fields = {
-        {"spp", field(&P::spp, "camera samples per pixel")},
-        {"pass_spp", field(&P::pass_spp, "camera samples per pixel in each progressive pass")},
-        {"time_budget", field(&P::time_budget, "seconds after which no new pass starts (0: none)")},
-        {"gather_samples", field(&P::gather_samples, "stratified hemisphere rays cast into the cloud per surface hit")},
-        {"gather_spacing", field(&P::gather_spacing,
-                                 "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel; "
-                                 "0: one per 120 film rows, up to 4)")},
-        {"gather_refine", field(&P::gather_refine,
-                                "error-driven gather placement: interpolate a corner between coarse ones that agree "
-                                "within this fraction of their light; 0: gather every corner")},
-        {"volume_gather_samples", field(&P::volume_gather_samples, "sphere rays per march step in media (pcbex)")},
-        {"cluster_cut", field(&P::cluster_cut,
-                              "octree nodes under this fraction of one gather ray's solid angle are used whole; 0: never")},
-        {"near_field", field(&P::near_field, "gather rays trace the triangles exactly for this many surfel radii")},
-        {"thesis_eq41", field(&P::thesis_eq41, "the thesis' estimator (K_vol + Tr K_amb/(atten t^2)) N.w instead of the consistent one")},
-        {"thesis_attenuation", field(&P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)")},
-        {"volume_direct", field(&P::volume_direct, "direct light in media: 'shadow' rays or the lvoxel 'cache' (pcbex)")},
-        {"volume_indirect", field(&P::volume_indirect,
-                                  "indirect light in media: 'gather' at each march step (the thesis) or the lazily gathered lvoxel 'cache' (pcbex)")},
-        {"step_size", field(&P::step_size, "camera-ray marching step [voxels]")},
-        {"shadow_step_size", field(&P::shadow_step_size, kShadowStepDoc)},
-        {"shadow_optical_step", field(&P::shadow_optical_step, kShadowOpticalStepDoc)},
-        {"shadow_estimator", field(&P::shadow_estimator, kShadowEstimatorDoc)},
-        {"light_samples", field(&P::light_samples, "area-light samples per camera hit")},
-        {"volume_light_threshold", field(&P::volume_light_threshold,
-                                         "march steps weighing less than this are lit with probability weight / "
-                                         "threshold (unbiased Russian roulette)")},
-        {"min_transmittance", field(&P::min_transmittance, "rays end (with Russian roulette) below this transmittance")},
-        {"surfel_sampler", field(&P::surfel_sampler, "'uniform' (view-independent, on triangles) or 'view' (the thesis' sampling camera)")},
-        {"surfel_radius", field(&P::surfel_radius, "wanted surfel radius [world units]; 0: 0.4% of the scene radius")},
-        {"screen_footprint", field(&P::screen_footprint, "uniform sampler: radius follows this many pixels' footprint (0: off)")},
-        {"view_pullback", field(&P::view_pullback, "view sampler: sampling camera moved back [scene radii]")},
-        {"view_fov", field(&P::view_fov, "view sampler: smallest field of view [degrees]")},
-        {"view_rate", field(&P::view_rate, "view sampler: rays per pixel per axis")},
-        {"surfel_light_samples", field(&P::surfel_light_samples, "area-light samples per surfel side")},
-        {"lvoxel_size", field(&P::lvoxel_size, "largest lvoxel edge [voxels]")},
-        {"lvoxel_min_size", field(&P::lvoxel_min_size, "smallest lvoxel edge of the adaptive split [voxels]")},
-        {"lvoxel_adaptive", field(&P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: fixed grid)")},
-        {"lvoxel_samples", field(&P::lvoxel_samples, "sub-samples averaged per lvoxel")},
-        {"lvoxel_split", field(&P::lvoxel_split, "split while sigma_t may vary by more than this optical depth across an lvoxel")},
-        {"lvoxel_max_optical_size", field(&P::lvoxel_max_optical_size, "split lvoxels optically thicker than this; those still thicker at "
-                                   "lvoxel_min_size are gathered per step, not cached (their centre is self-shadowed)")},
-        {"lvoxel_light_samples", field(&P::lvoxel_light_samples, "area-light samples when caching an lvoxel's light")},
-    };
-    return fields;
-}
-
-template <typename S>
-std::string join_keys(const FieldTable<S> &fields) {
-    std::string out;
-    for (const auto &kv : fields) out += (out.empty() ? "" : ", ") + kv.first;
+SettingValues to_setting_values(const std::string &integrator, const py::dict &settings) {
+    SettingValues out;
+    for (auto item : settings) {
+        std::string key = py::str(item.first);
+        out[key] = to_setting_value(integrator, key, item.second);
+    }
     return out;
 }
 
-// Fills a settings struct from a dict, naming the integrator and setting in every error.
-template <typename S>
-S parse_settings(const std::string &name, const FieldTable<S> &fields, const py::dict &settings) {
-    S s;
-    for (auto item : settings) {
-        std::string key = py::str(item.first);
-        auto it = fields.find(key);
-        if (it == fields.end())
-            throw py::value_error("integrator '" + name + "' has no setting '" + key + "'; its settings are: " +
-                                  join_keys(fields));
-        try {
-            it->second.set(s, item.second);
-        } catch (const py::cast_error &) {
-            throw py::value_error("setting '" + key + "' of integrator '" + name + "' got " +
-                                  std::string(py::repr(item.second)) + ", of the wrong type");
-        }
-    }
-    return s;
+py::object to_python(const SettingValue &v) {
+    return std::visit([](const auto &x) -> py::object { return py::cast(x); }, v);
 }
 
-const char *kAvailable = "direct, mc, pcb, pcbex";
+py::object range_bound(const SettingSpec &spec, double bound) {
+    if (spec.type == SettingType::Int && std::isfinite(bound)) return py::int_(int64_t(bound));
+    return py::float_(bound);
+}
+
+// {setting: {default, doc, type, choices, range, range_open}}, in the table's order.
+py::dict describe(const IntegratorInfo &info) {
+    py::dict out;
+    for (const SettingSpec &spec : info.settings) {
+        py::dict d;
+        d["default"] = to_python(spec.default_value);
+        d["doc"] = spec.doc;
+        d["type"] = setting_type_name(spec.type);
+        d["choices"] = spec.choices.empty() ? py::object(py::none()) : py::object(py::cast(spec.choices));
+        d["range"] = spec.has_range ? py::object(py::make_tuple(range_bound(spec, spec.range.min), range_bound(spec, spec.range.max)))
+                                    : py::object(py::none());
+        d["range_open"] = spec.has_range ? py::object(py::make_tuple(spec.range.min_open, spec.range.max_open))
+                                         : py::object(py::none());
+        out[py::str(spec.name)] = d;
+    }
+    return out;
+}
 
 }  // namespace
 
 std::shared_ptr<Integrator> make_integrator(const std::string &name, const py::dict &settings) {
-    try {
-        if (name == "direct") return std::make_shared<DirectIntegrator>(parse_settings(name, direct_fields(), settings));
-        if (name == "mc") return std::make_shared<PathIntegrator>(parse_settings(name, path_fields(), settings));
-        if (name == "pcb" || name == "pcbex")
-            return std::make_shared<PcbIntegrator>(parse_settings(name, pcb_fields(), settings), name == "pcbex");
-    } catch (const std::invalid_argument &e) {
-        throw py::value_error("integrator '" + name + "': " + e.what());
-    }
-    throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
+    integrator_info(name);  // an unknown name first, before its settings are read
+    return lvox::make_integrator(name, to_setting_values(name, settings));
 }
 
 namespace {
-
-template <typename S>
-py::dict describe_fields(const FieldTable<S> &fields) {
-    py::dict d;
-    for (const auto &kv : fields) d[py::str(kv.first)] = py::make_tuple(kv.second.default_value(), kv.second.doc);
-    return d;
-}
 
 py::dict film_to_dict(Film &film) {
     py::ssize_t h = film.height, w = film.width;
@@ -336,21 +243,44 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
 }  // namespace
 
 void bind_render(py::module_ &m) {
-    m.def("available_integrators", []() { return std::vector<std::string>{"direct", "mc", "pcb", "pcbex"}; },
-          "Names of the integrators this build provides.");
     m.def(
-        "integrator_settings",
-        [](const std::string &name) {
-            if (name == "direct") return describe_fields(direct_fields());
-            if (name == "mc") return describe_fields(path_fields());
-            if (name == "pcb" || name == "pcbex") return describe_fields(pcb_fields());
-            throw py::value_error("unknown integrator '" + name + "'; available: " + kAvailable);
+        "available_integrators",
+        []() {
+            std::vector<std::string> names;
+            for (const IntegratorInfo &info : integrator_registry()) names.push_back(info.name);
+            return names;
         },
-        py::arg("name"), "Settings of an integrator: name -> (default, description).");
+        "Names of the integrators this build provides, in the registry's order.");
+    m.attr("MAX_FILM_SIZE") = kMaxFilmSize;
+    m.attr("MAX_THREADS") = kMaxThreads;
+    m.def(
+        "point_cloud_integrators",
+        []() {
+            std::vector<std::string> names;
+            for (const IntegratorInfo &info : integrator_registry())
+                if (info.point_cloud) names.push_back(info.name);
+            return names;
+        },
+        "Names of the integrators whose preprocessing builds a point cloud.");
+    m.def(
+        "integrator_doc", [](const std::string &name) { return integrator_info(name).doc; }, py::arg("name"),
+        "One line on what an integrator computes.");
+    m.def(
+        "integrator_settings", [](const std::string &name) { return describe(integrator_info(name)); },
+        py::arg("name"),
+        "Settings of an integrator: name -> {default, doc, type, choices, range, range_open}, in declaration order.");
     m.def(
         "validate_settings",
-        [](const std::string &name, const py::dict &settings) { make_integrator(name, settings); },
-        py::arg("name"), py::arg("settings"), "Raises ValueError when a setting is unknown, mistyped or out of range.");
+        [](const std::string &name, const py::dict &settings) {
+            integrator_info(name);
+            py::dict out;
+            for (const auto &kv : validate_integrator_settings(name, to_setting_values(name, settings)))
+                out[py::str(kv.first)] = to_python(kv.second);
+            return out;
+        },
+        py::arg("name"), py::arg("settings"),
+        "Checks names, types, ranges and choices without building the integrator; returns the settings coerced to "
+        "their types (4.0 -> 4 for an int). Raises ValueError naming the integrator and the setting.");
     py::register_exception<MemoryBudgetError>(m, "MemoryBudgetError", PyExc_MemoryError);
     m.def("clear_point_cloud_cache", &clear_point_cloud_cache,
           "Drops the point cloud kept for the next pcb/pcbex render of the same scene content and settings.");

@@ -16,10 +16,11 @@ RenderJob::RenderJob(std::shared_ptr<const Scene> scene, std::shared_ptr<Integra
         bool armed = true;
         ~EndRenderOnThrow() { if (armed) scene->end_render(); }
     } guard{scene_.get()};
-    if (options_.width < 1 || options_.height < 1 || options_.width > 32768 || options_.height > 32768)
-        throw std::invalid_argument("film width and height must be in [1, 32768]");
+    if (options_.width < 1 || options_.height < 1 || options_.width > kMaxFilmSize || options_.height > kMaxFilmSize)
+        throw std::invalid_argument("film width and height must be in [1, " + std::to_string(kMaxFilmSize) + "]");
     if (options_.tile_size < 1) throw std::invalid_argument("tile_size must be >= 1");
-    if (options_.threads < 0 || options_.threads > 1024) throw std::invalid_argument("threads must be in [0, 1024]");
+    if (options_.threads < 0 || options_.threads > kMaxThreads)
+        throw std::invalid_argument("threads must be in [0, " + std::to_string(kMaxThreads) + "]");
     if (options_.threads == 0) options_.threads = int(std::max(1u, std::thread::hardware_concurrency()));
     size_t n = size_t(options_.width) * options_.height;
     film_.width = options_.width;

@@ -28,7 +28,7 @@ from lvox.generators import generate
 from lvox.io.image import read_image, to_display, write_image
 from lvox.io.mesh import save_obj
 from lvox.progress import ProgressBar
-from lvox.render import integrator_settings
+from lvox.integrators import integrator_settings
 
 AOVS = {"alpha", "depth", "normal", "albedo"}
 TINY_W, TINY_H, TINY_SPP, TINY_SEED = 32, 24, 2, 3
@@ -316,7 +316,7 @@ def test_unknown_setting_is_refused_listing_the_settings(tmp_path):
 @pytest.mark.parametrize("item, needle", [
     ("spp", "NAME=VALUE"),
     ("=3", "NAME=VALUE"),
-    ("spp=abc", "expected a number"),
+    ("spp=abc", "setting 'spp' of integrator 'direct' is an int, got 'abc'"),
     ("spp=0", "spp"),
     ("spp=2.5", "spp"),
     ("step_size=nan", "step_size"),

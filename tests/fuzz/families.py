@@ -412,14 +412,14 @@ def _render_tiny(d: Path, rel: str):
 def _validate_scene(d: Path, rel: str):
     """What precedes a render, without building anything big: load, every transfer function to core,
     the integrator's settings."""
-    from lvox.render import validate_settings
+    from lvox.integrators import validate_settings
     from lvox.scene import Scene
 
     def call():
         scene = Scene.load(d / rel)
         for v in scene.volumes:
             scene.transfer_function(v).to_core()
-        validate_settings(scene.integrator.name, dict(scene.integrator.settings), when_unavailable="ignore")
+        validate_settings(scene.integrator.name, dict(scene.integrator.settings))
         return scene.input_paths()
 
     return call

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 
 from qt_fixtures import _own_config, phantom_scene  # noqa: F401 (fixtures)
 
@@ -14,14 +15,21 @@ def test_lvox_gui_opens_a_scene_and_returns_when_the_window_closes(qapp, phantom
     from lvox.cli import main
 
     seen = {}
+    start = time.monotonic()
 
-    def close():
+    def close_once_open():
+        # The scene opens after the window shows, at the machine's pace: wait for it (up to 60 s).
         windows = [w for w in QApplication.topLevelWidgets() if w.objectName() == "lvox-main" and w.isVisible()]
         seen["title"] = windows[0].windowTitle() if windows else None
-        for w in windows:
-            w.close()
+        if seen["title"] == "lvox: phantom.json" or time.monotonic() - start > 60:
+            for w in windows:
+                w.close()
+            if not windows:  # never shown: end the event loop rather than hang
+                QApplication.instance().quit()
+        else:
+            QTimer.singleShot(100, close_once_open)
 
-    QTimer.singleShot(1500, close)
+    QTimer.singleShot(100, close_once_open)
     assert main(["gui", str(phantom_scene)]) == 0
     assert seen["title"] == "lvox: phantom.json"
 

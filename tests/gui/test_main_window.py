@@ -122,10 +122,14 @@ def test_adding_and_deleting_points_and_the_density_scale(window, qtbot, phantom
 
 def test_a_render_can_be_cancelled_and_the_ui_stays_responsive(window, qtbot, phantom_scene):
     window.open_path(phantom_scene)
+    # Opening a scan puts its volume into the 3D preview on the UI thread once (0.3-0.5 s of VTK work on
+    # software OpenGL); that is the open's cost, not the render's, so let it finish before measuring.
+    qtbot.waitUntil(lambda: window.preview is None or not window.preview._pending_volume, timeout=20_000)
+    qtbot.wait(600)  # and the full-quality frame that follows it
     panel = window.render_panel
     panel.integrator.setCurrentText("mc")
-    panel.overrides.setText('{"spp": 200000, "pass_spp": 1}')
-    panel.overrides.editingFinished.emit()
+    panel.settings_form.set_value("spp", 200000)
+    panel.settings_form.set_value("pass_spp", 1)
     panel.start()
     # Judged by what the UI thread did and waited for, not by wall-clock gaps, which a busy machine
     # stretches (see tests/thread_clock.py). Mesa's llvmpipe threads rasterize the 3D preview for it.
@@ -181,8 +185,8 @@ def test_the_denoise_box_cleans_every_image_and_shows_its_time(window, qtbot, ph
     assert panel.denoise.isEnabled()
     panel.denoise.setChecked(True)
     assert window.session.render.denoise and window.session.render.settings()["denoise"] == "oidn"
-    panel.overrides.setText('{"spp": 256, "pass_spp": 4}')  # passes last longer than the 0.1 s poll
-    panel.overrides.editingFinished.emit()
+    panel.settings_form.set_value("spp", 256)  # passes last longer than the 0.1 s poll
+    panel.settings_form.set_value("pass_spp", 4)
     panel.start()
     denoised_while_running = []
     while panel.task.status == "running":
@@ -376,3 +380,36 @@ def test_a_failed_render_shows_the_error_and_the_session_survives(window, qtbot,
     assert "cube.raw" in window.last_error and window.banner.isVisible()
     assert window.session.volume.dims == (16, 16, 16)  # still open, slices still there
     assert window.render_panel.status.text() == "failed"
+
+
+def test_the_settings_form_is_built_from_the_integrators_specs(window, qtbot, phantom_scene):
+    from PySide6.QtWidgets import QCheckBox, QComboBox, QDoubleSpinBox, QSpinBox
+
+    from lvox.integrators import integrator_settings
+
+    window.open_path(phantom_scene)
+    panel, form = window.render_panel, window.render_panel.settings_form
+    specs = integrator_settings("pcbex")
+    # Model -> view: every setting has its editor, at the preview preset's value or the default.
+    assert form.value("gather_samples") == 32 and form.value("lvoxel_size") == specs["lvoxel_size"]["default"]
+    assert isinstance(form.editor("volume_indirect"), QComboBox) and isinstance(form.editor("lvoxel_adaptive"), QCheckBox)
+    assert isinstance(form.editor("spp"), QSpinBox) and isinstance(form.editor("cluster_cut"), QDoubleSpinBox)
+    assert (form.editor("gather_spacing").minimum(), form.editor("gather_spacing").maximum()) == (0, 64)
+    assert [form.editor("volume_indirect").itemText(i) for i in range(2)] == specs["volume_indirect"]["choices"]
+    assert specs["gather_refine"]["doc"] in form.editor("gather_refine").toolTip()
+    # View -> model: a typed value is an override of the preset, checked by the registry.
+    editor = form.editor("gather_samples")
+    editor.lineEdit().selectAll()
+    qtbot.keyClicks(editor.lineEdit(), "16")
+    qtbot.keyClick(editor.lineEdit(), Qt.Key.Key_Return)
+    assert window.session.render.overrides == {"gather_samples": 16}
+    assert window.session.render.settings()["gather_samples"] == 16
+    form.set_value("volume_indirect", "gather")
+    assert window.session.render.overrides == {"gather_samples": 16, "volume_indirect": "gather"}
+    form.reset_button.click()
+    assert window.session.render.overrides == {} and form.value("gather_samples") == 32
+    # Another integrator shows its own settings only: pcb has no lvoxels.
+    panel.integrator.setCurrentText("pcb")
+    assert window.session.render.integrator == "pcb"
+    assert "lvoxel_size" not in form._editors and "gather_samples" in form._editors
+    save_screenshot(window, "settings-form")

@@ -131,9 +131,9 @@ def test_recent_files_newest_first_and_only_existing(tmp_path):
 
 
 def test_render_settings_are_validated_and_every_preset_is_valid():
-    from lvox.render import validate_settings
+    from lvox.integrators import validate_settings
 
-    with pytest.raises(SettingsError, match="integrators: pcbex, pcb, mc, direct"):
+    with pytest.raises(SettingsError, match="available: direct, mc, pcb, pcbex"):
         RenderSettings("path")
     with pytest.raises(SettingsError, match="qualities"):
         RenderSettings("mc", "ultra")

@@ -158,7 +158,7 @@ def test_volumes_have_normal_and_albedo_guides():
 
 def test_denoise_threads_and_guides_are_settings():
     settings = lvox.integrator_settings("pcbex")
-    assert settings["denoise"][0] == "none" and settings["denoise_guides"][0] == "raw"
+    assert settings["denoise"]["default"] == "none" and settings["denoise_guides"]["default"] == "raw"
     a = lvox.render(_demo(24, 18), "mc", spp=2, seed=1, threads=1, denoise="oidn", denoise_guides="prefilter")
     b = lvox.render(_demo(24, 18), "mc", spp=2, seed=1, threads=2, denoise="oidn", denoise_guides="prefilter")
     assert np.array_equal(a.aovs["color_noisy"], b.aovs["color_noisy"])  # the render does not depend on threads

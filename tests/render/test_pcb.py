@@ -378,12 +378,14 @@ def test_render_stats_report_the_point_cloud_and_its_phases():
     ({"volume_direct": "both"}, "volume_direct must be one of: shadow, cache"),
     ({"gather_samples": 0}, "gather_samples must be in"),
     ({"lvoxel_min_size": 8.0, "lvoxel_size": 4.0}, "lvoxel_min_size"),
-    ({"lvoxel_adaptive": 1}, "expected true or false"),
+    ({"lvoxel_adaptive": 1}, "lvoxel_adaptive must be true or false, got 1"),
+    ({"surfel_radius": 1e300}, r"surfel_radius must be in \[0, inf\), got 1e\+300"),
 ])
 def test_bad_pcb_settings_are_refused_naming_them(settings, message):
+    from lvox.integrators import validate_settings
+
     with pytest.raises(lvox.errors.SettingsError, match=message):
-        lvox.render_module.validate_settings("pcbex", settings) if hasattr(lvox, "render_module") else \
-            __import__("lvox.render", fromlist=["validate_settings"]).validate_settings("pcbex", settings)
+        validate_settings("pcbex", settings)
 
 
 def test_the_view_sampler_and_the_lvoxel_cache_render_the_demo():

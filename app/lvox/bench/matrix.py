@@ -26,6 +26,7 @@ from lvox.bench.metrics import flip, hdr_flip, relative_mse, time_to_error
 from lvox.bench.provenance import scene_data
 from lvox.io.atomic import write_text
 from lvox.io.image import write_image
+from lvox.integrators import point_cloud_integrators
 from lvox.render import PCB_MATCHING_DEPTH
 
 
@@ -313,7 +314,7 @@ def equal_error(runs: list[dict]) -> list[dict]:
         if len(peers["mc"]) < 2:
             continue
         for r in runs:
-            if r["scene"] != scene or r["integrator"] not in ("pcb", "pcbex"):
+            if r["scene"] != scene or r["integrator"] not in point_cloud_integrators():
                 continue
             entry = {"scene": scene, "label": r["label"], "integrator": r["integrator"],
                      "settings": r.get("settings", {}), "seconds": r["seconds"]}

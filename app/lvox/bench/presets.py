@@ -11,6 +11,7 @@ from pathlib import Path
 
 from lvox.bench import scenes
 from lvox.bench.matrix import BenchScene, Preset
+from lvox.integrators import point_cloud_integrators
 from lvox.scene import Scene
 
 PRESETS = ("smoke", "atrium", "thesis", "stability", "race")
@@ -362,7 +363,8 @@ def stability(width: int = 48, height: int = 36, folder: str | Path = ".") -> Pr
     defs.append(("degenerate-triangles", degenerate, "Zero-area and sliver triangles on the floor.", {}))
     out = []
     for name, d, note, extra in defs:
-        scene_runs = [(label, integ, {**s, **extra} if integ in ("pcb", "pcbex") else s) for label, integ, s in runs]
+        scene_runs = [(label, integ, {**s, **extra} if integ in point_cloud_integrators() else s)
+                      for label, integ, s in runs]
 
         def build(d=d, name=name):
             if name == "degenerate-triangles":  # its mesh file is written when the scene is first built

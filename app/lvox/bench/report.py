@@ -237,6 +237,29 @@ def cost_chart(results: dict, scene: str, path: Path) -> None:
     plt.close(fig)
 
 
+def settings_html(integrators) -> str:
+    """The settings of the integrators that ran, from the registry: name, type, default, allowed
+    values and why (so a report says what each run's settings mean and what the defaults were).
+
+    Examples
+    --------
+    >>> "<td>max_depth</td><td>int</td><td>-1</td><td>[-1, 1024]</td>" in settings_html(["mc"])
+    True
+    """
+    from lvox.integrators import available_integrators, format_range, integrator_settings
+
+    parts = ["<h2>Settings of these integrators (their defaults as of this lvox)</h2>"]
+    for name in (n for n in available_integrators() if n in set(integrators)):
+        parts.append(f"<details><summary>{html.escape(name)}</summary><table border=1 cellspacing=0 cellpadding=3>"
+                     "<tr><th>setting</th><th>type</th><th>default</th><th>allowed</th><th>what it does</th></tr>")
+        for key, spec in integrator_settings(name).items():
+            parts.append(f"<tr><td>{html.escape(key)}</td><td>{spec['type']}</td>"
+                         f"<td>{html.escape(str(spec['default']))}</td><td>{html.escape(format_range(spec))}</td>"
+                         f"<td>{html.escape(spec['doc'])}</td></tr>")
+        parts.append("</table></details>")
+    return "".join(parts)
+
+
 def _short(settings: dict) -> str:
     keys = ("spp", "gather_samples", "surfel_radius", "lvoxel_size", "cluster_cut", "gather_spacing", "denoise")
     return ", ".join(f"{k}={v}" for k, v in settings.items() if k in keys)
@@ -327,6 +350,7 @@ def write(results: dict, folder: Path) -> Path:
             parts.append(f"<tr><td>{html.escape(f['scene'])}</td><td>{html.escape(f['label'])}</td>"
                          f"<td>{f['frames']}</td><td>{f['temporal_std']:.4f}</td><td>{f['seconds']:.1f}</td></tr>")
         parts.append("</table>")
+    parts.append(settings_html({r["integrator"] for r in results["runs"]}))
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>lvox bench</title><style>"
             "body{font-family:sans-serif;max-width:1400px} img{max-width:640px} figure{margin:4px}"
             "</style></head><body>" + "\n".join(parts) + "</body></html>")

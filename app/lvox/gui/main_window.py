@@ -18,9 +18,9 @@ from lvox.gui.tf_panel import TransferFunctionPanel
 from lvox.model.session import Session
 from lvox.model.slices import VIEWS, SliceGeometry
 from lvox.model.user_files import add_recent, recent_files
+from lvox.io.raw import MAYBE_RAW_EXTENSIONS, RAW_EXTENSIONS
 from lvox.model.windowing import WINDOW_PRESETS
 
-RAW_SUFFIXES = {".raw", ".bin", ".img", ".dat", ".vol"}
 AUTOSAVE_MS = 60_000
 
 
@@ -238,7 +238,7 @@ class MainWindow(QMainWindow):
                 if uid is None:
                     return None
                 options["series"] = uid
-        elif path.suffix.lower() in RAW_SUFFIXES:
+        elif path.suffix.lower() in MAYBE_RAW_EXTENSIONS:
             from lvox.io.raw import read_sidecar
 
             if read_sidecar(path) is None:
@@ -310,8 +310,9 @@ class MainWindow(QMainWindow):
         return dialog.options() if dialog.exec() else None
 
     def _ask_open_file(self) -> None:
+        raw = " ".join(f"*{e}" for e in RAW_EXTENSIONS)
         path, _ = QFileDialog.getOpenFileName(self, "Open", "", "Scenes, volumes and meshes (*.json *.nrrd *.nhdr "
-                                              "*.nii *.nii.gz *.mha *.mhd *.vti *.vtk *.raw *.bin *.img *.obj *.ply "
+                                              f"*.nii *.nii.gz *.mha *.mhd *.vti *.vtk {raw} *.obj *.ply "
                                               "*.stl *.dcm);;All files (*)")
         if path:
             self.open_path(path, wait=False)

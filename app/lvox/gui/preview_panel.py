@@ -195,7 +195,10 @@ class PreviewPanel(QWidget):
         if self.session.scene is None or (self._cloud_thread and self._cloud_thread.is_alive()):
             return
         scene = self.session.to_scene()
-        integrator = self.session.render.integrator if self.session.render.integrator in ("pcb", "pcbex") else "pcbex"
+        from lvox.integrators import point_cloud_integrators
+
+        clouds = point_cloud_integrators()
+        integrator = self.session.render.integrator if self.session.render.integrator in clouds else clouds[-1]
         settings = self.session.render.settings() if integrator == self.session.render.integrator else {}
 
         def work():

@@ -4,16 +4,15 @@ exposure; save image and save scene. Renders run on a thread (lvox.model.render_
 
 from __future__ import annotations
 
-import json
-
-from PySide6.QtCore import QTimer, Signal
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
-                               QLineEdit, QPlainTextEdit, QProgressBar, QPushButton, QSpinBox, QSplitter,
-                               QVBoxLayout, QWidget)
+                               QPlainTextEdit, QProgressBar, QPushButton, QSpinBox, QSplitter, QVBoxLayout, QWidget)
 
 from lvox.errors import LvoxError
 from lvox.gui.image_view import ImageView, display_bytes
-from lvox.model.render_settings import INTEGRATORS, QUALITY, RenderSettings
+from lvox.gui.settings_form import SettingsForm
+from lvox.integrators import available_integrators, integrator_doc, MAX_FILM_SIZE
+from lvox.model.render_settings import QUALITY, RenderSettings
 from lvox.model.render_task import RenderTask
 
 
@@ -39,20 +38,21 @@ class RenderPanel(QWidget):
         self.task: RenderTask | None = None
         self.last_done: RenderTask | None = None
         self.integrator = QComboBox()
-        self.integrator.addItems(list(INTEGRATORS))
+        for i, name in enumerate(available_integrators()):
+            self.integrator.addItem(name)
+            self.integrator.setItemData(i, integrator_doc(name), Qt.ItemDataRole.ToolTipRole)
         self.quality = QComboBox()
         self.quality.addItems(list(QUALITY))
         self.width_box, self.height_box = QSpinBox(), QSpinBox()
         for box in (self.width_box, self.height_box):
-            box.setRange(8, 8192)
-        self.overrides = QLineEdit()
+            box.setRange(8, MAX_FILM_SIZE)
+        self.settings_form = SettingsForm()
         from lvox import denoise
 
         self.denoise = QCheckBox("denoise (Intel Open Image Denoise)")
         if not denoise.available():
             self.denoise.setEnabled(False)
             self.denoise.setToolTip(f"needs the pyoidn package: {denoise.INSTALL_HINT}")
-        self.overrides.setPlaceholderText('more settings as JSON, e.g. {"gather_samples": 64}')
         self.behind = QLabel()
         self.behind.setWordWrap(True)
         self.exposure = QDoubleSpinBox()
@@ -75,7 +75,6 @@ class RenderPanel(QWidget):
         size.addWidget(QLabel("x"))
         size.addWidget(self.height_box)
         form.addRow("Resolution", size)
-        form.addRow("Settings", self.overrides)
         form.addRow("", self.denoise)
         form.addRow("", self.behind)
         form.addRow("Exposure", self.exposure)
@@ -88,6 +87,7 @@ class RenderPanel(QWidget):
         left = QWidget()
         col = QVBoxLayout(left)
         col.addLayout(form)
+        col.addWidget(self.settings_form, 2)
         col.addLayout(buttons)
         col.addWidget(self.progress)
         col.addWidget(self.status)
@@ -106,7 +106,7 @@ class RenderPanel(QWidget):
             w.currentTextChanged.connect(self._settings_edited)
         for w in (self.width_box, self.height_box):
             w.valueChanged.connect(self._settings_edited)
-        self.overrides.editingFinished.connect(self._settings_edited)
+        self.settings_form.edited.connect(self._settings_edited)
         self.denoise.toggled.connect(self._settings_edited)
         self.exposure.valueChanged.connect(self._show_image)
         self.render_button.clicked.connect(self.start)
@@ -129,23 +129,22 @@ class RenderPanel(QWidget):
             w.blockSignals(True)
             w.setValue(v)
             w.blockSignals(False)
-        self.overrides.setText(json.dumps(r.overrides) if r.overrides else "")
+        behind = QUALITY[r.quality].get(r.integrator, {})
+        self.settings_form.show_settings(r.integrator, behind, r.overrides)
         self.denoise.blockSignals(True)
         self.denoise.setChecked(r.denoise)
         self.denoise.blockSignals(False)
-        behind = QUALITY[r.quality][r.integrator]
         self.behind.setText("behind the preset: " + (", ".join(f"{k}={v}" for k, v in behind.items()) or "defaults"))
 
     def _settings_edited(self, *_) -> None:
-        text = self.overrides.text().strip()
+        integrator_changed = self.integrator.currentText() != self.session.render.integrator
+        # A new integrator starts from its quality preset: the old one's settings may not exist in it.
+        overrides = {} if integrator_changed else self.settings_form.overrides()
         try:
-            overrides = json.loads(text) if text else {}
-            if not isinstance(overrides, dict):
-                raise ValueError("expected a JSON object")
             settings = RenderSettings(self.integrator.currentText(), self.quality.currentText(),
                                       self.width_box.value(), self.height_box.value(), overrides,
                                       self.denoise.isChecked())
-            from lvox.render import validate_settings
+            from lvox.integrators import validate_settings
 
             validate_settings(settings.integrator, settings.settings())
         except (ValueError, LvoxError) as e:

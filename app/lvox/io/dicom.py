@@ -35,10 +35,8 @@ import numpy as np
 from lvox.errors import LoadError, LvoxError, LvoxWarning
 from lvox.io.files import special_kind
 from lvox.io.memory import check_memory, downsample_blocks, to_storage
-from lvox.volume import MAX_VOXEL_MM, MAX_WORLD_MM, Volume
+from lvox.volume import AIR_HU, MAX_VOXEL_MM, MAX_WORLD_MM, Volume
 
-#: HU given to padding and to values outside the reconstruction circle.
-AIR_HU = -1000
 #: CT values below this are not tissue or air but "no data" (outside the field of view).
 LOWEST_CT_HU = -1024
 

@@ -39,7 +39,7 @@ import numpy as np
 from lvox.errors import LoadError, LvoxWarning
 from lvox.io.files import open_regular, special_kind
 from lvox.io.memory import check_memory, downsample_blocks, memory_limit as _limit_bytes, to_storage
-from lvox.volume import affine_from_spacing, MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, Volume
+from lvox.volume import affine_from_spacing, AIR_HU, MAX_VOXEL_MM, MAX_WORLD_MM, MIN_VOXEL_MM, Volume
 
 #: dtype names accepted in raw specs, and their numpy kinds.
 RAW_DTYPES = {"uint8": "u1", "int8": "i1", "uint16": "u2", "int16": "i2", "uint32": "u4", "int32": "i4",
@@ -48,6 +48,9 @@ RAW_DTYPES = {"uint8": "u1", "int8": "i1", "uint16": "u2", "int16": "i2", "uint3
 RAW_ORDERS = ("x_fastest", "z_fastest")
 #: File extensions that name raw volumes.
 RAW_EXTENSIONS = (".raw", ".img", ".bin")
+#: Extensions that may be raw volumes but also name other data: the loader asks for a sidecar or raw
+#: options before reading them as raw, and the app offers its raw dialog for them.
+MAYBE_RAW_EXTENSIONS = RAW_EXTENSIONS + (".dat", ".vol")
 #: Format tag and version of sidecar files.
 SIDECAR_KEY, SIDECAR_VERSION = "lvox_raw", 1
 #: Fields of a raw spec, with the value used when neither an argument nor the sidecar gives one.
@@ -55,8 +58,6 @@ SPEC_DEFAULTS = {"dims": None, "dtype": "int16", "endian": "little", "offset": 0
                  "origin": (0.0, 0.0, 0.0), "slope": 1.0, "intercept": 0.0, "order": "x_fastest",
                  "outside_value": None}
 SPEC_FIELDS = tuple(SPEC_DEFAULTS)
-#: HU given to voxels outside the field of view and to NaN/Inf values.
-AIR_HU = -1000
 # Spacing [mm] a raw spec may give and its largest origin coordinate: the bounds Volume places voxels within.
 MIN_SPACING_MM, MAX_SPACING_MM, MAX_ORIGIN_MM = MIN_VOXEL_MM, MAX_VOXEL_MM, MAX_WORLD_MM
 # Files in a slice folder that are notes, not slices.

@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lvox.errors import SettingsError
+from lvox.integrators import check_integrator, MAX_FILM_SIZE
 
-INTEGRATORS = ("pcbex", "pcb", "mc", "direct")
-
-#: The settings behind each quality preset, per integrator (everything else at its default).
+#: The settings behind each quality preset, per integrator (everything else at its default; an
+#: integrator not named here renders a quality at its defaults).
 QUALITY: dict[str, dict[str, dict]] = {
     "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 2, "lvoxel_min_size": 2.0},
                 "pcb": {"spp": 1, "gather_samples": 32},
@@ -43,7 +43,7 @@ class RenderSettings:
     >>> RenderSettings("nope")
     Traceback (most recent call last):
     ...
-    lvox.errors.SettingsError: unknown integrator 'nope'; integrators: pcbex, pcb, mc, direct
+    lvox.errors.SettingsError: unknown integrator 'nope'; available: direct, mc, pcb, pcbex
     """
 
     integrator: str = "pcbex"
@@ -72,12 +72,11 @@ class RenderSettings:
         return cls(integrator, quality, width, height, overrides, denoise)
 
     def __post_init__(self) -> None:
-        if self.integrator not in INTEGRATORS:
-            raise SettingsError(f"unknown integrator {self.integrator!r}; integrators: {', '.join(INTEGRATORS)}")
+        check_integrator(self.integrator)
         if self.quality not in QUALITY:
             raise SettingsError(f"unknown quality {self.quality!r}; qualities: {', '.join(QUALITY)}")
-        if not (1 <= self.width <= 16384 and 1 <= self.height <= 16384):
-            raise SettingsError(f"width and height must be in [1, 16384], got {self.width}x{self.height}")
+        if not (1 <= self.width <= MAX_FILM_SIZE and 1 <= self.height <= MAX_FILM_SIZE):
+            raise SettingsError(f"width and height must be in [1, {MAX_FILM_SIZE}], got {self.width}x{self.height}")
 
     def settings(self) -> dict:
         """The quality preset's settings with the overrides on top.
@@ -87,5 +86,5 @@ class RenderSettings:
         >>> RenderSettings("pcbex", "final").settings()
         {}
         """
-        return {**QUALITY[self.quality][self.integrator], **(denoise_settings(self.quality) if self.denoise else {}),
+        return {**QUALITY[self.quality].get(self.integrator, {}), **(denoise_settings(self.quality) if self.denoise else {}),
                 **self.overrides}

@@ -180,10 +180,9 @@ class Session:
         tf = scene.transfer_function(scene.volumes[0]) if scene.volumes else None
         self.scene, self.volume = scene, volume
         self.tf_history.reset(tf)
-        if scene.integrator.name in ("pcbex", "pcb", "mc", "direct"):
-            self.render = RenderSettings.from_scene_settings(scene.integrator.name, self.render.quality,
-                                                             scene.film.width, scene.film.height,
-                                                             dict(scene.integrator.settings))
+        self.render = RenderSettings.from_scene_settings(scene.integrator.name, self.render.quality,
+                                                         scene.film.width, scene.film.height,
+                                                         dict(scene.integrator.settings))
         self.dirty = False
         self.scene_changed.emit()
         self.volume_changed.emit()

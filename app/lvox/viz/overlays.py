@@ -31,7 +31,7 @@ def build_cloud(scene, integrator: str = "pcbex", settings: dict | None = None, 
     """
     from lvox import _core
     from lvox._assemble import assemble
-    from lvox.render import validate_settings
+    from lvox.integrators import validate_settings
 
     assembled = assemble(scene)
     merged = validate_settings(integrator, dict(settings or {}))

@@ -14,11 +14,15 @@
 
 namespace lvox {
 
+// The one set of render limits (the bindings show them to Python, whose checks use them).
+constexpr int kMaxFilmSize = 16384;  // pixels per side
+constexpr int kMaxThreads = 1024;
+
 struct RenderOptions {
     int width = 320;
     int height = 240;
     uint64_t seed = 0;
-    int threads = 0;      // 0: all hardware threads; at most 1024
+    int threads = 0;      // 0: all hardware threads; at most kMaxThreads
     int tile_size = 16;
     bool keep_preview = false;  // after each pass, keep the image so far for preview() (costs one copy a pass)
     size_t memory_budget = 0;   // bytes preprocessing (the point cloud) may allocate; 0: no limit

@@ -10,19 +10,25 @@
 
 namespace lvox {
 
-void DirectSettings::validate() const {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (spp < 1 || spp > (1 << 20)) fail("spp must be in [1, 1048576], got " + std::to_string(spp));
-    if (light_samples < 1 || light_samples > 1024)
-        fail("light_samples must be in [1, 1024], got " + std::to_string(light_samples));
-    if (!(step_size >= 0.01f && step_size <= 16.0f)) fail("step_size must be in [0.01, 16] voxels");
-    if (!(shadow_step_size >= 0.01f && shadow_step_size <= 16.0f))
-        fail("shadow_step_size must be in [0.01, 16] voxels");
-    if (!(min_transmittance >= 0.0f && min_transmittance < 1.0f)) fail("min_transmittance must be in [0, 1)");
-    if (!(shadow_optical_step >= 0.0f && shadow_optical_step <= 100.0f))
-        fail("shadow_optical_step must be in [0, 100] (0: steps by length only)");
-    if (shadow_estimator != "ratio" && shadow_estimator != "march")
-        fail("shadow_estimator must be one of: ratio, march; got '" + shadow_estimator + "'");
+const SettingTable<DirectSettings> &direct_settings_table() {
+    using D = DirectSettings;
+    static const SettingTable<D> table = [] {
+        SettingTable<D> t;
+        t.add("spp", &D::spp, "camera samples per pixel", SettingRange::closed(1, 1 << 20))
+            .add("light_samples", &D::light_samples, "area-light samples per shading point and camera sample",
+                 SettingRange::closed(1, 1024));
+        add_march_settings(t);
+        return t;
+    }();
+    return table;
+}
+
+void DirectSettings::validate() const { direct_settings_table().check(*this); }
+
+IntegratorInfo direct_integrator_info() {
+    return make_integrator_info<DirectSettings>(
+        "direct", "direct light only: shadow rays at surfaces, single scattering of direct light in media",
+        direct_settings_table(), [](const DirectSettings &s) { return std::make_shared<DirectIntegrator>(s); });
 }
 
 DirectIntegrator::DirectIntegrator(const DirectSettings &settings) : settings_(settings) { settings_.validate(); }

@@ -9,17 +9,37 @@
 
 namespace lvox {
 
+const SettingTable<PathSettings> &path_settings_table() {
+    using P = PathSettings;
+    static const SettingTable<P> table = [] {
+        SettingTable<P> t;
+        t.add("spp", &P::spp, "total samples per pixel", SettingRange::closed(1, 1 << 24))
+            .add("pass_spp", &P::pass_spp,
+                 "samples per pixel in each progressive pass (a pass larger than spp is one pass of spp)",
+                 SettingRange::closed(1, 1 << 24))
+            .add("time_budget", &P::time_budget, "seconds after which no new pass starts (0: none)",
+                 SettingRange::at_least(0.0))
+            .add("max_depth", &P::max_depth,
+                 "scattering events per path: 1 direct light, 2 direct + one bounce (what PCB computes), -1 unlimited",
+                 SettingRange::closed(-1, 1024))
+            .add("rr_depth", &P::rr_depth, "scattering events before Russian roulette starts",
+                 SettingRange::closed(1, 1024))
+            .add("light_samples", &P::light_samples, "area-light samples per scattering vertex",
+                 SettingRange::closed(1, 1024));
+        return t;
+    }();
+    return table;
+}
+
 void PathSettings::validate() const {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (spp < 1 || spp > (1 << 24)) fail("spp must be in [1, 16777216], got " + std::to_string(spp));
-    // A pass larger than spp is simply one pass of spp samples.
-    if (pass_spp < 1 || pass_spp > (1 << 24)) fail("pass_spp must be in [1, 16777216], got " + std::to_string(pass_spp));
-    if (!(time_budget >= 0.0) || !std::isfinite(time_budget)) fail("time_budget must be >= 0 seconds (0: none)");
-    if (max_depth < -1 || max_depth == 0 || max_depth > 1024)
-        fail("max_depth must be -1 (unlimited) or in [1, 1024], got " + std::to_string(max_depth));
-    if (rr_depth < 1 || rr_depth > 1024) fail("rr_depth must be in [1, 1024], got " + std::to_string(rr_depth));
-    if (light_samples < 1 || light_samples > 1024)
-        fail("light_samples must be in [1, 1024], got " + std::to_string(light_samples));
+    path_settings_table().check(*this);
+    if (max_depth == 0) throw std::invalid_argument("max_depth must be -1 (unlimited) or in [1, 1024], got 0");
+}
+
+IntegratorInfo path_integrator_info() {
+    return make_integrator_info<PathSettings>(
+        "mc", "the reference: unbiased volumetric path tracing (delta and ratio tracking, NEE with MIS)",
+        path_settings_table(), [](const PathSettings &s) { return std::make_shared<PathIntegrator>(s); });
 }
 
 PathIntegrator::PathIntegrator(const PathSettings &settings) : settings_(settings) { settings_.validate(); }

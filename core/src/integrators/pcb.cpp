@@ -12,29 +12,123 @@
 
 namespace lvox {
 
+namespace {
+
+SettingTable<PcbSettings> pcbex_table() {
+    using P = PcbSettings;
+    SettingTable<P> t;
+    t.add("spp", &P::spp,
+          "camera samples per pixel (gathers are shared); 2: with 4 light samples FLIP 0.038 in 2.7 s on the demo, "
+          "where 4 x 1 gave 0.041 in 3.3 s",
+          SettingRange::closed(1, 1 << 20))
+        .add("pass_spp", &P::pass_spp, "camera samples per pixel in each progressive pass",
+             SettingRange::closed(1, 1 << 24))
+        .add("time_budget", &P::time_budget, "seconds after which no new pass starts (0: none)",
+             SettingRange::at_least(0.0))
+        .add("gather_samples", &P::gather_samples, "stratified hemisphere rays cast into the cloud per surface gather",
+             SettingRange::closed(1, 65536))
+        .add("gather_spacing", &P::gather_spacing,
+             "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel, the "
+             "thesis; 0: by the film, one per 120 rows up to 4)",
+             SettingRange::closed(0, 64))
+        .add("gather_refine", &P::gather_refine,
+             "error-driven gather placement: a corner between coarse ones that agree within this fraction of their "
+             "light is interpolated (0: gather every corner); 0.2 halves the gather time for +0.0005 FLIP (demo, "
+             "Cornell box)",
+             SettingRange::closed(0.0, 10.0))
+        .add("volume_gather_samples", &P::volume_gather_samples,
+             "sphere rays per march step in media (x8 per cached lvoxel; the thesis: 16); 2: 4 cost the demo and the "
+             "head a second more for nothing, 1 cost the atrium's bunny 0.002 FLIP",
+             SettingRange::closed(1, 4096))
+        .add("cluster_cut", &P::cluster_cut,
+             "octree nodes under this fraction of one gather ray's solid angle are used whole (0: never)",
+             SettingRange::closed(0.0, 100.0))
+        .add("near_field", &P::near_field, "gather rays trace the triangles exactly for this many surfel radii",
+             SettingRange::closed(0.0, 1000.0))
+        .add("thesis_eq41", &P::thesis_eq41,
+             "the thesis' estimator (K_vol + Tr K_amb/(atten t^2)) N.w instead of the consistent one")
+        .add("thesis_attenuation", &P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)",
+             SettingRange::above(0.0))
+        .add("volume_direct", &P::volume_direct, "direct light in media: shadow rays, or the lvoxel cache",
+             {"shadow", "cache"})
+        .add("volume_indirect", &P::volume_indirect,
+             "indirect light in media: gather at every march step (the thesis) or the lazily gathered lvoxel cache "
+             "(isotropic: media with g != 0 are gathered per step either way)",
+             {"gather", "cache"});
+    add_march_settings(t);
+    t.add("volume_light_threshold", &P::volume_light_threshold,
+          "march steps weighing less than this are lit with probability weight / threshold (unbiased Russian "
+          "roulette); 0.02 lit 1.7 s more steps in the atrium for 0.0006 FLIP",
+          SettingRange::above_to(0.0, 1.0))
+        .add("light_samples", &P::light_samples,
+             "area-light samples per camera hit (the penumbra noise is the camera samples')",
+             SettingRange::closed(1, 1024))
+        .add("surfel_sampler", &P::surfel_sampler,
+             "uniform on the triangles (view-independent: the cloud survives camera moves) or view (the thesis' "
+             "sampling camera)",
+             {"uniform", "view"})
+        .add("surfel_radius", &P::surfel_radius, "wanted surfel radius [world units] (0: 0.4% of the scene radius)",
+             SettingRange::at_least(0.0))
+        .add("screen_footprint", &P::screen_footprint,
+             "uniform sampler: the radius follows this many pixels' footprint (0: off)", SettingRange::closed(0.0, 1000.0))
+        .add("view_pullback", &P::view_pullback, "view sampler: sampling camera moved back [scene radii]",
+             SettingRange::closed(0.0, 10.0))
+        .add("view_fov", &P::view_fov, "view sampler: smallest field of view [degrees]", SettingRange::open(1.0, 179.0))
+        .add("view_rate", &P::view_rate, "view sampler: rays per pixel per axis", SettingRange::closed(0.25, 8.0))
+        .add("surfel_light_samples", &P::surfel_light_samples, "area-light samples per surfel side",
+             SettingRange::closed(1, 1024))
+        .add("lvoxel_size", &P::lvoxel_size, "largest lvoxel edge [voxels]", SettingRange::closed(0.5, 256.0))
+        .add("lvoxel_min_size", &P::lvoxel_min_size,
+             "smallest lvoxel edge of the adaptive split [voxels], at most lvoxel_size", SettingRange::closed(0.25, 256.0))
+        .add("lvoxel_adaptive", &P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: a fixed grid)")
+        .add("lvoxel_samples", &P::lvoxel_samples, "sub-samples averaged per lvoxel", SettingRange::closed(1, 512))
+        .add("lvoxel_split", &P::lvoxel_split,
+             "split while sigma_t may vary by more than this optical depth across an lvoxel", SettingRange::above(0.0))
+        .add("lvoxel_max_optical_size", &P::lvoxel_max_optical_size,
+             "split lvoxels optically thicker than this; those still thicker at lvoxel_min_size are gathered per step, "
+             "not cached (their centre is self-shadowed)",
+             SettingRange::above(0.0))
+        .add("lvoxel_light_samples", &P::lvoxel_light_samples,
+             "area-light samples when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
+             "average many lvoxels)",
+             SettingRange::closed(1, 1024));
+    return t;
+}
+
+// What only `pcbex` has: its lvoxels and the gathers and caches of light in media.
+bool pcbex_only(const std::string &name) {
+    return name.rfind("lvoxel_", 0) == 0 || name == "volume_gather_samples" || name == "volume_direct" ||
+           name == "volume_indirect";
+}
+
+}  // namespace
+
+const SettingTable<PcbSettings> &pcb_settings_table(bool with_lvoxels) {
+    static const SettingTable<PcbSettings> pcbex = pcbex_table();
+    static const SettingTable<PcbSettings> pcb = pcbex.without(pcbex_only);
+    return with_lvoxels ? pcbex : pcb;
+}
+
 void PcbSettings::validate() const {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (spp < 1 || spp > (1 << 20)) fail("spp must be in [1, 1048576], got " + std::to_string(spp));
-    if (pass_spp < 1) fail("pass_spp must be >= 1");
-    if (!(time_budget >= 0.0)) fail("time_budget must be >= 0 seconds");
-    if (gather_samples < 1 || gather_samples > 65536) fail("gather_samples must be in [1, 65536]");
-    if (gather_spacing < 0 || gather_spacing > 64) fail("gather_spacing must be in [0, 64] pixels (0: by the film)");
-    if (!(gather_refine >= 0.0f && gather_refine <= 10.0f)) fail("gather_refine must be in [0, 10] (0: off)");
-    if (volume_gather_samples < 1 || volume_gather_samples > 4096) fail("volume_gather_samples must be in [1, 4096]");
-    if (!(cluster_cut >= 0.0f && cluster_cut <= 100.0f)) fail("cluster_cut must be in [0, 100] (0: no clusters)");
-    if (!(near_field >= 0.0f && near_field <= 1000.0f)) fail("near_field must be in [0, 1000] surfel radii");
-    if (!(thesis_attenuation > 0.0f)) fail("thesis_attenuation must be > 0");
-    if (!(volume_light_threshold > 0.0f && volume_light_threshold <= 1.0f))
-        fail("volume_light_threshold must be in (0, 1]");
-    if (volume_direct != "shadow" && volume_direct != "cache")
-        fail("volume_direct must be one of: shadow, cache; got '" + volume_direct + "'");
-    if (volume_indirect != "gather" && volume_indirect != "cache")
-        fail("volume_indirect must be one of: gather, cache; got '" + volume_indirect + "'");
-    if (surfel_sampler != "uniform" && surfel_sampler != "view")
-        fail("surfel_sampler must be one of: uniform, view; got '" + surfel_sampler + "'");
-    surfels().validate();
-    lvoxels().validate();
-    direct().validate();
+    pcb_settings_table(true).check(*this);
+    if (!(lvoxel_min_size <= lvoxel_size))
+        throw std::invalid_argument("lvoxel_min_size must be in [0.25, lvoxel_size] voxels");
+}
+
+IntegratorInfo pcb_integrator_info(bool with_lvoxels) {
+    auto build = [with_lvoxels](const PcbSettings &s) { return std::make_shared<PcbIntegrator>(s, with_lvoxels); };
+    IntegratorInfo info =
+        with_lvoxels
+            ? make_integrator_info<PcbSettings>(
+                  "pcbex",
+                  "point-based color bleeding extended with lvoxels (Gibson 2011): one indirect bounce on surfaces "
+                  "and in media",
+                  pcb_settings_table(true), build)
+            : make_integrator_info<PcbSettings>(
+                  "pcb", "point-based color bleeding (Christensen 2008): one indirect bounce on surfaces, media lit directly",
+                  pcb_settings_table(false), build);
+    info.point_cloud = true;
+    return info;
 }
 
 SurfelSettings PcbSettings::surfels() const {

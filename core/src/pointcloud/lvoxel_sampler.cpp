@@ -9,16 +9,6 @@
 
 namespace lvox {
 
-void LvoxelSettings::validate() const {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (!(size >= 0.5f && size <= 256.0f)) fail("lvoxel_size must be in [0.5, 256] voxels");
-    if (!(min_size >= 0.25f && min_size <= size)) fail("lvoxel_min_size must be in [0.25, lvoxel_size] voxels");
-    if (samples < 1 || samples > 512) fail("lvoxel_samples must be in [1, 512]");
-    if (!(split_threshold > 0.0f)) fail("lvoxel_split must be > 0 (optical depth)");
-    if (!(max_optical_size > 0.0f)) fail("lvoxel_max_optical_size must be > 0");
-    if (light_samples < 1 || light_samples > 1024) fail("lvoxel_light_samples must be in [1, 1024]");
-}
-
 namespace {
 
 constexpr uint64_t kLvoxelSalt = 0x2f8e61c4b03a7d95ull;

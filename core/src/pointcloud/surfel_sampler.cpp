@@ -7,16 +7,6 @@
 
 namespace lvox {
 
-void SurfelSettings::validate() const {
-    auto fail = [](const std::string &what) { throw std::invalid_argument(what); };
-    if (!(radius >= 0.0f) || !std::isfinite(radius)) fail("surfel_radius must be >= 0 (0: automatic)");
-    if (!(screen_footprint >= 0.0f && screen_footprint <= 1000.0f)) fail("screen_footprint must be in [0, 1000] pixels");
-    if (!(view_pullback >= 0.0f && view_pullback <= 10.0f)) fail("view_pullback must be in [0, 10] scene radii");
-    if (!(view_fov > 1.0f && view_fov < 179.0f)) fail("view_fov must be in (1, 179) degrees");
-    if (!(view_rate >= 0.25f && view_rate <= 8.0f)) fail("view_rate must be in [0.25, 8] rays per pixel per axis");
-    if (light_samples < 1 || light_samples > 1024) fail("surfel_light_samples must be in [1, 1024]");
-}
-
 namespace {
 
 constexpr uint64_t kSurfelSalt = 0x5c1f7a3e9b24d861ull;

@@ -6,25 +6,48 @@
 #include <string>
 
 #include "lvox/integrator.h"
+#include "lvox/integrator_registry.h"
+#include "lvox/settings.h"
 
 namespace lvox {
 
+// Each setting's doc, range and the reason for its default: direct_settings_table() in direct.cpp.
 struct DirectSettings {
-    int spp = 16;                 // camera samples per pixel
-    int light_samples = 1;        // area-light samples per shading point and camera sample
-    float step_size = 0.5f;       // camera-ray marching step, in units of the smallest voxel
-    float shadow_step_size = 1.0f;  // shadow-ray marching step (shadow_estimator "march"), in voxels
-    // "march": exp(-tau) of a jittered march over the majorant grid's pieces in steps of at most
-    // shadow_optical_step of optical depth (and shadow_step_size voxels): unbiased to the Jensen gap of one
-    // step (a 1-voxel march without the optical limit made a head CT's bone 13% too bright; 0.5 gives
-    // 1.002 of mc), smooth, and nothing spent in empty space. "ratio": ratio tracking, unbiased, noisier.
+    int spp = 16;
+    int light_samples = 1;
+    float step_size = 0.5f;         // [voxels of the finest medium]
+    float shadow_step_size = 1.0f;  // [voxels]
     std::string shadow_estimator = "march";
-    float shadow_optical_step = 0.5f;  // march: largest optical depth (of the majorant) per step
-    float min_transmittance = 1e-3f;  // below this, Russian roulette ends the camera march
+    float shadow_optical_step = 0.5f;
+    float min_transmittance = 1e-3f;
 
     // Throws std::invalid_argument naming the setting and its allowed range.
     void validate() const;
 };
+
+const SettingTable<DirectSettings> &direct_settings_table();
+IntegratorInfo direct_integrator_info();
+
+// The camera-march and shadow-ray settings `direct` shares with `pcb`/`pcbex` (same names, ranges
+// and docs in both tables).
+template <typename S>
+void add_march_settings(SettingTable<S> &t) {
+    t.add("step_size", &S::step_size,
+          "camera-ray march step [voxels of the finest medium]; 0.5: coarser steps bias the thin shells of coarse scans",
+          SettingRange::closed(0.01, 16.0))
+        .add("shadow_step_size", &S::shadow_step_size, "longest shadow-ray march step [voxels] (shadow_estimator march)",
+             SettingRange::closed(0.01, 16.0))
+        .add("shadow_estimator", &S::shadow_estimator,
+             "shadow rays through media: march in optical-depth steps over the majorant grid (the default: on a head "
+             "CT's thin bone within 0.2% of mc, smooth, nothing spent in empty space) or ratio tracking (unbiased, noisier)",
+             {"march", "ratio"})
+        .add("shadow_optical_step", &S::shadow_optical_step,
+             "march: largest optical depth of the majorant per step (0: by length only); 0.5 keeps the Jensen bias of "
+             "a step under 1% (a 1-voxel march without it made a head CT's bone 13% too bright)",
+             SettingRange::closed(0.0, 100.0))
+        .add("min_transmittance", &S::min_transmittance,
+             "rays end with Russian roulette below this transmittance (unbiased)", SettingRange::from_below(0.0, 1.0));
+}
 
 class DirectIntegrator : public Integrator {
   public:

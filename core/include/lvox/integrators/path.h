@@ -9,19 +9,25 @@
 #pragma once
 
 #include "lvox/integrator.h"
+#include "lvox/integrator_registry.h"
+#include "lvox/settings.h"
 
 namespace lvox {
 
+// Each setting's doc, range and the reason for its default: path_settings_table() in path.cpp.
 struct PathSettings {
-    int spp = 64;                // total samples per pixel
-    int pass_spp = 4;            // samples per pixel in each progressive pass
-    double time_budget = 0.0;    // seconds; 0 = no budget (stop at spp)
-    int max_depth = -1;          // scattering events per path; -1 = unlimited
-    int rr_depth = 3;            // Russian roulette starts after this many scattering events
-    int light_samples = 1;       // area-light samples per scattering vertex
+    int spp = 64;
+    int pass_spp = 4;
+    double time_budget = 0.0;  // seconds; 0: none (stop at spp)
+    int max_depth = -1;        // scattering events per path; -1: unlimited
+    int rr_depth = 3;
+    int light_samples = 1;
 
     void validate() const;
 };
+
+const SettingTable<PathSettings> &path_settings_table();
+IntegratorInfo path_integrator_info();
 
 class PathIntegrator : public Integrator {
   public:

@@ -22,64 +22,56 @@
 
 namespace lvox {
 
+// Each setting's doc, range and the reason for its default: pcb_settings_table() in pcb.cpp. The
+// defaults were chosen by time to equal error over the race preset (demo, Mitsuba Cornell box,
+// atrium + bunny, head CT), 2026-12-16.
 struct PcbSettings {
-    // Defaults chosen by time to equal error over the race preset (demo, Mitsuba Cornell box, atrium +
-    // bunny, head CT), 2026-12-16; each line says what it was measured against.
-    int spp = 2;                  // camera samples per pixel (AA; gathers are shared): with 4 light samples, FLIP
-                                  // 0.038 in 2.7 s on the demo where 4 x 1 gave 0.041 in 3.3 s
-    int pass_spp = 1;             // camera samples per pixel in each progressive pass
-    double time_budget = 0.0;     // seconds; 0: none
-    int gather_samples = 128;     // hemisphere rays per surface point
-    // Gather once per this many pixels (per axis) and interpolate; 1: every pixel (the thesis);
-    // 0: by the film, one per 120 rows up to 4 (so 4 at 480 rows, 2 at 240, 1 below 240).
-    int gather_spacing = 0;
-    // Error-driven gather placement: corners between those of a grid twice as coarse are interpolated
-    // where the coarse ones agree within this fraction of their light (and lie on the same surface),
-    // gathered otherwise; 0: every corner is gathered.
-    float gather_refine = 0.2f;   // half the gather time for +0.0005 FLIP (demo, Cornell box) and +0.0003 (atrium)
-    int volume_gather_samples = 2;   // sphere rays per march step (pcbex; the thesis: 16); x8 per cached lvoxel:
-                                     // 4 costs a second more on the demo and the head for nothing, 1 costs the
-                                     // atrium's bunny 0.002 FLIP
-    float cluster_cut = 0.5f;     // use a node whole below this fraction of one gather ray's solid angle; 0: never
-    float near_field = 3.0f;      // gather rays trace the triangles exactly for this many surfel radii
-    bool thesis_eq41 = false;     // the thesis' estimator: (K_vol + Tr K_amb / (atten t^2)) (N.w)
-    float thesis_attenuation = 1.0f;  // its `atten`
-    std::string volume_direct = "shadow";  // direct light in media: "shadow" rays or the lvoxel "cache"
-    // Indirect light in media: "gather" at every march step (the thesis), or "cache": gathered once per
-    // lvoxel (8 x volume_gather_samples rays from its centre, when a camera ray first needs it). The
-    // cache is isotropic: media with a Henyey-Greenstein g != 0 are gathered per step either way.
+    int spp = 2;
+    int pass_spp = 1;
+    double time_budget = 0.0;  // seconds; 0: none
+    int gather_samples = 128;
+    int gather_spacing = 0;    // pixels per axis; 0: by the film
+    float gather_refine = 0.2f;
+    int volume_gather_samples = 2;
+    float cluster_cut = 0.5f;
+    float near_field = 3.0f;   // surfel radii
+    bool thesis_eq41 = false;
+    float thesis_attenuation = 1.0f;
+    std::string volume_direct = "shadow";
     std::string volume_indirect = "cache";
-    float step_size = 0.5f;       // camera-ray march step [voxels] (coarse steps bias thin shells of coarse scans)
-    float shadow_step_size = 1.0f;  // shadow-ray march step [voxels] (shadow_estimator "march")
-    std::string shadow_estimator = "march";  // shadow rays through media: "ratio" tracking or a "march"
-    float shadow_optical_step = 0.5f;        // march: largest optical depth (of the majorant) per step
-    // March steps whose weight (T (1 - e^-sigma_t dt) albedo) is below this are lit with probability
-    // weight / threshold (Russian roulette, unbiased): the cost of lighting follows what a step shows.
-    float volume_light_threshold = 0.1f;  // 0.02 lit 1.7 s more steps in the atrium for 0.0006 FLIP
-    int light_samples = 4;        // area-light samples at camera hits (the penumbra noise is the camera samples')
+    float step_size = 0.5f;
+    float shadow_step_size = 1.0f;
+    std::string shadow_estimator = "march";
+    float shadow_optical_step = 0.5f;
+    float volume_light_threshold = 0.1f;
+    int light_samples = 4;
     float min_transmittance = 1e-3f;
     // Surfels.
-    std::string surfel_sampler = "uniform";  // "uniform" (view-independent) or "view" (the thesis)
-    float surfel_radius = 0.0f;
+    std::string surfel_sampler = "uniform";
+    float surfel_radius = 0.0f;  // world units; 0: 0.4% of the scene radius
     float screen_footprint = 0.0f;
     float view_pullback = 0.1f;
     float view_fov = 60.0f;
     float view_rate = 2.0f;
     int surfel_light_samples = 4;
     // Lvoxels (pcbex).
-    float lvoxel_size = 4.0f;
+    float lvoxel_size = 4.0f;  // voxels
     float lvoxel_min_size = 1.0f;
     bool lvoxel_adaptive = true;
     int lvoxel_samples = 16;
     float lvoxel_split = 1.0f;
-    float lvoxel_max_optical_size = 2.0f;  // and above it the indirect light is gathered per step, not cached
-    int lvoxel_light_samples = 1;  // 4 cost the demo 1.1 s for no change: gathers average many lvoxels
+    float lvoxel_max_optical_size = 2.0f;
+    int lvoxel_light_samples = 1;
 
     void validate() const;
     SurfelSettings surfels() const;
     LvoxelSettings lvoxels() const;
     DirectSettings direct() const;
 };
+
+// `pcbex`'s table with lvoxels; `pcb`'s is the same less the settings of lvoxels and media gathers.
+const SettingTable<PcbSettings> &pcb_settings_table(bool with_lvoxels);
+IntegratorInfo pcb_integrator_info(bool with_lvoxels);
 
 // What preprocessing builds that does not depend on the camera: the surfels and lvoxels with their
 // cached light, the octree over them, and the lazily gathered indirect light of the lvoxels. A
@@ -105,6 +97,7 @@ class PcbIntegrator : public Integrator {
     // `with_lvoxels`: pcbex; otherwise pcb.
     PcbIntegrator(const PcbSettings &settings, bool with_lvoxels);
     std::string name() const override { return with_lvoxels_ ? "pcbex" : "pcb"; }
+    bool with_lvoxels() const { return with_lvoxels_; }
     int samples_per_pixel() const override { return settings_.spp; }
     int samples_per_pass() const override { return settings_.pass_spp; }
     double time_budget() const override { return settings_.time_budget; }

@@ -47,8 +47,7 @@ struct LvoxelSettings {
     float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
     int light_samples = 4;    // area-light samples when caching the direct light
-
-    void validate() const;
+    // Validated as pcbex's settings (pcb_settings_table in pcb.cpp), where their ranges are declared.
 };
 
 struct LvoxelStats {

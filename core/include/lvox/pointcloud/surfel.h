@@ -37,8 +37,7 @@ struct SurfelSettings {
     float view_fov = 60.0f;
     float view_rate = 2.0f;
     int light_samples = 4;  // area-light samples when lighting a surfel
-
-    void validate() const;
+    // Validated as pcbex's settings (pcb_settings_table in pcb.cpp), where their ranges are declared.
 };
 
 // Disc radius over the radius of a disc of the surfel's own area: overlapping discs leave no holes

@@ -1,4 +1,5 @@
-// The integrators a binding can make by name (defined in bind_render.cpp).
+// An integrator made by name from a Python dict of settings (defined in bind_render.cpp; the names
+// and settings come from the core registry, lvox/integrator_registry.h).
 #pragma once
 
 #include <memory>
