@@ -1,10 +1,12 @@
 """The layering rules of DESIGN.md, checked on the source (not left to goodwill):
 
-- only ``lvox.gui`` imports PySide6; only ``lvox.viz`` imports vtk / pyvista / pyvistaqt;
+- only ``lvox.gui`` imports PySide6; only ``lvox.viz`` (and the readers of ``lvox.io._vtk``) import vtk / pyvista;
 - only the demo and bench entry points import ``datasets_synthetic``; only ``lvox.bench`` imports Mitsuba;
   only ``lvox.denoise`` imports pyoidn;
 - the C++ core (``core/include``, ``core/src``) never includes pybind11 or Python.h;
-- ``import lvox`` loads none of Qt, VTK or the synthetic data package.
+- ``import lvox`` loads none of Qt, VTK or the synthetic data package;
+- lvox's own modules import only downward through the layers of ``LAYERS`` (io below the domain,
+  the domain below rendering, rendering below the model, views and front ends).
 """
 
 from __future__ import annotations
@@ -22,9 +24,9 @@ PACKAGE = ROOT / "app" / "lvox"
 RULES = {
     # imported top-level module -> package paths (relative to app/lvox) allowed to import it
     "PySide6": ("gui/",),
-    "vtk": ("viz/",),
-    "vtkmodules": ("viz/",),
-    "pyvista": ("viz/",),
+    "vtk": ("viz/", "io/_vtk.py"),
+    "vtkmodules": ("viz/", "io/_vtk.py"),
+    "pyvista": ("viz/", "io/_vtk.py"),
     "pyvistaqt": ("viz/",),
     "datasets_synthetic": ("demo.py", "bench/"),
     "mitsuba": ("bench/",),
@@ -88,3 +90,62 @@ def test_importing_lvox_loads_no_gui_vtk_or_synthetic_data():
             "print(','.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+#: lvox's own layers, lowest first: a module imports only from its own layer or below (lazy imports
+#: inside functions count too). Names are modules or packages, relative to ``lvox``.
+LAYERS = [
+    # base: errors, the core extension, file primitives, the data types
+    {"errors", "_core", "atomic", "io.files", "io.memory", "volume", "mesh", "denoise", "progress"},
+    {"_validation"},  # reading and checking JSON documents
+    {"io", "generators", "volume_cache"},  # loaders and synthetic sources
+    {"integrators", "transfer", "scene"},  # the domain model
+    {"_assemble", "render", "settings_docs"},  # scene -> core, and the render call
+    {"model", "viz", "demo", "bench"},  # the app's model (no Qt), VTK views, demo and benchmarks
+    {"gui", "cli", "__main__", ""},  # the front ends; "" is lvox/__init__.py, the public API
+]
+
+
+def _layer_of(module: str) -> int:
+    """The layer of ``lvox.<module>``: its longest listed prefix decides (``io.files`` before ``io``)."""
+    best, depth = None, -1
+    for i, layer in enumerate(LAYERS):
+        for name in layer:
+            if (module == name or (name and module.startswith(name + "."))) and len(name) > depth:
+                best, depth = i, len(name)
+    assert best is not None, f"lvox.{module} is in no layer: add it to LAYERS"
+    return best
+
+
+def _internal_imports(path: Path) -> set[str]:
+    """``lvox.*`` modules a file imports, relative to ``lvox`` (``from lvox import _core`` -> ``_core``)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 and node.module.split(".")[0] == "lvox":
+            base = node.module[len("lvox."):] if node.module != "lvox" else ""
+            if base:
+                found.add(base)
+            else:
+                found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(a.name[len("lvox."):] for a in node.names if a.name.startswith("lvox."))
+    return found
+
+
+def test_internal_layers_import_only_downward():
+    offenders = []
+    for path in _python_files():
+        rel = path.relative_to(PACKAGE).with_suffix("").as_posix().replace("/", ".")
+        module = "" if rel == "__init__" else rel.removesuffix(".__init__")
+        mine = _layer_of(module)
+        for target in _internal_imports(path):
+            if _layer_of(target) > mine:
+                offenders.append(f"{module or 'lvox'} (layer {mine}) imports {target} (layer {_layer_of(target)})")
+    assert not offenders, "imports against the layers:\n" + "\n".join(sorted(offenders))
+
+
+def test_the_layer_checker_catches_an_upward_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from lvox.render import render\n    from lvox import _core\n")
+    assert _internal_imports(bad) == {"render", "_core"}
+    assert _layer_of("io.files") < _layer_of("io.raw") < _layer_of("scene") < _layer_of("render") < _layer_of("gui")

@@ -190,7 +190,7 @@ def parse_json(text: str, error_type: type[Exception], *, path=None) -> Any:
     try:
         return json.loads(text)
     except RecursionError:  # a belt to the depth check's braces
-        raise error_type(f"JSON nested too deeply to parse", path=path) from None
+        raise error_type("JSON nested too deeply to parse", path=path) from None
     except json.JSONDecodeError as e:
         raise error_type(f"line {e.lineno}, column {e.colno}: invalid JSON: {e.msg}", path=path) from None
     except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from lvox.errors import LoadError, LvoxError, SettingsError
-from lvox.io.atomic import temporary_sibling
+from lvox.atomic import temporary_sibling
 
 IMAGE_EXTENSIONS = (".exr", ".png", ".tif", ".tiff")
 

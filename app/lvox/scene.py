@@ -31,7 +31,7 @@ from pydantic import Discriminator, Field, PrivateAttr, Tag, field_validator, mo
 from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import SceneError
 from lvox.integrators import check_integrator, MAX_FILM_SIZE, validate_settings
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 from lvox.transfer import preset, preset_names, TransferFunction
 from lvox.volume import MAX_WORLD_MM, world_from_voxel_problem
 

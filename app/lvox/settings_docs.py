@@ -47,7 +47,7 @@ def update_readme(path) -> bool:
     """
     from pathlib import Path
 
-    from lvox.io.atomic import write_text
+    from lvox.atomic import write_text
 
     path = Path(path)
     text = path.read_text(encoding="utf-8")

@@ -31,7 +31,7 @@ from pydantic import Field, field_validator
 
 from lvox._validation import describe, read_json, ValidatedModel
 from lvox.errors import TransferFunctionError
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 
 #: HU values a control point may take (the CT range, with room for padding values).
 HU_MIN, HU_MAX = -4096.0, 32767.0

@@ -178,10 +178,10 @@ def test_metadata_survives_transformed(tmp_path):
 
 
 def test_pure_python_obj_reader_without_pyvista(tmp_path, monkeypatch):
-    import lvox.viz
+    import lvox.io
 
-    monkeypatch.setitem(sys.modules, "lvox.viz._vtk", None)  # importing it now raises ImportError
-    monkeypatch.delattr(lvox.viz, "_vtk", raising=False)
+    monkeypatch.setitem(sys.modules, "lvox.io._vtk", None)  # importing it now raises ImportError
+    monkeypatch.delattr(lvox.io, "_vtk", raising=False)
     p = tmp_path / "box.obj"
     p.write_text(_obj_text())
     mesh = load_mesh(p)

@@ -5,24 +5,18 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
-import time
 import tracemalloc
 from pathlib import Path
 
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 
 #: Where the shared real scans live, relative to the repository root.
+from lvox.bench.timing import median_seconds  # noqa: E402
 from lvox.bench.scenes import BUNNY_CT, HEAD_CT, find_scan  # noqa: E402  (one rule for where the shared scans are)
 
 
 def _median_seconds(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_seconds(lambda k: fn(), repeats)[0]
 
 
 def _peak_bytes(fn) -> tuple[int, object]:
@@ -40,8 +34,9 @@ def dicom_head(folder: Path, repeats: int = 5) -> dict:
 
     Examples
     --------
-    >>> dicom_head  # doctest: +ELLIPSIS
-    <function dicom_head at ...>
+    >>> r = dicom_head(find_scan(HEAD_CT), repeats=3)  # doctest: +SKIP
+    >>> sorted(r)[:3]  # doctest: +SKIP
+    ['dims', 'files', 'lvox_seconds']
     """
     import pydicom
 
@@ -61,8 +56,9 @@ def raw_bunny(path: Path, repeats: int = 5) -> dict:
 
     Examples
     --------
-    >>> raw_bunny  # doctest: +ELLIPSIS
-    <function raw_bunny at ...>
+    >>> r = raw_bunny(find_scan(BUNNY_CT), repeats=3)  # doctest: +SKIP
+    >>> r["dims"]  # doctest: +SKIP
+    [256, 256, 180]
     """
     import numpy as np
 
@@ -82,8 +78,9 @@ def run(out_dir: str | os.PathLike = "bench-load", *, repeats: int = 5) -> dict:
 
     Examples
     --------
-    >>> run  # doctest: +ELLIPSIS
-    <function run at ...>
+    >>> results = run("bench-load", repeats=3)  # doctest: +SKIP
+    >>> sorted(results)  # doctest: +SKIP
+    ['bunny_raw', 'repeats', 'vhf_head_ct']
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -24,7 +24,7 @@ import numpy as np
 import lvox
 from lvox.bench.metrics import flip, hdr_flip, relative_mse, time_to_error
 from lvox.bench.provenance import scene_data
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 from lvox.io.image import write_image
 from lvox.integrators import point_cloud_integrators
 from lvox.render import PCB_MATCHING_DEPTH

@@ -16,17 +16,14 @@ import lvox
 from lvox.bench import scenes
 from lvox.bench.metrics import relative_mse, time_to_error
 from lvox.bench.provenance import scene_data
-from lvox.io.atomic import write_text
+from lvox.bench.timing import median_seconds
+from lvox.atomic import write_text
 
 
 def _median_render(scene, repeats: int, **kwargs) -> tuple[float, dict]:
-    times, stats = [], None
-    for k in range(repeats):
-        start = time.perf_counter()
-        r = lvox.render(scene, "mc", seed=k, **kwargs)
-        times.append(time.perf_counter() - start - r.stats["phase_seconds"]["load"] - r.stats["phase_seconds"]["build"])
-        stats = r.stats
-    return statistics.median(times), stats
+    seconds, r = median_seconds(lambda k: lvox.render(scene, "mc", seed=k, **kwargs), repeats,
+                                excluded=lambda r: r.stats["phase_seconds"]["load"] + r.stats["phase_seconds"]["build"])
+    return seconds, r.stats
 
 
 def throughput(scene, *, spp: int, max_depth: int, threads: int, repeats: int) -> dict:
@@ -87,8 +84,10 @@ def versus_mitsuba(*, width: int, height: int, max_depth: int, spps, reference_s
 
     Examples
     --------
-    >>> versus_mitsuba  # doctest: +ELLIPSIS
-    <function versus_mitsuba at ...>
+    >>> r = versus_mitsuba(width=64, height=48, max_depth=2, spps=[8, 32], reference_spp=256,
+    ...                    repeats=1)  # doctest: +SKIP
+    >>> r["variant"], r["width"], r["max_depth"]  # doctest: +SKIP
+    ('llvm_ad_rgb', 64, 2)
     """
     import mitsuba as mi
 
@@ -146,8 +145,9 @@ def run(out_dir: str | os.PathLike = "bench-mc", *, quick: bool = False, repeats
 
     Examples
     --------
-    >>> run  # doctest: +ELLIPSIS
-    <function run at ...>
+    >>> results = run("bench-mc", quick=True, repeats=1)  # doctest: +SKIP
+    >>> "ct_head" in results  # doctest: +SKIP
+    True
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

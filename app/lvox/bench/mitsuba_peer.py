@@ -78,8 +78,11 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
 
     Examples
     --------
-    >>> to_mitsuba_dict  # doctest: +ELLIPSIS
-    <function to_mitsuba_dict at ...>
+    >>> import mitsuba as mi; mi.set_variant("scalar_rgb")  # doctest: +SKIP
+    >>> from lvox.demo import demo_scene
+    >>> d = to_mitsuba_dict(demo_scene(), spp=16, max_depth=2)  # doctest: +SKIP
+    >>> d["integrator"]["max_depth"]  # Mitsuba counts vertices: one more than lvox's scatterings  # doctest: +SKIP
+    3
     """
     import mitsuba as mi
 
@@ -159,8 +162,10 @@ def render_mitsuba(scene, *, spp: int, max_depth: int, seed: int = 0, variant: s
 
     Examples
     --------
-    >>> render_mitsuba  # doctest: +ELLIPSIS
-    <function render_mitsuba at ...>
+    >>> from lvox.demo import demo_scene
+    >>> image = render_mitsuba(demo_scene(), spp=16, max_depth=2)  # doctest: +SKIP
+    >>> image.shape, image.dtype.name  # doctest: +SKIP
+    ((240, 320, 3), 'float32')
     """
     import mitsuba as mi
 

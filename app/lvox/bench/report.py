@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from lvox.bench.provenance import data_summary
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 
 COLORS = {"mc": "tab:blue", "pcb": "tab:orange", "pcbex": "tab:green", "direct": "tab:gray", "mitsuba": "tab:purple",
           "mc+oidn": "tab:cyan", "pcbex+oidn": "tab:olive"}  # by label first, then by integrator

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 
 
 def orbit(camera, degrees: float) -> tuple:

@@ -7,20 +7,15 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import time
 from pathlib import Path
 
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
+from lvox.bench.timing import median_seconds
 
 
 def _median_ms(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(1000.0 * (time.perf_counter() - start))
-    return statistics.median(times)
+    return 1000.0 * median_seconds(lambda k: fn(), repeats)[0]
 
 
 def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repeats: int = 5) -> dict:

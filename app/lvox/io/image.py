@@ -58,7 +58,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from lvox.errors import ImageWriteError, LoadError
-from lvox.io.atomic import atomic_destination
+from lvox.atomic import atomic_destination
 from lvox.io.files import regular_file
 from lvox.io.memory import format_size, memory_limit
 

@@ -1,6 +1,6 @@
 """Mesh files: Wavefront OBJ, PLY, STL, legacy VTK (.vtk) and VTK XML poly data (.vtp).
 
-All formats are read through PyVista (:func:`lvox.viz._vtk.read_mesh`: polygons and strips are
+All formats are read through PyVista (:func:`lvox.io._vtk.read_mesh`: polygons and strips are
 triangulated, volumetric cells reduced to their outer surface); without PyVista, OBJ still loads
 with a small pure-Python reader. After reading, triangles with a non-finite vertex, a repeated
 vertex index or zero area are removed (counted in ``Mesh.metadata`` and reported as an
@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 from lvox.io.files import regular_file
 from lvox.io.memory import format_size, memory_limit
 from lvox.mesh import Mesh
@@ -364,7 +364,7 @@ def _clean(vertices: np.ndarray, faces: np.ndarray, reference, path: Path):
 
 def _read(path: Path, ext: str):
     try:
-        from lvox.viz import _vtk
+        from lvox.io import _vtk
     except ImportError:
         if ext == ".obj":
             return _read_obj(path) + ("python",)

@@ -234,7 +234,7 @@ def save_sidecar(raw_path: str | os.PathLike, **spec) -> Path:
     checked = check_spec(spec, folder=raw_path.is_dir())
     doc = {SIDECAR_KEY: SIDECAR_VERSION}
     doc.update({k: list(v) if isinstance(v, tuple) else v for k, v in checked.items()})
-    from lvox.io.atomic import write_text
+    from lvox.atomic import write_text
 
     # One field per line, lists kept on their line: easy to read and to edit by hand.
     body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in doc.items())

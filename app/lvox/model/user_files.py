@@ -11,7 +11,7 @@ from pathlib import Path
 
 from lvox._validation import read_json
 from lvox.errors import LoadError, LvoxError
-from lvox.io.atomic import write_text
+from lvox.atomic import write_text
 
 
 def config_dir() -> Path:

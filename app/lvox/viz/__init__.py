@@ -1,11 +1,11 @@
-"""VTK / PyVista side of lvox: the only package allowed to import vtk, vtkmodules or pyvista.
+"""VTK / PyVista side of lvox: the 3D preview and the point-cloud overlays, the only package besides
+the file readers of :mod:`lvox.io._vtk` allowed to import vtk, vtkmodules or pyvista.
 
-Importing ``lvox.viz`` itself loads nothing heavy; :mod:`lvox.viz._vtk` is the one door to VTK
-(file readers for ``lvox.io``), imported only when a VTK format is actually read.
+Importing ``lvox.viz`` itself loads nothing heavy.
 
 Examples
 --------
 >>> import sys, lvox.viz
->>> "pyvista" in sys.modules or "lvox.viz._vtk" not in sys.modules
+>>> "pyvista" in sys.modules or "lvox.viz.preview" not in sys.modules
 True
 """

@@ -334,6 +334,16 @@ float PcbIntegrator::near_distance(const Scene &scene, const Vec3f &p) const {
     return settings_.near_field * surfel_target_radius(scene, surfel_settings_, ctx_, p);
 }
 
+// The radiance a gather ray arriving along `dir` gets from a surface it met exactly: the direct light
+// the surface reflects (its diffuse albedo times the irradiance / pi), as a surfel caches it.
+RGB PcbIntegrator::lit_exactly(const Scene &scene, const SurfaceInteraction &hit, const Vec3f &dir, PCG32 &rng,
+                               RayCounters &counters) const {
+    const Material &m = scene.materials()[hit.material];
+    if (!(max_component(m.albedo) > 0.0f)) return RGB(0.0f);
+    Vec3f n = dot(hit.ng, dir) < 0.0f ? hit.ng : -hit.ng;  // the side the ray sees
+    return m.albedo * direct_.direct_light(scene, scene.offset_point(hit.p, hit.ng, n), n, n, true, 0.0f, rng, counters);
+}
+
 CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f &dir, float cut, float t_near,
                                 PCG32 &rng, RayCounters &counters) const {
     CloudQuery q;
@@ -363,26 +373,11 @@ CloudResult PcbIntegrator::cast(const Scene &scene, const Vec3f &p, const Vec3f 
         counters.shadow_rays++;
         if (scene.occluded(Ray{from, hit + side * eps - from}, 1.0f - 1e-4f)) {
             SurfaceInteraction exact = scene.intersect(Ray{p, dir}, r.t_surface + 2.0f * s.radius);
-            RGB L(0.0f);
-            if (exact.valid()) {
-                const Material &m = scene.materials()[exact.material];
-                Vec3f n = dot(exact.ng, dir) < 0.0f ? exact.ng : -exact.ng;
-                if (max_component(m.albedo) > 0.0f)
-                    L = m.albedo * direct_.direct_light(scene, scene.offset_point(exact.p, exact.ng, n), n, n, true,
-                                                        0.0f, rng, counters);
-            }
-            r.L_surface = L;
+            r.L_surface = exact.valid() ? lit_exactly(scene, exact, dir, rng, counters) : RGB(0.0f);
         }
     }
     if (near.valid()) {
-        const Material &m = scene.materials()[near.material];
-        RGB L(0.0f);
-        if (max_component(m.albedo) > 0.0f) {
-            Vec3f n = dot(near.ng, dir) < 0.0f ? near.ng : -near.ng;
-            Vec3f pn = scene.offset_point(near.p, near.ng, n);
-            L = m.albedo * direct_.direct_light(scene, pn, n, n, true, 0.0f, rng, counters);
-        }
-        r.L_surface = L;
+        r.L_surface = lit_exactly(scene, near, dir, rng, counters);
         r.hit_surface = true;
         r.t_surface = near.t;
     }
@@ -540,44 +535,21 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
             });
         }
     }
-    const RGB &T = march.T;
-
     // ---- The surface: emission, direct light, and the gather from the cloud ----
-    if (si.valid()) {
-        const Material &m = scene.materials()[si.material];
-        Vec3f wo = -ray.d;
-        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
-        out.normal = n;
-        out.alpha = 1.0f;
-        if (max_component(T) > 0.0f) {
-            RGB Lo(0.0f);
-            if (dot(si.ng, wo) > 0.0f) {  // one-sided emitters
-                Lo += m.emission;
-                out.emission = T * m.emission;
+    shade_camera_hit(
+        scene, ray, si, march, out,
+        [&](const Vec3f &p, const Vec3f &n, const Vec3f &wo) {
+            return direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
+        },
+        [&](const Vec3f &p, const Vec3f &n, const RGB &albedo, RGB &Lo) {
+            RGB E;
+            if (!gather_cache_.lookup(scene, ray, si.p, n, E)) {
+                if (!gather_cache_.empty()) counters.gather_fallbacks++;
+                E = gather_surface(scene, p, n, rng, counters);
+                gather_cache_.remember(scene, ray, si.p, n, E);
             }
-            if (max_component(m.albedo) > 0.0f) {
-                Vec3f p = scene.offset_point(si.p, si.ng, wo);
-                Lo += m.albedo * direct_.direct_light(scene, p, n, wo, true, 0.0f, rng, counters);
-                RGB E;
-                if (!gather_cache_.lookup(scene, ray, si.p, n, E)) {
-                    if (!gather_cache_.empty()) counters.gather_fallbacks++;
-                    E = gather_surface(scene, p, n, rng, counters);
-                    gather_cache_.remember(scene, ray, si.p, n, E);
-                }
-                Lo += m.albedo * E;
-            }
-            out.L += T * Lo;
-            out.albedo += T * guide_albedo(m, dot(si.ng, wo) > 0.0f);
-        }
-    } else {
-        out.L += T * scene.background();
-        out.emission = T * scene.background();
-        out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
-    }
-    out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;
-    // The normal guide is that of what sits at the depth: the media's gradient where they took the
-    // transmittance under 1/2 before any surface.
-    if (march.depth_set) out.normal = scene.media_normal(ray.at(march.depth), -ray.d);
+            Lo += albedo * E;
+        });
     return out;
 }
 

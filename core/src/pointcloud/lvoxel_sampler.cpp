@@ -5,6 +5,7 @@
 #include <string>
 
 #include "lvox/parallel.h"
+#include "lvox/pointcloud/direct_cache.h"
 #include "lvox/pointcloud/lvoxel.h"
 
 namespace lvox {
@@ -154,18 +155,12 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     for (auto &p : parts) lvoxels.insert(lvoxels.end(), p.begin(), p.end());
 
     // Cache the direct light each lvoxel scatters (shadow rays marched through the media).
-    DirectSettings ds = direct_settings;
-    ds.light_samples = st.light_samples;
-    DirectIntegrator direct(ds);
-    parallel_for(lvoxels.size(), ctx.threads, 256, [&](size_t b, size_t e) {
-        if (ctx.cancelled()) return;
-        RayCounters counters;
-        for (size_t i = b; i < e; ++i) {
-            PCG32 rng(mix64(ctx.seed ^ kLvoxelSalt ^ 0x77ull), i);
-            Lvoxel &lv = lvoxels[i];
-            lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f, rng, counters);
-        }
-    });
+    cache_direct_light(lvoxels.size(), direct_settings, st.light_samples, kLvoxelSalt ^ 0x77ull, 256, ctx,
+                       [&](size_t i, const DirectIntegrator &direct, PCG32 &rng, RayCounters &counters) {
+                           Lvoxel &lv = lvoxels[i];
+                           lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f, rng,
+                                                      counters);
+                       });
 
     if (stats) {
         stats->cells_visited = 0;

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "lvox/parallel.h"
+#include "lvox/pointcloud/direct_cache.h"
 #include "lvox/pointcloud/surfel.h"
 
 namespace lvox {
@@ -144,25 +145,18 @@ std::vector<Surfel> sample_surfels(const Scene &scene, const SurfelSettings &set
 
 void light_surfels(const Scene &scene, std::vector<Surfel> &surfels, const SurfelSettings &settings,
                    const DirectSettings &direct_settings, const PreprocessContext &ctx) {
-    DirectSettings ds = direct_settings;
-    ds.light_samples = settings.light_samples;
-    DirectIntegrator direct(ds);
-    parallel_for(surfels.size(), ctx.threads, 1024, [&](size_t b, size_t e) {
-        if (ctx.cancelled()) return;
-        RayCounters counters;
-        for (size_t i = b; i < e; ++i) {
-            Surfel &s = surfels[i];
-            PCG32 rng(mix64(ctx.seed ^ kLightSalt), i);
-            const RGB &albedo = scene.materials()[s.material].albedo;
-            if (max_component(albedo) <= 0.0f) continue;
-            for (int side = 0; side < 2; ++side) {
-                Vec3f n = side == 0 ? s.n : -s.n;
-                Vec3f p = scene.offset_point(s.p, n, n);
-                RGB E = direct.direct_light(scene, p, n, n, true, 0.0f, rng, counters);
-                (side == 0 ? s.L_front : s.L_back) = albedo * E;
-            }
-        }
-    });
+    cache_direct_light(surfels.size(), direct_settings, settings.light_samples, kLightSalt, 1024, ctx,
+                       [&](size_t i, const DirectIntegrator &direct, PCG32 &rng, RayCounters &counters) {
+                           Surfel &s = surfels[i];
+                           const RGB &albedo = scene.materials()[s.material].albedo;
+                           if (max_component(albedo) <= 0.0f) return;
+                           for (int side = 0; side < 2; ++side) {
+                               Vec3f n = side == 0 ? s.n : -s.n;
+                               Vec3f p = scene.offset_point(s.p, n, n);
+                               RGB E = direct.direct_light(scene, p, n, n, true, 0.0f, rng, counters);
+                               (side == 0 ? s.L_front : s.L_back) = albedo * E;
+                           }
+                       });
 }
 
 }  // namespace lvox

@@ -60,4 +60,43 @@ void march_camera_ray(const Scene &scene, const std::vector<MediumRay> &mrays,
     }
 }
 
+// What a camera ray sees behind the media (transmittance march.T): the first surface's emission
+// (one-sided), its direct light `direct(p, n, wo)` and, for point-based integrators, its indirect
+// light `indirect(p, n)` (both times the albedo, at p offset off the surface), or the background;
+// then the AOVs: normal, alpha, albedo guide, depth, and the media's normal where they hold the depth.
+template <class Direct, class Indirect>
+void shade_camera_hit(const Scene &scene, const Ray &ray, const SurfaceInteraction &si, const CameraMarch &march,
+                      PixelSample &out, Direct &&direct, Indirect &&indirect) {
+    const RGB &T = march.T;
+    if (si.valid()) {
+        const Material &m = scene.materials()[si.material];
+        Vec3f wo = -ray.d;
+        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;  // two-sided shading
+        out.normal = n;
+        out.alpha = 1.0f;
+        if (max_component(T) > 0.0f) {
+            RGB Lo(0.0f);
+            if (dot(si.ng, wo) > 0.0f) {  // one-sided emitters
+                Lo += m.emission;
+                out.emission = T * m.emission;
+            }
+            if (max_component(m.albedo) > 0.0f) {
+                Vec3f p = scene.offset_point(si.p, si.ng, wo);
+                Lo += m.albedo * direct(p, n, wo);
+                indirect(p, n, m.albedo, Lo);
+            }
+            out.L += T * Lo;
+            out.albedo += T * guide_albedo(m, dot(si.ng, wo) > 0.0f);
+        }
+    } else {
+        out.L += T * scene.background();
+        out.emission = T * scene.background();
+        out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
+    }
+    out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;
+    // The normal guide is that of what sits at the depth: the media's gradient where they took the
+    // transmittance under 1/2 before any surface.
+    if (march.depth_set) out.normal = scene.media_normal(ray.at(march.depth), -ray.d);
+}
+
 }  // namespace lvox

@@ -119,6 +119,8 @@ class PcbIntegrator : public Integrator {
 
   private:
     struct SphereSampler;
+    RGB lit_exactly(const Scene &scene, const SurfaceInteraction &hit, const Vec3f &dir, PCG32 &rng,
+                    RayCounters &counters) const;
     RGB gather_volume(const Scene &scene, const Vec3f &p, const Vec3f &dir, float g, SphereSampler &sampler,
                       PCG32 &rng, RayCounters &counters) const;
 

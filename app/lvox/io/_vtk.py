@@ -1,4 +1,5 @@
-"""The one door to VTK: the VTK image reader and PyVista's mesh readers, for ``lvox.io``.
+"""lvox.io's one door to VTK: the VTK image reader and PyVista's mesh readers (imported only when a
+VTK format is read; the 3D views are :mod:`lvox.viz`'s).
 
 VTK reports bad input through its output window and logger rather than by raising, so every call
 here runs under a quiet error catcher and turns what VTK said into one :class:`~lvox.errors.LoadError`
