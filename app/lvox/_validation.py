@@ -137,19 +137,17 @@ MAX_JSON_DEPTH = 200
 
 
 def _json_depth(text: str) -> int:
-    """Deepest bracket nesting outside strings, found without recursion (stops past the limit)."""
-    depth = deepest = 0
-    for m in _JSON_BRACKETS.finditer(_JSON_STRING.sub('""', text)):
-        depth += 1 if m.group() in "[{" else -1
-        if depth > deepest:
-            deepest = depth
-            if deepest > MAX_JSON_DEPTH:
-                break
-    return deepest
+    """Deepest bracket nesting outside strings, without recursion: a running sum over the brackets
+    (numpy, so an 8 MB file of brackets takes milliseconds, not seconds)."""
+    if text.count("[") + text.count("{") <= MAX_JSON_DEPTH:
+        return 0  # too few openings to go past the limit: json.loads is safe
+    import numpy as np
 
-
+    step = np.zeros(256, np.int32)  # +1 for each opening bracket, -1 for each closing one
+    step[list(b"[{")], step[list(b"]}")] = 1, -1
+    codes = np.frombuffer(_JSON_STRING.sub('""', text).encode("utf-8"), dtype=np.uint8)
+    return int(np.cumsum(step[codes]).max(initial=0))
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
-_JSON_BRACKETS = re.compile(r"[\[\]{}]")
 
 
 def read_json(path: str | os.PathLike, error_type: type[Exception], what: str) -> Any:

@@ -105,7 +105,7 @@ def _check_volume_memory(name: str, params: dict) -> None:
     """Refuses a volume generator whose ``size`` (three voxel counts) would exceed the memory limit,
     before it allocates anything (generators of lvox's convention take ``size=(nx, ny, nz)``)."""
     from lvox.errors import MemoryLimitError
-    from lvox.io.memory import memory_limit
+    from lvox.io.memory import require_memory
 
     size = params.get("size")
     if not isinstance(size, (list, tuple)) or len(size) != 3:
@@ -114,11 +114,10 @@ def _check_volume_memory(name: str, params: dict) -> None:
         voxels = math.prod(int(n) for n in size)
     except (TypeError, ValueError, OverflowError):
         return  # not counts: the generator's own check says what is wrong
-    need, cap = voxels * _GENERATOR_BYTES_PER_VOXEL, memory_limit()
-    if voxels > 0 and need > cap:
-        raise MemoryLimitError(f"generator {name!r} with size {list(size)} makes {voxels:,} voxels and needs about "
-                               f"{need / 2**30:.1f} GiB, above the memory limit of {cap / 2**30:.1f} GiB "
-                               "(LVOX_MEMORY_LIMIT); choose a smaller size")
+    if voxels > 0:
+        require_memory(voxels * _GENERATOR_BYTES_PER_VOXEL,
+                       f"generator {name!r} with size {list(size)} ({voxels:,} voxels)", "choose a smaller size",
+                       error=MemoryLimitError)
 
 
 def generate(name: str, params: dict[str, Any] | None = None) -> list[Mesh] | Volume:

@@ -27,7 +27,7 @@ from lvox._assemble import assemble
 from lvox.denoise import denoise_image, require, split_settings
 from lvox.errors import MemoryLimitError, RenderCancelled, SettingsError
 from lvox.integrators import MAX_FILM_SIZE, MAX_THREADS, validate_settings
-from lvox.io.memory import memory_limit
+from lvox.io.memory import format_size, require_memory
 from lvox.scene import Scene
 
 #: ``mc``'s ``max_depth`` counts scattering events (surface or medium) on a path. 1 is direct light
@@ -157,14 +157,11 @@ def film_memory(width: int, height: int, *, denoised: bool = False, previews: bo
 def _check_render_memory(film_bytes: int, volume_bytes: int, width: int, height: int) -> int:
     """Raises MemoryLimitError when the film and the volumes leave nothing of the memory limit;
     returns the bytes left for the point cloud."""
-    cap = memory_limit()
-    left = cap - film_bytes - volume_bytes
-    if left <= 0:
-        held = f" and {volume_bytes / 2**30:.1f} GiB of volumes" if volume_bytes else ""
-        raise MemoryLimitError(f"a {width}x{height} render needs {film_bytes / 2**30:.1f} GiB for its image and AOVs"
-                               f"{held}, above the memory limit of {cap / 2**30:.1f} GiB (LVOX_MEMORY_LIMIT); "
-                               "render a smaller film")
-    return left
+    held = f" with {format_size(volume_bytes)} of volumes" if volume_bytes else ""
+    # +1: what is left is the point cloud's budget, which must be a byte at least (0 would mean no limit).
+    cap = require_memory(film_bytes + volume_bytes + 1, f"a {width}x{height} render ({format_size(film_bytes)} for its "
+                         f"image and AOVs{held})", "render a smaller film", error=MemoryLimitError)
+    return cap - film_bytes - volume_bytes
 
 
 def render(scene, integrator: str | None = None, *, width: int | None = None, height: int | None = None,

@@ -205,7 +205,7 @@ def test_deeply_nested_raw_sidecar_is_an_lvox_error(tmp_path):
 def test_huge_film_is_refused_before_the_core_allocates(tmp_path, monkeypatch):
     monkeypatch.setenv("LVOX_MEMORY_LIMIT", str(10**9))
     scene = Scene.from_dict(_scene(film={"width": 16384, "height": 16384}))
-    with pytest.raises(MemoryLimitError, match=r"16384x16384 render needs 50.0 GiB .* above the memory limit"):
+    with pytest.raises(MemoryLimitError, match=r"16384x16384 render \(50.0 GiB for its image and AOVs\) needs about 50.0 GiB, above the memory limit"):
         lvox.render(scene)
 
 

@@ -43,6 +43,12 @@ def special_kind(mode: int) -> str | None:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
+def _refuse_special(mode: int, path, expected: str, error_type: type[Exception]) -> None:
+    kind = special_kind(mode)
+    if kind is not None:
+        raise error_type(f"is {kind}, not a regular file; expected {expected}", path=path)
+
+
 def regular_file(path: str | os.PathLike, *, what: str = "file", max_bytes: int | None = None,
                  error_type: type[Exception] = LoadError) -> Path:
     """``path`` as a Path, after checking that it is an existing regular file of at most ``max_bytes``.
@@ -64,9 +70,7 @@ def regular_file(path: str | os.PathLike, *, what: str = "file", max_bytes: int 
         raise error_type(f"no such {what} file", path=path) from None
     except OSError as e:
         raise error_type(f"cannot read: {e.strerror}", path=path) from None
-    kind = special_kind(st.st_mode)
-    if kind is not None:
-        raise error_type(f"is {kind}, not a regular file; expected a {what} file", path=path)
+    _refuse_special(st.st_mode, path, f"a {what} file", error_type)
     if max_bytes is not None and st.st_size > max_bytes:
         raise error_type(f"is {_size(st.st_size)}, more than any {what} file can be ({_size(max_bytes)} at most)",
                          path=path)
@@ -87,9 +91,7 @@ def open_regular(path: str | os.PathLike, *, what: str = "file"):
     """
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     try:
-        kind = special_kind(os.fstat(fd).st_mode)
-        if kind is not None:
-            raise LoadError(f"is {kind}, not a regular file; expected {what}", path=path)
+        _refuse_special(os.fstat(fd).st_mode, path, what, LoadError)
         return os.fdopen(fd, "rb")
     except BaseException:
         os.close(fd)

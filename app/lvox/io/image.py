@@ -60,7 +60,7 @@ import OpenImageIO as oiio
 from lvox.errors import ImageWriteError, LoadError
 from lvox.atomic import atomic_destination
 from lvox.io.files import regular_file
-from lvox.io.memory import format_size, memory_limit
+from lvox.io.memory import require_memory
 
 __all__ = ["srgb_encode", "srgb_decode", "to_display", "write_image", "read_image"]
 
@@ -539,11 +539,9 @@ def read_image(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarra
         spec = inp.spec()
         fmt = inp.format_name()
         # The header's size, checked before the pixels are read: float32 data plus the RGB copy.
-        need, cap = int(spec.width) * int(spec.height) * (int(spec.nchannels) + 3) * 4, memory_limit()
-        if need > cap:
-            raise LoadError(f"a {spec.width}x{spec.height} image of {spec.nchannels} channels needs "
-                            f"{format_size(need)}, above the memory limit of {format_size(cap)} (LVOX_MEMORY_LIMIT)",
-                            path=src)
+        require_memory(int(spec.width) * int(spec.height) * (int(spec.nchannels) + 3) * 4,
+                       f"a {spec.width}x{spec.height} image of {spec.nchannels} channels", "use a smaller image",
+                       path=src)
         data = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
         if data is None:
             raise LoadError(f"cannot read the pixels: {inp.geterror() or oiio.geterror()}",

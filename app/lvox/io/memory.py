@@ -97,6 +97,29 @@ def check_memory(nbytes: int, *, shape, itemsize: int, path=None, limit: int | N
     )
 
 
+def require_memory(need: int, what: str, remedy: str, *, path=None, error: type = LoadError,
+                   limit: int | None = None) -> int:
+    """Raises ``error`` when ``what`` needs more than the memory limit (nothing is allocated yet);
+    returns the limit. The one guard of every allocation that grows with the input; volume loaders
+    use :func:`check_memory`, which also proposes a downsample factor.
+
+    Examples
+    --------
+    >>> require_memory(2**20, "a test", "use less", limit=2**30) == 2**30
+    True
+    >>> require_memory(2**31, "reading x", "use less", limit=2**30)
+    Traceback (most recent call last):
+    ...
+    lvox.errors.LoadError: reading x needs about 2.0 GiB, above the memory limit of 1.0 GiB (LVOX_MEMORY_LIMIT); use less
+    """
+    cap = memory_limit(limit)
+    if need > cap:
+        message = (f"{what} needs about {format_size(need)}, above the memory limit of {format_size(cap)} "
+                   f"(LVOX_MEMORY_LIMIT); {remedy}")
+        raise error(message, path=path) if path is not None else error(message)
+    return cap
+
+
 def format_size(n: float) -> str:
     """Bytes as GiB (from 1 GiB) or MiB, one decimal: how memory messages state sizes.
 

@@ -31,7 +31,7 @@ import numpy as np
 from lvox.errors import LoadError, LvoxWarning
 from lvox.atomic import write_text
 from lvox.io.files import regular_file
-from lvox.io.memory import format_size, memory_limit
+from lvox.io.memory import format_size, require_memory
 from lvox.mesh import Mesh
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".vtk", ".vtp")
@@ -222,6 +222,28 @@ def _ply_problem(path: Path) -> str | None:
             for name, count, props in elements:
                 if not props:
                     continue
+                if all(c is None for c, _v, _p in props):  # plain values only: checked in one C-level pass
+                    values = tokens[at: at + count * len(props)]
+                    if len(values) < count * len(props):
+                        return f"element {name!r} ends early (truncated file?)"
+                    if not all(map(_PLY_NUMBER.fullmatch, values)):
+                        bad = next(t for t in values if not _PLY_NUMBER.fullmatch(t))
+                        return f"element {name!r} has the value {bad[:20]!r}, not a number"
+                    at += len(values)
+                    continue
+                if len(props) == 1 and at < len(tokens) and tokens[at].isdigit():
+                    # One list per record, all of the first record's length (faces of triangles): sliced.
+                    first, width = tokens[at], int(tokens[at]) + 1
+                    block = tokens[at: at + count * width]
+                    if len(block) == count * width and block[::width].count(first) == count:
+                        del block[::width]
+                        if not all(map(bytes.isdigit, block)):
+                            return f"element {name!r} ends early or has a bad list length (truncated file?)"
+                        if name == "face" and props[0][2] in _PLY_INDEX_LISTS and block and (
+                                max(map(len, block)) > 18 or int(np.array(block).astype(np.int64).max()) >= vertices):
+                            return f"element 'face' refers to a vertex outside the {vertices} vertices (damaged file?)"
+                        at += count * width
+                        continue
                 for _ in range(count):
                     for c, _v, prop in props:
                         if c is None:
@@ -413,10 +435,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     if size == 0:
         raise LoadError("file is empty (0 bytes)", path=path)
     # Readers hold the parsed arrays and VTK's copies: a few times the file's bytes.
-    need, cap = size * _READ_BYTES_PER_FILE_BYTE, memory_limit()
-    if need > cap:
-        raise LoadError(f"reading this {format_size(size)} mesh needs about {format_size(need)}, above the memory "
-                        f"limit of {format_size(cap)} (LVOX_MEMORY_LIMIT); decimate it first", path=path)
+    require_memory(size * _READ_BYTES_PER_FILE_BYTE, f"reading this {format_size(size)} mesh", "decimate it first",
+                   path=path)
     problem = _content_problem(path, ext)
     if problem:
         raise LoadError(f"not a {ext} mesh: {problem}", path=path)
