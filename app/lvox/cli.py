@@ -325,6 +325,11 @@ def _info_scene(path: str) -> int:
         print(f"volume {entry.name!r}: {nx}x{ny}x{nz} {vol.hu.dtype} voxels, spacing ({sp}) mm, "
               f"HU {float(vol.hu.min()):g}..{float(vol.hu.max()):g}, world box {lo.round(1).tolist()} .. "
               f"{hi.round(1).tolist()}, transfer function {tf}, {vol.nbytes / 2**20:.1f} MiB")
+        if entry.clip is not None:
+            box = entry.clip.box
+            print(f"  clipped to {'the box ' + str(list(box.min)) + ' .. ' + str(list(box.max)) if box else 'no box'}"
+                  + "".join(f"; keeping the side of the plane through {list(p.point)} its normal {list(p.normal)} "
+                            "points to" for p in entry.clip.planes))
         total_bytes += vol.nbytes + (nx // 8 + 1) * (ny // 8 + 1) * (nz // 8 + 1) * 4
     w, h = scene.film.width, scene.film.height
     total_bytes += w * h * 4 * 11  # image + AOVs

@@ -451,6 +451,104 @@ def _transfer_function_kind(value: Any) -> str:
     return "inline"
 
 
+class ClipPlane(_Model):
+    """A plane that cuts a volume: what lies on the side its ``normal`` points to is kept (world mm).
+
+    Examples
+    --------
+    >>> ClipPlane(point=(0, 0, 10), normal=(0, 0, -1)).half_space()  # keeps z <= 10
+    (0.0, 0.0, 1.0, 10.0)
+    """
+
+    point: Point3
+    normal: Point3
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, n):
+        if not math.hypot(*n) > 0.0:
+            raise ValueError("a clip plane's normal must not be zero")
+        return n
+
+    def half_space(self) -> tuple[float, float, float, float]:
+        """``(nx, ny, nz, d)`` with the kept side ``n . x <= d`` (the core's form; n is unit).
+
+        Examples
+        --------
+        >>> ClipPlane(point=(5, 0, 0), normal=(2, 0, 0)).half_space()  # keeps x >= 5
+        (-1.0, 0.0, 0.0, -5.0)
+        """
+        length = math.hypot(*self.normal)
+        n = [-c / length + 0.0 for c in self.normal]  # + 0.0: no -0.0 in the output
+        return (*map(float, n), float(sum(a * b for a, b in zip(n, self.point))))
+
+
+class ClipBox(_Model):
+    """An axis-aligned crop box in world mm: only what lies inside is kept.
+
+    Examples
+    --------
+    >>> len(ClipBox(min=(-10, -10, -10), max=(10, 10, 0)).half_spaces())
+    6
+    """
+
+    min: Point3
+    max: Point3
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not all(lo < hi for lo, hi in zip(self.min, self.max)):
+            raise ValueError(f"a clip box's min must be below its max on every axis, got min {list(self.min)} and "
+                             f"max {list(self.max)}")
+        return self
+
+    def half_spaces(self) -> list[tuple[float, float, float, float]]:
+        """The six half-spaces whose intersection is the box.
+
+        Examples
+        --------
+        >>> ClipBox(min=(0, 0, 0), max=(1, 2, 3)).half_spaces()[:2]  # x <= 1 and -x <= 0
+        [(1.0, 0.0, 0.0, 1.0), (-1.0, 0.0, 0.0, 0.0)]
+        """
+        out = []
+        for axis in range(3):
+            e = [0.0, 0.0, 0.0]
+            e[axis] = 1.0
+            out.append((*e, float(self.max[axis])))
+            e[axis] = -1.0
+            out.append((*e, -float(self.min[axis]) + 0.0))
+        return out
+
+
+#: Most clip planes a volume takes (besides its crop box).
+MAX_CLIP_PLANES = 6
+
+
+class Clip(_Model):
+    """What of a volume is kept: inside a crop box and on the kept side of each plane. Every integrator
+    and the point cloud see the medium empty elsewhere.
+
+    Examples
+    --------
+    >>> c = Clip(box={"min": [-50, -50, -50], "max": [50, 50, 0]}, planes=[{"point": [0, 0, 0], "normal": [1, 0, 0]}])
+    >>> len(c.half_spaces())
+    7
+    """
+
+    box: ClipBox | None = None
+    planes: Annotated[list[ClipPlane], Field(max_length=MAX_CLIP_PLANES)] = []
+
+    def half_spaces(self) -> list[tuple[float, float, float, float]]:
+        """The box's half-spaces and the planes', in the core's form ``(nx, ny, nz, d)``: keep n . x <= d.
+
+        Examples
+        --------
+        >>> Clip(planes=[{"point": [0, 0, 0], "normal": [0, 1, 0]}]).half_spaces()
+        [(0.0, -1.0, 0.0, 0.0)]
+        """
+        return (self.box.half_spaces() if self.box else []) + [p.half_space() for p in self.planes]
+
+
 class VolumeEntry(_Model):
     """A CT volume in the scene. Placement: ``world_from_voxel`` when given, else the source's own
     (spacing and origin); ``transform`` then moves it (world_from_scan).
@@ -472,6 +570,7 @@ class VolumeEntry(_Model):
         Discriminator(_transfer_function_kind),
     ] = "skin_and_bone"
     phase_g: Annotated[float, Field(gt=-1.0, lt=1.0)] = 0.0
+    clip: Clip | None = None  # a crop box and clip planes, in world mm (after ``transform``)
 
     @field_validator("world_from_voxel")
     @classmethod

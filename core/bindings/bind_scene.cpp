@@ -1,6 +1,8 @@
 // Bindings for scene construction: materials, meshes, lights, media, camera.
 #include <stdexcept>
 
+#include <array>
+
 #include "common.h"
 #include "lvox/rng.h"
 #include "lvox/scene.h"
@@ -175,8 +177,10 @@ void bind_scene(py::module_ &m) {
             "add_medium",
             [](Scene &s, py::array voxels, std::shared_ptr<TransferFunction> tf,
                const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel, float phase_g,
-               int majorant_block) {
+               int majorant_block, const std::vector<std::array<float, 4>> &clip) {
                 if (voxels.ndim() != 3) throw py::value_error("voxels must be a 3D array (nz, ny, nx)");
+                std::vector<ClipPlane> planes;
+                for (const auto &c : clip) planes.push_back({Vec3f(c[0], c[1], c[2]), c[3]});
                 VoxelType type;
                 if (py::isinstance<py::array_t<int16_t>>(voxels)) type = VoxelType::Int16;
                 else if (py::isinstance<py::array_t<float>>(voxels)) type = VoxelType::Float32;
@@ -191,16 +195,17 @@ void bind_scene(py::module_ &m) {
                     std::shared_ptr<const GridMedium> medium;
                     {
                         py::gil_scoped_release release;
-                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block);
+                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes);
                     }
                     s.add_medium(medium);
                     return s.media().size() - 1;
                 });
             },
             py::arg("voxels"), py::arg("transfer_function").none(false), py::arg("world_from_voxel"),
-            py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8,
+            py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8, py::arg("clip") = std::vector<std::array<float, 4>>{},
             "Adds a CT volume as a medium and returns its index. The array is referenced, not copied, and "
-            "the majorant grid is built from it now: do not change the array afterwards.")
+            "the majorant grid is built from it now: do not change the array afterwards. `clip`: world half-spaces "
+            "(nx, ny, nz, d) keeping n . x <= d; the medium is empty outside their intersection.")
         .def(
             "set_camera",
             [](Scene &s, const std::vector<float> &position, const std::vector<float> &look_at,

@@ -6,7 +6,7 @@
 namespace lvox {
 
 GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g,
-                       int majorant_block)
+                       int majorant_block, const std::vector<ClipPlane> &clip)
     : grid_(std::move(grid)), tf_(std::move(tf)), world_from_voxel_(world_from_voxel), g_(phase_g) {
     if (!world_from_voxel.is_affine())
         throw std::invalid_argument("world_from_voxel must be affine (last row 0 0 0 1)");
@@ -26,6 +26,18 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     if (!(phase_g > -1.0f && phase_g < 1.0f))
         throw std::invalid_argument("phase_g must be in (-1, 1)");
     voxel_from_world_ = world_from_voxel.inverse_affine();
+    // A world plane n . x <= d holds at x = A v + b where (A^T n) . v <= d - n . b.
+    const auto &m = world_from_voxel.m;
+    for (const ClipPlane &c : clip) {
+        if (!(std::isfinite(c.n.x) && std::isfinite(c.n.y) && std::isfinite(c.n.z) && std::isfinite(c.d)))
+            throw std::invalid_argument("a clip plane has non-finite values");
+        if (!(length(c.n) > 0.0f)) throw std::invalid_argument("a clip plane has a zero normal");
+        Vec3f n(float(m[0] * c.n.x + m[4] * c.n.y + m[8] * c.n.z), float(m[1] * c.n.x + m[5] * c.n.y + m[9] * c.n.z),
+                float(m[2] * c.n.x + m[6] * c.n.y + m[10] * c.n.z));
+        float d = float(double(c.d) - (double(c.n.x) * m[3] + double(c.n.y) * m[7] + double(c.n.z) * m[11]));
+        float scale = 1.0f / length(n);  // unit normals in voxel space keep the interval arithmetic tame
+        clip_.push_back({n * scale, d * scale});
+    }
     if (grid_.type() == VoxelType::Float32) {
         // The majorant and the table assume finite HU; NaN would slip past both.
         for (int k = 0; k < grid_.nz(); ++k)

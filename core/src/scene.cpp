@@ -166,7 +166,9 @@ void Scene::active_segments(const std::vector<MediumRay> &rays, float tmin, floa
                             std::vector<ActiveSegment> &out) const {
     out.clear();
     for (const MediumRay &mr : rays) {
-        mr.medium->majorant().traverse(mr.voxel_ray, tmin, tmax, [&](float t0, float t1, float sigma_maj) {
+        float lo = tmin, hi = tmax;
+        if (mr.medium->clipped() && !mr.medium->clip_interval(mr.voxel_ray, lo, hi)) continue;
+        mr.medium->majorant().traverse(mr.voxel_ray, lo, hi, [&](float t0, float t1, float sigma_maj) {
             if (sigma_maj > 0.0f) {
                 // Merge with the previous piece when contiguous (same medium, consecutive blocks).
                 if (!out.empty() && out.back().t1 >= t0 - 1e-6f * std::fabs(t0) && out.back().t0 <= t0)
@@ -192,7 +194,9 @@ void Scene::majorant_pieces(const std::vector<MediumRay> &rays, float tmin, floa
                             std::vector<MajorantPiece> &out) const {
     out.clear();
     if (rays.size() == 1) {
-        rays[0].medium->majorant().traverse(rays[0].voxel_ray, tmin, tmax, [&](float t0, float t1, float s) {
+        float lo = tmin, hi = tmax;
+        if (rays[0].medium->clipped() && !rays[0].medium->clip_interval(rays[0].voxel_ray, lo, hi)) return;
+        rays[0].medium->majorant().traverse(rays[0].voxel_ray, lo, hi, [&](float t0, float t1, float s) {
             if (s > 0.0f) out.push_back({t0, t1, s});
             return true;
         });
@@ -203,8 +207,10 @@ void Scene::majorant_pieces(const std::vector<MediumRay> &rays, float tmin, floa
     thread_local std::vector<float> cuts;
     all.clear();
     cuts.clear();
-    for (const MediumRay &mr : rays)
-        mr.medium->majorant().traverse(mr.voxel_ray, tmin, tmax, [&](float t0, float t1, float s) {
+    for (const MediumRay &mr : rays) {
+        float lo = tmin, hi = tmax;
+        if (mr.medium->clipped() && !mr.medium->clip_interval(mr.voxel_ray, lo, hi)) continue;
+        mr.medium->majorant().traverse(mr.voxel_ray, lo, hi, [&](float t0, float t1, float s) {
             if (s > 0.0f) {
                 all.push_back({t0, t1, s});
                 cuts.push_back(t0);
@@ -212,6 +218,7 @@ void Scene::majorant_pieces(const std::vector<MediumRay> &rays, float tmin, floa
             }
             return true;
         });
+    }
     std::sort(cuts.begin(), cuts.end());
     cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
     for (size_t i = 0; i + 1 < cuts.size(); ++i) {

@@ -117,6 +117,9 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
             if max(mesh.emission) > 0:
                 shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": list(mesh.emission)}}
             out[f"mesh_{i}_{k}"] = shape
+    for i, entry in enumerate(scene.volumes):
+        if entry.clip is not None:  # Mitsuba's grid volumes cannot be cut: refuse rather than render another scene
+            raise SettingsError(f"volumes[{i}].clip: the Mitsuba translation cannot clip volumes")
     for j, light in enumerate(scene.lights):
         if light.type != "quad":
             raise SettingsError(f"lights[{j}]: the Mitsuba translation handles quad lights only, got {light.type!r}")

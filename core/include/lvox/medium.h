@@ -13,11 +13,19 @@ namespace lvox {
 // Half-width, in voxels, of the central differences of the normal guide.
 constexpr float kGuideGradientStep = 2.0f;
 
+// A half-space that clipping keeps, n . x <= d (world units where given, voxel units inside).
+struct ClipPlane {
+    Vec3f n;
+    float d;
+};
+
 class GridMedium {
   public:
-    // Throws std::invalid_argument when world_from_voxel is not an invertible affine map.
+    // Throws std::invalid_argument when world_from_voxel is not an invertible affine map, or when a
+    // clip plane is not finite or has no normal. `clip` (world space) keeps where every plane holds:
+    // the medium is empty elsewhere, for every integrator and for the point cloud alike.
     GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g = 0.0f,
-               int majorant_block = 8);
+               int majorant_block = 8, const std::vector<ClipPlane> &clip = {});
 
     const VoxelGrid &grid() const { return grid_; }
     const TransferFunction &transfer_function() const { return tf_; }
@@ -35,7 +43,7 @@ class GridMedium {
     // sigma_t and albedo at a point given in voxel coordinates (zero outside the grid). The box is
     // widened by a hair so that samples placed exactly on its faces by the marchers count as inside.
     MediumSample sample_voxel(const Vec3f &p) const {
-        if (!sample_bounds_.contains(p)) return {};
+        if (!sample_bounds_.contains(p) || !inside_clip(p)) return {};
         TFSample s = tf_.evaluate(grid_.lookup(p));
         return {tf_.extinction_color() * s.sigma_t, s.albedo};
     }
@@ -54,6 +62,28 @@ class GridMedium {
                 float(m[1] * g_voxel.x + m[5] * g_voxel.y + m[9] * g_voxel.z),
                 float(m[2] * g_voxel.x + m[6] * g_voxel.y + m[10] * g_voxel.z)};
     }
+    // Whether a voxel-space point is on the kept side of every clip plane.
+    bool inside_clip(const Vec3f &p) const {
+        for (const ClipPlane &c : clip_)
+            if (!(dot(c.n, p) <= c.d)) return false;
+        return true;
+    }
+    // Narrows [t0, t1] of a voxel-space ray to where it is inside the clip region (a convex set, so
+    // one interval); false when nothing is left.
+    bool clip_interval(const Ray &voxel_ray, float &t0, float &t1) const {
+        for (const ClipPlane &c : clip_) {
+            float a = dot(c.n, voxel_ray.d), b = c.d - dot(c.n, voxel_ray.o);
+            if (std::fabs(a) < 1e-12f) {
+                if (b < 0.0f) return false;
+            } else if (a > 0.0f) {
+                t1 = std::min(t1, b / a);
+            } else {
+                t0 = std::max(t0, b / a);
+            }
+        }
+        return t0 < t1;
+    }
+    bool clipped() const { return !clip_.empty(); }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
     void hash(ContentHasher &h) const {
         grid_.hash(h);
@@ -61,6 +91,9 @@ class GridMedium {
         h.value(world_from_voxel_.m);
         h.value(g_);
         h.value(majorant_.block_size());
+        for (const ClipPlane &c : clip_) {
+            h.value(c.n.x), h.value(c.n.y), h.value(c.n.z), h.value(c.d);
+        }
     }
 
   private:
@@ -72,6 +105,7 @@ class GridMedium {
     Bounds3f world_bounds_;
     Bounds3f sample_bounds_;
     float min_voxel_size_ = 1.0f;
+    std::vector<ClipPlane> clip_;  // voxel space
 };
 
 // Henyey-Greenstein phase function; g = 0 is isotropic. cos_theta is between the propagation
