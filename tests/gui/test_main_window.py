@@ -412,4 +412,5 @@ def test_the_settings_form_is_built_from_the_integrators_specs(window, qtbot, ph
     panel.integrator.setCurrentText("pcb")
     assert window.session.render.integrator == "pcb"
     assert "lvoxel_size" not in form._editors and "gather_samples" in form._editors
+    window.tabs.setCurrentIndex(1)  # the render tab, where the form is
     save_screenshot(window, "settings-form")
