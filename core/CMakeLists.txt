@@ -91,6 +91,7 @@ if(LVOX_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_executable(lvox_core_tests
+    tests/clip_test.cpp
     tests/dda_test.cpp
     tests/geometry_test.cpp
     tests/octree_test.cpp
