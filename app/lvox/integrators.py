@@ -88,6 +88,15 @@ def _specs(name: str) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _spec(name: str, key: str) -> dict[str, Any]:
+    """The spec of one setting; SettingsError naming the integrator and its settings when it has none."""
+    check_integrator(name)
+    specs = _specs(name)
+    if key not in specs:
+        raise SettingsError(f"integrator {name!r} has no setting {key!r}; its settings are: {', '.join(specs)}")
+    return specs[key]
+
+
 def integrator_settings(name: str) -> dict[str, dict[str, Any]]:
     """The settings of an integrator: ``{setting: spec}``, in the order the core declares them.
 
@@ -151,13 +160,11 @@ def validate_settings(name: str, settings: dict[str, Any]) -> dict[str, Any]:
     lvox.errors.SettingsError: integrator 'direct': spp must be in [1, 1048576], got 0
     """
     check_integrator(name)
-    specs = _specs(name)
     for key in settings:
-        if key not in specs:
-            raise SettingsError(f"integrator {name!r} has no setting {key!r}; its settings are: {', '.join(specs)}")
-    split_settings(settings)  # the denoise settings are checked there, the integrator's own by the core
+        _spec(name, key)
+    _, own = split_settings(settings)  # the denoise settings are checked there, the integrator's own by the core
     try:
-        core = _core.validate_settings(name, {k: v for k, v in settings.items() if k not in DENOISE_SETTINGS})
+        core = _core.validate_settings(name, own)
     except ValueError as e:
         raise SettingsError(str(e)) from None
     return {k: (core[k] if k in core else v) for k, v in settings.items()}
@@ -177,11 +184,7 @@ def parse_setting(name: str, key: str, text: str) -> Any:
     ...
     lvox.errors.SettingsError: setting 'gather_spacing' of integrator 'pcbex' is an int, got 'two'
     """
-    check_integrator(name)
-    specs = _specs(name)
-    if key not in specs:
-        raise SettingsError(f"integrator {name!r} has no setting {key!r}; its settings are: {', '.join(specs)}")
-    kind = specs[key]["type"]
+    kind = _spec(name, key)["type"]
     value: Any = text
     try:
         if kind == "bool":

@@ -84,7 +84,7 @@ class SettingsForm(QWidget):
         for key, editor in self._editors.items():
             value = overrides.get(key, self._preset[key])
             editor.blockSignals(True)
-            self._put(editor, self._specs[key], value)
+            self._put(editor, value)
             editor.blockSignals(False)
             self._mark(key)
         self._show_changed()
@@ -185,7 +185,7 @@ class SettingsForm(QWidget):
         >>> form.set_value("spp", 8); form.overrides()
         {'spp': 8, 'light_samples': 4}
         """
-        self._put(self._editors[key], self._specs[key], value)
+        self._put(self._editors[key], value)
 
     def overrides(self) -> dict[str, Any]:
         """The settings the form shows away from the quality preset's values.
@@ -200,7 +200,7 @@ class SettingsForm(QWidget):
         return {k: self.value(k) for k in self._editors if not _same(self.value(k), self._preset[k])}
 
     @staticmethod
-    def _put(editor: QWidget, spec: dict, value: Any) -> None:
+    def _put(editor: QWidget, value: Any) -> None:
         if isinstance(editor, QComboBox):
             editor.setCurrentText(str(value))
         elif isinstance(editor, QCheckBox):

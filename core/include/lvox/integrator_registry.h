@@ -34,7 +34,8 @@ std::shared_ptr<Integrator> make_integrator(const std::string &name, const Setti
 // Parses and validates without building; returns the values coerced to their settings' types.
 SettingValues validate_integrator_settings(const std::string &name, const SettingValues &settings);
 
-// Makes an IntegratorInfo from a settings table, a cross-field check and a constructor.
+// Makes an IntegratorInfo from a settings table (whose struct's validate() adds the cross-field checks)
+// and a constructor.
 template <typename S>
 IntegratorInfo make_integrator_info(std::string name, std::string doc, const SettingTable<S> &table,
                                     std::function<std::shared_ptr<Integrator>(const S &)> build) {
@@ -43,9 +44,9 @@ IntegratorInfo make_integrator_info(std::string name, std::string doc, const Set
     info.doc = std::move(doc);
     info.settings = table.specs();
     info.normalise = [&table](const SettingValues &values) {
-        S s = table.parse(values);
-        s.validate();
-        return table.normalised(values);
+        SettingValues coerced;
+        table.parse(values, &coerced).validate();
+        return coerced;
     };
     info.make = [&table, build](const SettingValues &values) { return build(table.parse(values)); };
     return info;

@@ -59,6 +59,9 @@ std::string setting_value_str(const SettingValue &v);
 // outside the range or the choices. The message names the setting (not the integrator).
 SettingValue coerce_setting(const SettingSpec &spec, const SettingValue &v);
 
+// A float default as the decimal it was written as (0.2f shows as 0.2, not 0.200000003).
+double float_setting_as_decimal(float v);
+
 template <typename S>
 class SettingTable {
   public:
@@ -75,7 +78,7 @@ class SettingTable {
                             throw std::invalid_argument(std::string(name) + " must be in " + range.str() +
                                                         ", got " + setting_value_str(v));
                     },
-                    [member](const S &s) { return SettingValue(float_as_decimal(s.*member)); });
+                    [member](const S &s) { return SettingValue(float_setting_as_decimal(s.*member)); });
     }
     SettingTable &add(const char *name, double S::*member, const char *doc, SettingRange range) {
         return push(name, SettingType::Float, doc, &range, {},
@@ -99,11 +102,6 @@ class SettingTable {
         for (const Field &f : fields_) out.push_back(f.spec);
         return out;
     }
-    std::vector<std::string> names() const {
-        std::vector<std::string> out;
-        for (const Field &f : fields_) out.push_back(f.spec.name);
-        return out;
-    }
     // The same table less the settings `drop` names (pcb: pcbex's table without the lvoxels').
     SettingTable without(const std::function<bool(const std::string &)> &drop) const {
         SettingTable t;
@@ -112,21 +110,18 @@ class SettingTable {
         return t;
     }
     // A default S with `values` stored in it; throws std::invalid_argument for an unknown name (listing
-    // the known ones), a wrong type, or a value out of its range or choices.
-    S parse(const SettingValues &values) const {
+    // the known ones), a wrong type, or a value out of its range or choices. `coerced`, when given,
+    // receives the values as converted to their settings' types.
+    S parse(const SettingValues &values, SettingValues *coerced = nullptr) const {
         S s;
         for (const auto &kv : values) {
             const Field *f = find(kv.first);
             if (!f) throw std::invalid_argument("no setting '" + kv.first + "'; its settings are: " + joined_names());
-            f->set(s, coerce_setting(f->spec, kv.second));
+            SettingValue v = coerce_setting(f->spec, kv.second);
+            f->set(s, v);
+            if (coerced) (*coerced)[kv.first] = std::move(v);
         }
         return s;
-    }
-    // The values coerced to their settings' types (names already known to be valid by parse()).
-    SettingValues normalised(const SettingValues &values) const {
-        SettingValues out;
-        for (const auto &kv : values) out[kv.first] = coerce_setting(find(kv.first)->spec, kv.second);
-        return out;
     }
     // Checks every field of a struct filled in C++ against its spec.
     void check(const S &s) const {
@@ -145,9 +140,6 @@ class SettingTable {
         std::function<SettingValue(const S &)> get;
     };
     std::vector<Field> fields_;
-
-    // A float default shown as the decimal it was written as (0.2f, not 0.200000003).
-    static double float_as_decimal(float v);
 
     const Field *find(const std::string &name) const {
         for (const Field &f : fields_)
@@ -173,12 +165,5 @@ class SettingTable {
         return *this;
     }
 };
-
-double float_setting_as_decimal(float v);
-
-template <typename S>
-double SettingTable<S>::float_as_decimal(float v) {
-    return float_setting_as_decimal(v);
-}
 
 }  // namespace lvox
