@@ -1,5 +1,6 @@
 // Bindings for the geometry internals that tests check directly: the BVH against brute force.
 #include "common.h"
+#include "released_gil.h"
 #include "lvox/bvh.h"
 
 namespace lvox::bindings {
@@ -24,7 +25,7 @@ py::tuple intersect_many(const TriangleBVH &self, const Points &origins, const P
     auto o = origins.unchecked<2>();
     auto d = directions.unchecked<2>();
     {
-        py::gil_scoped_release release;
+        ReleasedGil release;
         for (size_t i = 0; i < n; ++i) {
             Ray r{{o(i, 0), o(i, 1), o(i, 2)}, {d(i, 0), d(i, 1), d(i, 2)}};
             TriangleHit h = brute_force ? BVH::intersect_brute_force(self.soup, r, tmin, tmax)
@@ -61,7 +62,7 @@ void bind_geometry(py::module_ &m) {
                  BVHBuildSettings settings;
                  settings.max_leaf_size = max_leaf_size;
                  try {
-                     py::gil_scoped_release release;
+                     ReleasedGil release;
                      self->bvh.build(self->soup, settings);
                  } catch (const std::invalid_argument &e) {
                      throw py::value_error(e.what());

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "common.h"
+#include "released_gil.h"
 #include "make_integrator.h"
 #include "lvox/integrators/pcb.h"
 #include "lvox/render.h"
@@ -38,7 +39,7 @@ PointCloudHandle build_cloud(std::shared_ptr<const Scene> scene, const std::stri
         const Scene *s;
         ~End() { s->end_render(); }
     } end{scene.get()};
-    py::gil_scoped_release release;
+    ReleasedGil release;
     h.phases = integrator->preprocess(*scene, ctx);
     return h;
 }

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "common.h"
+#include "released_gil.h"
 #include "make_integrator.h"
 #include "lvox/integrator_registry.h"
 #include "lvox/integrators/pcb.h"
@@ -120,7 +121,7 @@ py::dict stats_to_dict(const RenderStats &st) {
 }
 
 // Every render in progress, so that interpreter exit can stop them before Python tears down the
-// threads that wait on them (a render thread that outlives the interpreter would abort the process).
+// threads that wait on them (see released_gil.h).
 std::mutex g_jobs_mutex;
 std::set<RenderJob *> g_jobs;
 
@@ -129,6 +130,7 @@ struct JobRegistration {
     explicit JobRegistration(RenderJob *j) : job(j) {
         std::lock_guard<std::mutex> lock(g_jobs_mutex);
         g_jobs.insert(job);
+        if (g_exiting.load()) job->cancel();  // started during interpreter exit: ends at once
     }
     ~JobRegistration() {
         std::lock_guard<std::mutex> lock(g_jobs_mutex);
@@ -137,19 +139,18 @@ struct JobRegistration {
 };
 
 void cancel_all_renders_at_exit() {
-    {
-        std::lock_guard<std::mutex> lock(g_jobs_mutex);
-        for (RenderJob *job : g_jobs) job->cancel();
-    }
-    // Let the render calls see the cancellation and return (they need the GIL to do so).
-    py::gil_scoped_release release;
+    // Cancel the renders and let every open release of the lock close (the threads need the lock to
+    // return, so it is let go between checks, which are made holding it); then no call releases it again.
     for (int i = 0; i < 5000; ++i) {
         {
             std::lock_guard<std::mutex> lock(g_jobs_mutex);
-            if (g_jobs.empty()) return;
+            for (RenderJob *job : g_jobs) job->cancel();
         }
+        if (g_open_releases.load() == 0) break;
+        py::gil_scoped_release release;
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
+    g_exiting.store(true);
 }
 
 py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrator_name, const py::dict &settings,
@@ -175,7 +176,7 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
     }
     JobRegistration registration(job.get());
     try {
-        py::gil_scoped_release release;
+        ReleasedGil release;
         job->start();
     } catch (const std::system_error &e) {
         throw std::runtime_error(std::string("could not start ") + std::to_string(options.threads) +
@@ -185,13 +186,13 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
     int previewed = 0;  // passes the caller has seen
     auto stop_and_join = [&]() {
         job->cancel();
-        py::gil_scoped_release release;
+        ReleasedGil release;
         job->join();
     };
     while (true) {
         bool done;
         {
-            py::gil_scoped_release release;
+            ReleasedGil release;
             done = job->wait_for(poll);
         }
         // Ctrl-C: stop the workers, then let KeyboardInterrupt propagate.
@@ -232,7 +233,7 @@ py::dict render(std::shared_ptr<const Scene> scene, const std::string &integrato
         if (done || job->cancelled()) break;
     }
     {
-        py::gil_scoped_release release;
+        ReleasedGil release;
         job->join();
     }
     py::dict out = film_to_dict(job->film());

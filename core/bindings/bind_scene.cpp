@@ -4,6 +4,7 @@
 #include <array>
 
 #include "common.h"
+#include "released_gil.h"
 #include "lvox/rng.h"
 #include "lvox/scene.h"
 #include "lvox/volume_tracking.h"
@@ -194,7 +195,7 @@ void bind_scene(py::module_ &m) {
                     VoxelGrid grid(type, data, nx, ny, nz, owner);
                     std::shared_ptr<const GridMedium> medium;
                     {
-                        py::gil_scoped_release release;
+                        ReleasedGil release;
                         medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes);
                     }
                     s.add_medium(medium);
@@ -222,7 +223,7 @@ void bind_scene(py::module_ &m) {
             [](Scene &s, const std::vector<float> &rgb) { s.set_background(to_vec3(rgb, "background")); },
             py::arg("radiance"))
         .def(
-            "build", [](Scene &s) { py::gil_scoped_release release; s.build(); },
+            "build", [](Scene &s) { ReleasedGil release; s.build(); },
             "Builds the BVH and the emitter distribution.")
         .def_property_readonly("stats", &scene_stats)
         .def(
@@ -291,7 +292,7 @@ void bind_scene(py::module_ &m) {
                 float j = jitter.is_none() ? 0.5f : jitter.cast<float>();
                 float step = step_voxels * s.min_voxel_size();
                 {
-                    py::gil_scoped_release release;
+                    ReleasedGil release;
                     for (size_t i = 0; i < n; ++i) {
                         RGB t = s.medium_transmittance({a(i, 0), a(i, 1), a(i, 2)}, {b(i, 0), b(i, 1), b(i, 2)},
                                                        step, j, 0.0f);
@@ -321,7 +322,7 @@ void bind_scene(py::module_ &m) {
                 auto a = p0.unchecked<2>();
                 auto b = p1.unchecked<2>();
                 {
-                    py::gil_scoped_release release;
+                    ReleasedGil release;
                     RayCounters counters;
                     for (size_t i = 0; i < n; ++i) {
                         Vec3f o(a(i, 0), a(i, 1), a(i, 2)), e(b(i, 0), b(i, 1), b(i, 2));

@@ -156,3 +156,37 @@ def test_a_render_thread_alive_at_interpreter_exit_does_not_abort_the_process():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "exiting" in out.stdout and "terminate" not in out.stderr
+
+
+def test_daemon_threads_calling_the_core_in_a_loop_do_not_abort_interpreter_exit():
+    # Renders and scene builds started and finished over and over: at exit one of them is usually inside
+    # a call that let the interpreter lock go, or about to start one (pybind11's own guard made that abort).
+    code = textwrap.dedent("""
+        import threading, time
+        import numpy as np
+        import lvox
+        from lvox import _core
+        from lvox.demo import demo_scene
+        scene = demo_scene()
+        def renders():
+            while True:
+                try:
+                    lvox.render(scene, "direct", spp=1, width=16, height=12)
+                except lvox.errors.LvoxError:
+                    pass
+        def builds():
+            while True:
+                s = _core.Scene()
+                s.add_medium(np.zeros((48, 48, 48), np.int16),
+                             _core.TransferFunction(np.array([[-1000, 1.0], [1000, 1.0]], np.float32),
+                                                    np.array([[0, 0.5, 0.5, 0.5]], np.float32), 0.1), np.eye(4))
+                s.build()
+        for target in (renders, renders, builds):
+            threading.Thread(target=target, daemon=True).start()
+        time.sleep(0.7)
+        print("exiting")
+    """)
+    for _ in range(3):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert "exiting" in out.stdout and "terminate" not in out.stderr
