@@ -59,6 +59,9 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     min_voxel_size_ = std::min({length(world_from_voxel_.apply_vector({1, 0, 0})),
                                 length(world_from_voxel_.apply_vector({0, 1, 0})),
                                 length(world_from_voxel_.apply_vector({0, 0, 1}))});
+    const Vec3f a = world_from_voxel_.apply_vector({1, 0, 0}), b = world_from_voxel_.apply_vector({0, 1, 0}),
+                c = world_from_voxel_.apply_vector({0, 0, 1});
+    voxel_volume_edge_ = std::cbrt(std::fabs(dot(a, cross(b, c))));
 }
 
 }  // namespace lvox

@@ -159,6 +159,46 @@ def test_lvoxels_adapt_to_the_medium_and_skip_empty_space():
     assert len(size) < occupied / 2  # the thin plate needs its voxels; the block needs few
 
 
+def _block_scene(sigma: float, spacing=(1.0, 1.0, 1.0), n=16, noisy=False):
+    """A block of n^3 voxels of the given spacing filling its grid: homogeneous at extinction ``sigma``,
+    or (``noisy``) with extinction drawn per voxel from (0.5, 1] x sigma."""
+    hu = np.full((n, n, n), 1000, np.int16)
+    if noisy:
+        hu = np.random.default_rng(5).integers(501, 1001, (n, n, n)).astype(np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), sigma)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.diag([*spacing, 1.0]))
+    scene.set_camera([8, 8, 300], [8, 8, 8], [0, 1, 0], 30)
+    scene.add_point_light([8, 80, 8], [1e4] * 3)
+    scene.build()
+    return scene
+
+
+def test_lvoxel_sizes_count_voxels_by_volume_on_anisotropic_scans():
+    # Voxels of 1 x 1 x 4: an lvoxel of size 1 holds one voxel's volume (a cube of edge 4^(1/3)), not a
+    # cube of the shortest edge (which made four lvoxels per voxel).
+    fixed = {"lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False}
+    iso = _core.PointCloud(_block_scene(0.01), "pcbex", fixed, 8, 8, seed=1).stats["lvoxels"]
+    aniso = _core.PointCloud(_block_scene(0.01, (1.0, 1.0, 4.0)), "pcbex", fixed, 8, 8, seed=1).stats["lvoxels"]
+    voxels = 16**3
+    assert iso == pytest.approx(voxels, rel=0.15)
+    assert voxels <= aniso < 1.3 * voxels, aniso
+
+
+def test_optically_thin_cells_share_one_indirect_gather_and_thick_ones_do_not():
+    # Noisy blocks and a tiny split threshold: every top cell (4 voxels) splits to single voxels. Where a
+    # whole top cell is optically thin its lvoxels share one gather; in the dense block each has its own.
+    fine = {"lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6}
+    one = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", {**fine, "lvoxel_size": 1.0}, 8, 8, seed=1).stats
+    assert one["lvoxel_indirect_gathers"] == one["lvoxels"]  # top cells of one voxel: nothing to share
+    shared = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
+    dense = _core.PointCloud(_block_scene(3.0, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
+    assert shared["lvoxels"] == dense["lvoxels"] == 16**3
+    assert shared["lvoxel_indirect_gathers"] == 16**3 / 64
+    assert dense["lvoxel_indirect_gathers"] == dense["lvoxels"]
+
+
 # ----------------------------------------------------------------------------- leaks
 
 @pytest.mark.parametrize("angle", [90.0, 15.0])
@@ -310,6 +350,31 @@ def test_shared_gathers_cost_far_fewer_rays_for_about_the_same_error():
     assert shared["stats"]["integrator"]["gather_records"] == (w // 4 + 2) * (h // 4 + 2)
 
 
+def test_pixels_that_no_corner_fits_share_edge_gathers_on_any_thread_count():
+    # A panel floating before the back wall: along its silhouette no corner record lies on the surface
+    # a pixel sees, so those pixels are gathered while the cache is built, neighbours sharing one.
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    _quad(scene, [-30, -40, 10], [60, 0, 0], [0, 50, 0], albedo=(0.2, 0.7, 0.2))
+    scene.build()
+    w, h = 64, 48
+    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, w, h, seed=9, threads=2)["image"]
+    common = {"spp": 4, "gather_samples": 64, "surfel_radius": 3.0}
+    every = _core.render(scene, "pcb", {**common, "gather_spacing": 1}, w, h, seed=3, threads=2)
+    shared = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=2)
+    alone = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=1)
+    np.testing.assert_array_equal(shared["image"], alone["image"])
+    edge = shared["stats"]["integrator"]["gather_records_edge"]
+    assert edge > 0
+    # Left for the camera samples: those whose jittered hit fits no corner, no edge gather, no earlier sample.
+    assert shared["stats"]["gather_fallbacks"] < 0.01 * shared["stats"]["samples"]
+    rays_every = every["stats"]["cloud_rays"]
+    rays_shared = shared["stats"]["cloud_rays"] + shared["stats"]["integrator"]["gather_cache_rays"]
+    assert rays_shared < rays_every / 6, (rays_shared, rays_every)
+    e_every, e_shared = _rel_mse(every["image"], ref), _rel_mse(shared["image"], ref)
+    assert e_shared < 2.0 * e_every, (e_shared, e_every)
+
+
 def test_the_lvoxel_indirect_cache_agrees_with_gathering_at_every_step():
     scene = _core.Scene()
     _box_room(scene, light="point")
@@ -325,6 +390,26 @@ def test_the_lvoxel_indirect_cache_agrees_with_gathering_at_every_step():
     b = _core.render(scene, "pcbex", {**common, "volume_indirect": "cache"}, 24, 18, seed=2, threads=2)["image"]
     c = _core.render(scene, "pcbex", {**common, "volume_indirect": "cache"}, 24, 18, seed=2, threads=1)["image"]
     np.testing.assert_array_equal(b, c)  # lazily filled, yet the same on any thread count
+    assert _rel_mse(a, b) < 0.01 and abs(a.mean() - b.mean()) < 0.02 * a.mean()
+
+
+def test_shared_lvoxel_gathers_agree_with_gathering_at_every_step():
+    # A fog whose extinction varies per voxel, split to single voxels: the cached indirect light is shared
+    # by the 64 lvoxels of each optically thin top cell, and the image still matches per-step gathers.
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    hu = np.random.default_rng(3).integers(-1000, 1000, (16, 16, 16)).astype(np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.5], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 0.05)
+    w = np.diag([4.0, 4.0, 4.0, 1.0])
+    w[:3, 3] = [-30, -60, -30]
+    scene.add_medium(hu, tf, w)
+    scene.build()
+    common = {"spp": 4, "gather_samples": 32, "surfel_radius": 5.0, "gather_spacing": 1, "lvoxel_split": 0.05}
+    stats = _core.PointCloud(scene, "pcbex", common, 24, 18, seed=2).stats
+    assert stats["lvoxel_indirect_gathers"] * 32 < stats["lvoxels"]
+    a = _core.render(scene, "pcbex", {**common, "volume_indirect": "gather"}, 24, 18, seed=2, threads=2)["image"]
+    b = _core.render(scene, "pcbex", {**common, "volume_indirect": "cache"}, 24, 18, seed=2, threads=2)["image"]
     assert _rel_mse(a, b) < 0.01 and abs(a.mean() - b.mean()) < 0.02 * a.mean()
 
 

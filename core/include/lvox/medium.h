@@ -36,6 +36,8 @@ class GridMedium {
     Bounds3f world_bounds() const { return world_bounds_; }
     // Shortest world-space length of one voxel edge (sets the ray-marching step).
     float min_voxel_size() const { return min_voxel_size_; }
+    // The edge of a cube of one voxel's volume (the voxel edge where voxels are cubes).
+    float voxel_volume_edge() const { return voxel_volume_edge_; }
 
     Ray to_voxel(const Ray &world_ray) const {
         return {voxel_from_world_.apply_point(world_ray.o), voxel_from_world_.apply_vector(world_ray.d)};
@@ -105,6 +107,7 @@ class GridMedium {
     Bounds3f world_bounds_;
     Bounds3f sample_bounds_;
     float min_voxel_size_ = 1.0f;
+    float voxel_volume_edge_ = 1.0f;
     std::vector<ClipPlane> clip_;  // voxel space
 };
 

@@ -25,11 +25,14 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(1, 1 << 24))
         .add("time_budget", &P::time_budget, "seconds after which no new pass starts (0: none)",
              SettingRange::at_least(0.0))
-        .add("gather_samples", &P::gather_samples, "stratified hemisphere rays cast into the cloud per surface gather",
+        .add("gather_samples", &P::gather_samples, "stratified hemisphere rays cast into the cloud per surface gather; 192 at a 4-pixel spacing gave the FLIP "
+             "of 128 at 2 pixels (demo 0.0380 against 0.0381, Cornell box 0.0316 against 0.0314) in a third of the "
+             "gather time",
              SettingRange::closed(1, 65536))
         .add("gather_spacing", &P::gather_spacing,
              "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel, the "
-             "thesis; 0: by the film, one per 120 rows up to 4)",
+             "thesis; 0: by the film, one per 60 rows up to 8: 4 at 240 rows; 8 at 480, where the atrium reached its "
+             "error 4.9x sooner than mc, against 4.3x at 4)",
              SettingRange::closed(0, 64))
         .add("gather_refine", &P::gather_refine,
              "error-driven gather placement: a corner between coarse ones that agree within this fraction of their "
@@ -75,9 +78,13 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(0.0, 10.0))
         .add("view_fov", &P::view_fov, "view sampler: smallest field of view [degrees]", SettingRange::open(1.0, 179.0))
         .add("view_rate", &P::view_rate, "view sampler: rays per pixel per axis", SettingRange::closed(0.25, 8.0))
-        .add("surfel_light_samples", &P::surfel_light_samples, "area-light samples per surfel side",
+        .add("surfel_light_samples", &P::surfel_light_samples, "area-light samples per surfel side; 1: a gather averages hundreds of surfels, and 4 cost the demo 0.5 s for "
+             "no change in FLIP (0.0383 against 0.0381; Cornell box 0.0313 against 0.0314)",
              SettingRange::closed(1, 1024))
-        .add("lvoxel_size", &P::lvoxel_size, "largest lvoxel edge [voxels]", SettingRange::closed(0.5, 256.0))
+        .add("lvoxel_size", &P::lvoxel_size,
+             "largest lvoxel edge [voxels: edges of a cube of one voxel's volume, so that anisotropic scans get one "
+             "lvoxel per voxel at size 1]; also the cells whose optically thin lvoxels share one indirect gather",
+             SettingRange::closed(0.5, 256.0))
         .add("lvoxel_min_size", &P::lvoxel_min_size,
              "smallest lvoxel edge of the adaptive split [voxels], at most lvoxel_size", SettingRange::closed(0.25, 256.0))
         .add("lvoxel_adaptive", &P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: a fixed grid)")
@@ -199,7 +206,8 @@ struct PointCloudCache {
 
 size_t cloud_bytes(const PointCloud &c) {
     return c.surfels.capacity() * sizeof(Surfel) + c.lvoxels.capacity() * sizeof(Lvoxel) + c.octree.bytes() +
-           c.lvoxels.size() * (sizeof(std::atomic<uint8_t>) + 3 * sizeof(std::atomic<float>));
+           c.lvoxels.size() * (sizeof(std::atomic<uint8_t>) + 3 * sizeof(std::atomic<float>)) +
+           c.indirect_group.capacity() * sizeof(uint32_t);
 }
 
 }  // namespace
@@ -256,7 +264,8 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
     // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
     auto t1 = std::chrono::steady_clock::now();
     if (with_lvoxels_ && !ctx.cancelled())
-        cloud->lvoxels = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &cloud->lvoxel_stats);
+        cloud->lvoxels = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &cloud->lvoxel_stats,
+                                        &cloud->indirect_group);
     phases.emplace_back("lvoxel_sampling", seconds_since(t1));
     const size_t n = cloud->lvoxels.size();
     cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
@@ -292,7 +301,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     }
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
-    const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 120, 1, 4);
+    const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 60, 1, 8);
     if (spacing > 1 && !ctx.cancelled()) {
         auto t3 = std::chrono::steady_clock::now();
         gather_cache_.build(scene, ctx_, spacing,
@@ -304,6 +313,15 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     }
     return phases;
 }
+
+namespace {
+// The lvoxel gathers the indirect cache can make: one per group of lvoxels sharing one.
+size_t shared_gathers(const PointCloud &c) {
+    size_t n = 0;
+    for (size_t i = 0; i < c.indirect_group.size(); ++i) n += c.indirect_group[i] == i;
+    return n;
+}
+}  // namespace
 
 std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
     if (!cloud_) return {};
@@ -318,6 +336,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
         {"octree_depth", double(c.octree.depth())},
         {"occupied_voxels", double(c.lvoxel_stats.occupied_voxels)},
         {"lvoxel_cells_visited", double(c.lvoxel_stats.cells_visited)},
+        {"lvoxel_indirect_gathers", double(shared_gathers(c))},
         {"point_cloud_reused", cloud_reused_ ? 1.0 : 0.0},
         {"bytes_surfels", surfel_bytes},
         {"bytes_lvoxels", lvoxel_bytes},
@@ -325,6 +344,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
         {"gather_records", double(gather_cache_.size())},
         {"gather_records_gathered", double(gather_cache_.gathered())},
         {"gather_records_interpolated", double(gather_cache_.interpolated())},
+        {"gather_records_edge", double(gather_cache_.edge_gathered())},
         {"gather_cache_rays", double(cache_counters_.cloud_rays)},
         {"bytes_point_cloud", surfel_bytes + lvoxel_bytes + octree_bytes},
     };
@@ -452,6 +472,7 @@ RGB PcbIntegrator::gather_volume(const Scene &scene, const Vec3f &p, const Vec3f
 
 RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &counters) const {
     PointCloud &c = *cloud_;
+    if (i < c.indirect_group.size()) i = c.indirect_group[i];
     if (c.indirect_ready[i].load(std::memory_order_acquire))
         return {c.indirect_value[3 * i].load(std::memory_order_relaxed),
                 c.indirect_value[3 * i + 1].load(std::memory_order_relaxed),

@@ -16,7 +16,9 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
     pixel_angle_ = 2.0f * scene.camera().tan_half_fov() / float(height_);
     records_.assign(size_t(gx_) * gy_, GatherRecord{});
     pixel_records_.assign(size_t(width_) * height_, GatherRecord{});
-    gathered_ = interpolated_ = 0;
+    gathered_ = interpolated_ = edge_gathered_ = 0;
+    edge_records_.clear();
+    edge_first_.clear();
     std::vector<RayCounters> per_row(gy_);
     std::vector<size_t> gathered_per_row(gy_, 0), interpolated_per_row(gy_, 0);
     // The corner's surface point: the camera ray through its film position (a pixel centre: never the
@@ -99,11 +101,81 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
             }
         });
     }
+    if (!ctx.cancelled()) gather_edges(scene, ctx, gather, per_row);
     for (const RayCounters &c : per_row) counters.add(c);
     for (size_t j = 0; j < size_t(gy_); ++j) {
         gathered_ += gathered_per_row[j];
         interpolated_ += interpolated_per_row[j];
     }
+}
+
+// The pixels whose centre no corner record fits. They gathered one by one while rendering (at a
+// 4-pixel spacing on the demo, 2.8% of the pixels cast as many gather rays as the whole cache), yet
+// they line up along silhouettes, so neighbours share a surface: within each block of spacing x
+// spacing pixels, a pixel takes the gather of an earlier one it fits (the corners' own acceptance)
+// and gathers only otherwise; camera samples look in their block's list too. Blocks are independent
+// and visited in a fixed order: deterministic.
+void GatherCache::gather_edges(const Scene &scene, const PreprocessContext &ctx, const GatherFn &gather,
+                               std::vector<RayCounters> &per_row) {
+    blocks_x_ = (width_ + spacing_ - 1) / spacing_;
+    const int bx = blocks_x_, by = (height_ + spacing_ - 1) / spacing_;
+    std::vector<std::vector<GatherRecord>> rows{size_t(by)};
+    std::vector<std::vector<uint32_t>> row_counts(size_t(by), std::vector<uint32_t>(size_t(bx), 0));
+    parallel_for(size_t(by), ctx.threads, 1, [&](size_t b, size_t e) {
+        for (size_t cj = b; cj < e; ++cj) {
+            if (ctx.cancelled()) return;
+            RayCounters &c = per_row[std::min(cj, per_row.size() - 1)];
+            std::vector<GatherRecord> &out = rows[cj];
+            for (int ci = 0; ci < bx; ++ci) {
+                const size_t first = out.size();
+                for (int y = int(cj) * spacing_; y < std::min(height_, int(cj + 1) * spacing_); ++y)
+                    for (int x = ci * spacing_; x < std::min(width_, (ci + 1) * spacing_); ++x) {
+                        Ray ray = scene.camera().generate_ray(float(x) + 0.5f, float(y) + 0.5f, width_, height_);
+                        SurfaceInteraction si = scene.intersect(ray);
+                        if (!si.valid() || max_component(scene.materials()[si.material].albedo) <= 0.0f) continue;
+                        Vec3f wo = -ray.d;
+                        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
+                        const float footprint = si.t * pixel_angle_;
+                        RGB E;
+                        if (interpolate(float(x) / float(spacing_), float(y) / float(spacing_), si.p, n, footprint, E))
+                            continue;
+                        bool fits = false;
+                        for (size_t k = first; k < out.size() && !fits; ++k) fits = accepts(out[k], si.p, n, footprint);
+                        if (fits) continue;
+                        GatherRecord r;
+                        PCG32 rng(mix64(ctx.seed ^ 0x3c6ef372fe94f82bull), size_t(y) * width_ + x);
+                        r.p = si.p;
+                        r.n = n;
+                        r.footprint = footprint;
+                        r.E = gather(scene.offset_point(si.p, si.ng, wo), n, rng, c);
+                        r.valid = true;
+                        out.push_back(r);
+                        row_counts[cj][size_t(ci)]++;
+                    }
+            }
+        }
+    });
+    edge_records_.clear();
+    edge_first_.assign(size_t(bx) * by + 1, 0);
+    for (int cj = 0; cj < by; ++cj) {
+        for (int ci = 0; ci < bx; ++ci)
+            edge_first_[size_t(cj) * bx + ci + 1] = edge_first_[size_t(cj) * bx + ci] + row_counts[cj][size_t(ci)];
+        edge_records_.insert(edge_records_.end(), rows[cj].begin(), rows[cj].end());
+    }
+    edge_gathered_ = edge_records_.size();
+}
+
+bool GatherCache::edge_lookup(float x, float y, const Vec3f &p, const Vec3f &n, float footprint, RGB &E) const {
+    if (edge_records_.empty()) return false;
+    int bi = int(std::floor(x)) / spacing_, bj = int(std::floor(y)) / spacing_;
+    if (bi < 0 || bj < 0 || bi >= blocks_x_ || size_t(bj + 1) * blocks_x_ >= edge_first_.size()) return false;
+    const size_t b = size_t(bj) * blocks_x_ + bi;
+    for (uint32_t k = edge_first_[b]; k < edge_first_[b + 1]; ++k)
+        if (accepts(edge_records_[k], p, n, footprint)) {
+            E = edge_records_[k].E;
+            return true;
+        }
+    return false;
 }
 
 bool GatherCache::accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const {
@@ -129,6 +201,16 @@ bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f 
     if (!scene.camera().project(camera_ray.d, width_, height_, x, y)) return false;
     float fx = (x - 0.5f) / float(spacing_), fy = (y - 0.5f) / float(spacing_);
     const float footprint = length(p - camera_ray.o) * pixel_angle_;
+    if (interpolate(fx, fy, p, n, footprint, E) || edge_lookup(x, y, p, n, footprint, E)) return true;
+    long pix = pixel_of(scene, camera_ray);
+    if (pix >= 0 && accepts(pixel_records_[size_t(pix)], p, n, footprint)) {
+        E = pixel_records_[size_t(pix)].E;
+        return true;
+    }
+    return false;
+}
+
+bool GatherCache::interpolate(float fx, float fy, const Vec3f &p, const Vec3f &n, float footprint, RGB &E) const {
     // A tent of radius `kRadius` cells over the records around the pixel: wider than bilinear, so
     // that each pixel averages several records' noise (indirect light varies slowly on a surface).
     constexpr float kRadius = 2.0f;
@@ -146,16 +228,9 @@ bool GatherCache::lookup(const Scene &scene, const Ray &camera_ray, const Vec3f 
             sum += r.E * w;
             wsum += w;
         }
-    if (wsum > 0.0f) {
-        E = sum * (1.0f / wsum);
-        return true;
-    }
-    long pix = pixel_of(scene, camera_ray);
-    if (pix >= 0 && accepts(pixel_records_[size_t(pix)], p, n, footprint / float(spacing_))) {
-        E = pixel_records_[size_t(pix)].E;
-        return true;
-    }
-    return false;
+    if (!(wsum > 0.0f)) return false;
+    E = sum * (1.0f / wsum);
+    return true;
 }
 
 void GatherCache::remember(const Scene &scene, const Ray &camera_ray, const Vec3f &p, const Vec3f &n,

@@ -112,12 +112,17 @@ struct Sampler {
 }  // namespace
 
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
-                                   const PreprocessContext &ctx, LvoxelStats *stats) {
+                                   const PreprocessContext &ctx, LvoxelStats *stats,
+                                   std::vector<uint32_t> *indirect_group) {
     std::vector<Lvoxel> lvoxels;
     if (!scene.has_media()) return lvoxels;
     Bounds3f domain;
     for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
-    const float voxel = scene.min_voxel_size();
+    // Sizes count voxels by volume: at size 1 an lvoxel holds one voxel's volume even where voxels are
+    // not cubes (a scan of 0.68 x 0.68 x 1 mm voxels made 1.6 lvoxels per occupied voxel at its 0.68 mm edge).
+    float voxel = kInfinity;
+    for (const GridMedium *m : scene.active_media()) voxel = std::min(voxel, m->voxel_volume_edge());
+    if (!std::isfinite(voxel)) voxel = scene.min_voxel_size();
     const float top_edge = st.size * voxel;
     Vec3f ext = domain.extent();
     int nx = std::max(1, int(std::ceil(ext.x / top_edge))), ny = std::max(1, int(std::ceil(ext.y / top_edge))),
@@ -133,17 +138,31 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     const size_t limit = ctx.memory_budget ? ctx.memory_budget / kLvoxelCloudBytes : SIZE_MAX - 1;
     std::atomic<size_t> kept{0};
     std::vector<std::vector<Lvoxel>> parts((top_cells + chunk - 1) / chunk);
+    std::vector<std::vector<uint32_t>> groups(parts.size());  // per part, indices local to it
     std::vector<size_t> visited(parts.size(), 0);
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
         Sampler sampler{scene, st, st.min_size * voxel, kept, limit};
         std::vector<Lvoxel> &out = parts[b / chunk];
+        std::vector<uint32_t> &group = groups[b / chunk];
         for (size_t c = b; c < e; ++c) {
             int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
             Bounds3f box;
             box.lo = domain.lo + Vec3f(float(i), float(j), float(k)) * top_edge;
             box.hi = box.lo + Vec3f(top_edge);
+            const size_t first = out.size();
             sampler.visit(box, mix64(ctx.seed ^ kLvoxelSalt ^ mix64(c)), out);
+            // The cell's lvoxels are contiguous (depth first). Where the whole cell is optically thin
+            // (what an lvoxel of its size would need to be cached), its lvoxels share one gather.
+            uint32_t shared = UINT32_MAX;
+            float best = kInfinity, sigma_max = 0.0f;
+            for (size_t q = first; q < out.size(); ++q) {
+                float d2 = dot(out[q].center - box.centroid(), out[q].center - box.centroid());
+                sigma_max = std::max(sigma_max, max_component(out[q].sigma_t));
+                if (d2 < best) best = d2, shared = uint32_t(q);
+            }
+            const bool thin_cell = sigma_max * top_edge <= st.max_optical_size;
+            for (size_t q = first; q < out.size(); ++q) group.push_back(thin_cell ? shared : uint32_t(q));
         }
         visited[b / chunk] = sampler.cells;
     });
@@ -152,7 +171,16 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     ctx.check_budget(kept.load() > limit ? kept.load() : total, kLvoxelCloudBytes, "lvoxels or more",
                      "raise lvoxel_size and lvoxel_min_size");
     lvoxels.reserve(total);
-    for (auto &p : parts) lvoxels.insert(lvoxels.end(), p.begin(), p.end());
+    if (indirect_group) {
+        indirect_group->clear();
+        indirect_group->reserve(total);
+    }
+    for (size_t p = 0; p < parts.size(); ++p) {
+        const uint32_t offset = uint32_t(lvoxels.size());
+        if (indirect_group)
+            for (uint32_t g : groups[p]) indirect_group->push_back(offset + g);
+        lvoxels.insert(lvoxels.end(), parts[p].begin(), parts[p].end());
+    }
 
     // Cache the direct light each lvoxel scatters (shadow rays marched through the media).
     cache_direct_light(lvoxels.size(), direct_settings, st.light_samples, kLvoxelSalt ^ 0x77ull, 256, ctx,

@@ -29,7 +29,7 @@ struct PcbSettings {
     int spp = 2;
     int pass_spp = 1;
     double time_budget = 0.0;  // seconds; 0: none
-    int gather_samples = 128;
+    int gather_samples = 192;
     int gather_spacing = 0;    // pixels per axis; 0: by the film
     float gather_refine = 0.2f;
     int volume_gather_samples = 2;
@@ -53,7 +53,7 @@ struct PcbSettings {
     float view_pullback = 0.1f;
     float view_fov = 60.0f;
     float view_rate = 2.0f;
-    int surfel_light_samples = 4;
+    int surfel_light_samples = 1;
     // Lvoxels (pcbex).
     float lvoxel_size = 4.0f;  // voxels
     float lvoxel_min_size = 1.0f;
@@ -82,6 +82,7 @@ struct PointCloud {
     std::vector<Lvoxel> lvoxels;
     PointOctree octree;  // refers to the two vectors above: a PointCloud never moves once built
     LvoxelStats lvoxel_stats;
+    std::vector<uint32_t> indirect_group;  // the lvoxel whose indirect light each one shares
     std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready;
     std::unique_ptr<std::atomic<float>[]> indirect_value;
 };

@@ -36,11 +36,11 @@ struct Lvoxel {
     }
 };
 
-// An lvoxel's bytes in a point cloud: itself, its share of the octree, and its cached indirect light.
-constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 16;
+// An lvoxel's bytes in a point cloud: itself, its share of the octree, its cached indirect light and group.
+constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 20;
 
 struct LvoxelSettings {
-    float size = 4.0f;        // largest lvoxel edge [voxels of the finest medium]
+    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium]
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
     bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
     int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
@@ -56,7 +56,13 @@ struct LvoxelStats {
 };
 
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
+// `indirect_group`, when given, gets for each lvoxel the one whose gathered indirect light it shares:
+// the lvoxels of a top-level cell (lvoxel_size) that is optically thin as a whole (max sigma_t x edge
+// <= max_optical_size) share the gather of the one nearest the cell's centre (there indirect light
+// varies over more than the cell, and 1-voxel lvoxels gathering each for itself spent half the demo's
+// render time); in thicker cells, where it falls off within a few voxels, every lvoxel is its own.
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &settings, const DirectSettings &direct,
-                                   const PreprocessContext &ctx, LvoxelStats *stats = nullptr);
+                                   const PreprocessContext &ctx, LvoxelStats *stats = nullptr,
+                                   std::vector<uint32_t> *indirect_group = nullptr);
 
 }  // namespace lvox
