@@ -25,7 +25,8 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(1, 1 << 24))
         .add("time_budget", &P::time_budget, "seconds after which no new pass starts (0: none)",
              SettingRange::at_least(0.0))
-        .add("gather_samples", &P::gather_samples, "stratified hemisphere rays cast into the cloud per surface gather; 192 at a 4-pixel spacing gave the FLIP "
+        .add("gather_samples", &P::gather_samples,
+             "stratified hemisphere rays cast into the cloud per surface gather; 192 at a 4-pixel spacing gave the FLIP "
              "of 128 at 2 pixels (demo 0.0380 against 0.0381, Cornell box 0.0316 against 0.0314) in a third of the "
              "gather time",
              SettingRange::closed(1, 65536))
@@ -78,7 +79,8 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(0.0, 10.0))
         .add("view_fov", &P::view_fov, "view sampler: smallest field of view [degrees]", SettingRange::open(1.0, 179.0))
         .add("view_rate", &P::view_rate, "view sampler: rays per pixel per axis", SettingRange::closed(0.25, 8.0))
-        .add("surfel_light_samples", &P::surfel_light_samples, "area-light samples per surfel side; 1: a gather averages hundreds of surfels, and 4 cost the demo 0.5 s for "
+        .add("surfel_light_samples", &P::surfel_light_samples,
+             "area-light samples per surfel side; 1: a gather averages hundreds of surfels, and 4 cost the demo 0.5 s for "
              "no change in FLIP (0.0383 against 0.0381; Cornell box 0.0313 against 0.0314)",
              SettingRange::closed(1, 1024))
         .add("lvoxel_size", &P::lvoxel_size,
