@@ -333,19 +333,27 @@ def test_pcbex_beats_pcb_where_a_volume_casts_coloured_light_on_a_wall():
     assert abs(green(pcbex) - green(ref)) < abs(green(pcb) - green(ref))
 
 
+_SHARING = {"spp": 4, "gather_samples": 64, "surfel_radius": 3.0}
+
+
+def _every_and_shared(scene, w, h):
+    """pcb with a gather at every pixel and shared at a 4-pixel spacing, their cloud rays (the shared
+    ones counting the cache's) and their relMSE against mc."""
+    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, w, h, seed=9, threads=2)["image"]
+    every = _core.render(scene, "pcb", {**_SHARING, "gather_spacing": 1}, w, h, seed=3, threads=2)
+    shared = _core.render(scene, "pcb", {**_SHARING, "gather_spacing": 4}, w, h, seed=3, threads=2)
+    rays = (every["stats"]["cloud_rays"],
+            shared["stats"]["cloud_rays"] + shared["stats"]["integrator"]["gather_cache_rays"])
+    return every, shared, rays, (_rel_mse(every["image"], ref), _rel_mse(shared["image"], ref))
+
+
 def test_shared_gathers_cost_far_fewer_rays_for_about_the_same_error():
     scene = _core.Scene()
     _box_room(scene, light="point")
     scene.build()
     w, h = 64, 48
-    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, w, h, seed=9, threads=2)["image"]
-    common = {"spp": 4, "gather_samples": 64, "surfel_radius": 3.0}
-    every = _core.render(scene, "pcb", {**common, "gather_spacing": 1}, w, h, seed=3, threads=2)
-    shared = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=2)
-    rays_every = every["stats"]["cloud_rays"]
-    rays_shared = shared["stats"]["cloud_rays"] + shared["stats"]["integrator"]["gather_cache_rays"]
+    _, shared, (rays_every, rays_shared), (e_every, e_shared) = _every_and_shared(scene, w, h)
     assert rays_shared < rays_every / 6, (rays_shared, rays_every)
-    e_every, e_shared = _rel_mse(every["image"], ref), _rel_mse(shared["image"], ref)
     assert e_shared < 2.0 * e_every, (e_shared, e_every)  # measured 1.5x at 1/14 of the rays
     assert shared["stats"]["integrator"]["gather_records"] == (w // 4 + 2) * (h // 4 + 2)
 
@@ -358,20 +366,14 @@ def test_pixels_that_no_corner_fits_share_edge_gathers_on_any_thread_count():
     _quad(scene, [-30, -40, 10], [60, 0, 0], [0, 50, 0], albedo=(0.2, 0.7, 0.2))
     scene.build()
     w, h = 64, 48
-    ref = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2, "pass_spp": 128}, w, h, seed=9, threads=2)["image"]
-    common = {"spp": 4, "gather_samples": 64, "surfel_radius": 3.0}
-    every = _core.render(scene, "pcb", {**common, "gather_spacing": 1}, w, h, seed=3, threads=2)
-    shared = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=2)
-    alone = _core.render(scene, "pcb", {**common, "gather_spacing": 4}, w, h, seed=3, threads=1)
+    _, shared, (rays_every, rays_shared), (e_every, e_shared) = _every_and_shared(scene, w, h)
+    alone = _core.render(scene, "pcb", {**_SHARING, "gather_spacing": 4}, w, h, seed=3, threads=1)
     np.testing.assert_array_equal(shared["image"], alone["image"])
     edge = shared["stats"]["integrator"]["gather_records_edge"]
     assert edge > 0
     # Left for the camera samples: those whose jittered hit fits no corner, no edge gather, no earlier sample.
     assert shared["stats"]["gather_fallbacks"] < 0.01 * shared["stats"]["samples"]
-    rays_every = every["stats"]["cloud_rays"]
-    rays_shared = shared["stats"]["cloud_rays"] + shared["stats"]["integrator"]["gather_cache_rays"]
     assert rays_shared < rays_every / 6, (rays_shared, rays_every)
-    e_every, e_shared = _rel_mse(every["image"], ref), _rel_mse(shared["image"], ref)
     assert e_shared < 2.0 * e_every, (e_shared, e_every)
 
 

@@ -24,18 +24,8 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
     // The corner's surface point: the camera ray through its film position (a pixel centre: never the
     // exact middle of the film, where symmetric scenes put seams) finds the surface it stands for.
     auto place = [&](int i, int j, GatherRecord &r, Vec3f &offset_p) -> bool {
-        float x = std::min(float(i * spacing_) + 0.5f, float(width_)),
-              y = std::min(float(j * spacing_) + 0.5f, float(height_));
-        Ray ray = scene.camera().generate_ray(x, y, width_, height_);
-        SurfaceInteraction si = scene.intersect(ray);
-        if (!si.valid()) return false;
-        if (max_component(scene.materials()[si.material].albedo) <= 0.0f) return false;
-        Vec3f wo = -ray.d;
-        r.n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
-        r.p = si.p;
-        r.footprint = si.t * pixel_angle_;
-        offset_p = scene.offset_point(si.p, si.ng, wo);
-        return true;
+        return place_at(scene, std::min(float(i * spacing_) + 0.5f, float(width_)),
+                        std::min(float(j * spacing_) + 0.5f, float(height_)), r, offset_p);
     };
     auto gather_at = [&](int i, int j, RayCounters &c) {
         GatherRecord &r = records_[size_t(j) * gx_ + i];
@@ -118,36 +108,30 @@ void GatherCache::build(const Scene &scene, const PreprocessContext &ctx, int sp
 void GatherCache::gather_edges(const Scene &scene, const PreprocessContext &ctx, const GatherFn &gather,
                                std::vector<RayCounters> &per_row) {
     blocks_x_ = (width_ + spacing_ - 1) / spacing_;
-    const int bx = blocks_x_, by = (height_ + spacing_ - 1) / spacing_;
+    blocks_y_ = (height_ + spacing_ - 1) / spacing_;
+    const int bx = blocks_x_, by = blocks_y_;
     std::vector<std::vector<GatherRecord>> rows{size_t(by)};
     std::vector<std::vector<uint32_t>> row_counts(size_t(by), std::vector<uint32_t>(size_t(bx), 0));
     parallel_for(size_t(by), ctx.threads, 1, [&](size_t b, size_t e) {
         for (size_t cj = b; cj < e; ++cj) {
             if (ctx.cancelled()) return;
-            RayCounters &c = per_row[std::min(cj, per_row.size() - 1)];
+            RayCounters &c = per_row[cj];  // corner rows (gy_) outnumber block rows
             std::vector<GatherRecord> &out = rows[cj];
             for (int ci = 0; ci < bx; ++ci) {
                 const size_t first = out.size();
                 for (int y = int(cj) * spacing_; y < std::min(height_, int(cj + 1) * spacing_); ++y)
                     for (int x = ci * spacing_; x < std::min(width_, (ci + 1) * spacing_); ++x) {
-                        Ray ray = scene.camera().generate_ray(float(x) + 0.5f, float(y) + 0.5f, width_, height_);
-                        SurfaceInteraction si = scene.intersect(ray);
-                        if (!si.valid() || max_component(scene.materials()[si.material].albedo) <= 0.0f) continue;
-                        Vec3f wo = -ray.d;
-                        Vec3f n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
-                        const float footprint = si.t * pixel_angle_;
+                        GatherRecord r;
+                        Vec3f offset_p;
+                        if (!place_at(scene, float(x) + 0.5f, float(y) + 0.5f, r, offset_p)) continue;
                         RGB E;
-                        if (interpolate(float(x) / float(spacing_), float(y) / float(spacing_), si.p, n, footprint, E))
+                        if (interpolate(float(x) / float(spacing_), float(y) / float(spacing_), r.p, r.n, r.footprint, E))
                             continue;
                         bool fits = false;
-                        for (size_t k = first; k < out.size() && !fits; ++k) fits = accepts(out[k], si.p, n, footprint);
+                        for (size_t k = first; k < out.size() && !fits; ++k) fits = accepts(out[k], r.p, r.n, r.footprint);
                         if (fits) continue;
-                        GatherRecord r;
                         PCG32 rng(mix64(ctx.seed ^ 0x3c6ef372fe94f82bull), size_t(y) * width_ + x);
-                        r.p = si.p;
-                        r.n = n;
-                        r.footprint = footprint;
-                        r.E = gather(scene.offset_point(si.p, si.ng, wo), n, rng, c);
+                        r.E = gather(offset_p, r.n, rng, c);
                         r.valid = true;
                         out.push_back(r);
                         row_counts[cj][size_t(ci)]++;
@@ -168,7 +152,7 @@ void GatherCache::gather_edges(const Scene &scene, const PreprocessContext &ctx,
 bool GatherCache::edge_lookup(float x, float y, const Vec3f &p, const Vec3f &n, float footprint, RGB &E) const {
     if (edge_records_.empty()) return false;
     int bi = int(std::floor(x)) / spacing_, bj = int(std::floor(y)) / spacing_;
-    if (bi < 0 || bj < 0 || bi >= blocks_x_ || size_t(bj + 1) * blocks_x_ >= edge_first_.size()) return false;
+    if (bi < 0 || bj < 0 || bi >= blocks_x_ || bj >= blocks_y_) return false;
     const size_t b = size_t(bj) * blocks_x_ + bi;
     for (uint32_t k = edge_first_[b]; k < edge_first_[b + 1]; ++k)
         if (accepts(edge_records_[k], p, n, footprint)) {
@@ -176,6 +160,19 @@ bool GatherCache::edge_lookup(float x, float y, const Vec3f &p, const Vec3f &n, 
             return true;
         }
     return false;
+}
+
+bool GatherCache::place_at(const Scene &scene, float x, float y, GatherRecord &r, Vec3f &offset_p) const {
+    Ray ray = scene.camera().generate_ray(x, y, width_, height_);
+    SurfaceInteraction si = scene.intersect(ray);
+    if (!si.valid()) return false;
+    if (max_component(scene.materials()[si.material].albedo) <= 0.0f) return false;
+    Vec3f wo = -ray.d;
+    r.n = dot(si.ng, wo) >= 0.0f ? si.ng : -si.ng;
+    r.p = si.p;
+    r.footprint = si.t * pixel_angle_;
+    offset_p = scene.offset_point(si.p, si.ng, wo);
+    return true;
 }
 
 bool GatherCache::accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const {

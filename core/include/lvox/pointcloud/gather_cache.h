@@ -56,8 +56,11 @@ class GatherCache {
     // Edge gathers by block of spacing x spacing pixels: block b's are [edge_first_[b], edge_first_[b + 1]).
     std::vector<GatherRecord> edge_records_;
     std::vector<uint32_t> edge_first_;
-    int blocks_x_ = 0;
+    int blocks_x_ = 0, blocks_y_ = 0;
     bool edge_lookup(float x, float y, const Vec3f &p, const Vec3f &n, float footprint, RGB &E) const;
+    // The surface the camera ray through film position (x, y) sees: the record's p, n (facing the camera)
+    // and footprint, and the point to gather from; false for no surface or a black one.
+    bool place_at(const Scene &scene, float x, float y, GatherRecord &r, Vec3f &offset_p) const;
     bool accepts(const GatherRecord &r, const Vec3f &p, const Vec3f &n, float footprint) const;
     // The tent-weighted corner records around film position (fx, fy) in record units.
     bool interpolate(float fx, float fy, const Vec3f &p, const Vec3f &n, float footprint, RGB &E) const;
