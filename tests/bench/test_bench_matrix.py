@@ -152,7 +152,7 @@ def test_hdr_flip_survives_black_and_sparse_references():
 def test_the_atrium_preset_has_every_ladder_and_the_thesis_row():
     from lvox.bench.presets import THESIS_SETTINGS, atrium
 
-    bs = atrium(16, 12).scenes[0]
+    bs = atrium(16, 12, stand_in=True).scenes[0]  # the ladders, not the scan: runs where the scan is missing too
     labels = [label for label, _, _ in bs.runs]
     for ladder, count in (("mc", 4), ("pcb", 4), ("pcbex", 4), ("pcbex surfel radius", 3),
                           ("pcbex lvoxel size (fixed grid)", 4), ("pcbex cluster cut", 4)):
