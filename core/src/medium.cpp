@@ -1,5 +1,6 @@
 #include "lvox/medium.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -62,6 +63,35 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     const Vec3f a = world_from_voxel_.apply_vector({1, 0, 0}), b = world_from_voxel_.apply_vector({0, 1, 0}),
                 c = world_from_voxel_.apply_vector({0, 0, 1});
     voxel_volume_edge_ = std::cbrt(std::fabs(dot(a, cross(b, c))));
+}
+
+float GridMedium::sigma_t_floor(const Bounds3f &world_box, const MajorantGrid *floors) const {
+    const MajorantGrid &blocks = floors ? *floors : majorant_;
+    Bounds3f vb;
+    for (int c = 0; c < 8; ++c) {
+        Vec3f corner((c & 1) ? world_box.hi.x : world_box.lo.x, (c & 2) ? world_box.hi.y : world_box.lo.y,
+                     (c & 4) ? world_box.hi.z : world_box.lo.z);
+        Vec3f v = voxel_from_world_.apply_point(corner);
+        if (!inside_clip(v)) return 0.0f;  // the clip region is convex: the box is inside iff its corners are
+        vb.expand(v);
+    }
+    const Bounds3f grid_box = grid_.voxel_bounds();
+    for (int a = 0; a < 3; ++a)
+        if (vb.lo[a] < grid_box.lo[a] || vb.hi[a] > grid_box.hi[a]) return 0.0f;
+    // Block index of a voxel coordinate: floor((p + 0.5) / B), as the DDA counts them.
+    const float inv_b = 1.0f / float(blocks.block_size());
+    const int dims[3] = {blocks.bx(), blocks.by(), blocks.bz()};
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::clamp(int(std::floor((vb.lo[a] + 0.5f) * inv_b)), 0, dims[a] - 1);
+        // A box that ends on a block boundary does not reach into the next block.
+        hi[a] = std::clamp(int(std::ceil((vb.hi[a] + 0.5f) * inv_b)) - 1, lo[a], dims[a] - 1);
+    }
+    float floor = kInfinity;
+    for (int k = lo[2]; k <= hi[2]; ++k)
+        for (int j = lo[1]; j <= hi[1]; ++j)
+            for (int i = lo[0]; i <= hi[0]; ++i) floor = std::min(floor, blocks.floor_at(i, j, k));
+    return floor;
 }
 
 }  // namespace lvox

@@ -63,16 +63,22 @@ TransferFunction::TransferFunction(std::vector<OpacityPoint> opacity, std::vecto
     lut_.resize(lut_size);
     for (int i = 0; i < lut_size; ++i) lut_[i] = evaluate_exact(hu_lo_ + step * float(i));
 
-    // Sparse table for range maxima of sigma_t over table entries.
+    // Sparse tables for range maxima and minima of sigma_t over table entries.
     sparse_max_.clear();
+    sparse_min_.clear();
     std::vector<float> level(lut_size);
     for (int i = 0; i < lut_size; ++i) level[i] = lut_[i].sigma_t;
     sparse_max_.push_back(level);
+    sparse_min_.push_back(level);
     for (int width = 2; width <= lut_size; width *= 2) {
-        const auto &prev = sparse_max_.back();
-        std::vector<float> next(lut_size - width + 1);
-        for (size_t i = 0; i < next.size(); ++i) next[i] = std::max(prev[i], prev[i + width / 2]);
-        sparse_max_.push_back(std::move(next));
+        const auto &prev_max = sparse_max_.back(), &prev_min = sparse_min_.back();
+        std::vector<float> next_max(lut_size - width + 1), next_min(lut_size - width + 1);
+        for (size_t i = 0; i < next_max.size(); ++i) {
+            next_max[i] = std::max(prev_max[i], prev_max[i + width / 2]);
+            next_min[i] = std::min(prev_min[i], prev_min[i + width / 2]);
+        }
+        sparse_max_.push_back(std::move(next_max));
+        sparse_min_.push_back(std::move(next_min));
     }
 }
 
@@ -90,19 +96,38 @@ TFSample TransferFunction::evaluate_exact(float hu) const {
     return s;
 }
 
-float TransferFunction::max_sigma_t(float hu0, float hu1) const {
-    if (sparse_max_.empty()) return 0.0f;
-    int n = int(lut_.size());
-    // Entries bracketing [hu0, hu1]: linear interpolation never exceeds its two end entries.
-    float x0 = (hu0 - hu_lo_) * inv_step_, x1 = (hu1 - hu_lo_) * inv_step_;
+namespace {
+
+// The table entries bracketing [hu0, hu1] (linear interpolation stays between its two end entries),
+// and the sparse-table level whose two runs of 2^level entries cover them.
+struct EntryRange {
+    int i0, i1, level;
+};
+
+EntryRange bracket(float hu0, float hu1, float hu_lo, float inv_step, int n) {
+    float x0 = (hu0 - hu_lo) * inv_step, x1 = (hu1 - hu_lo) * inv_step;
     int i0 = std::clamp(int(std::floor(x0)), 0, n - 1);
     int i1 = std::clamp(int(std::ceil(x1)), 0, n - 1);
     if (i1 < i0) std::swap(i0, i1);
-    int len = i1 - i0 + 1;
-    int lvl = 0;
-    while ((2 << lvl) <= len) ++lvl;
-    const auto &row = sparse_max_[lvl];
-    return std::max(row[i0], row[i1 - (1 << lvl) + 1]);
+    int len = i1 - i0 + 1, level = 0;
+    while ((2 << level) <= len) ++level;
+    return {i0, i1, level};
+}
+
+}  // namespace
+
+float TransferFunction::max_sigma_t(float hu0, float hu1) const {
+    if (sparse_max_.empty()) return 0.0f;
+    EntryRange r = bracket(hu0, hu1, hu_lo_, inv_step_, int(lut_.size()));
+    const auto &row = sparse_max_[r.level];
+    return std::max(row[r.i0], row[r.i1 - (1 << r.level) + 1]);
+}
+
+float TransferFunction::min_sigma_t(float hu0, float hu1) const {
+    if (sparse_min_.empty()) return 0.0f;
+    EntryRange r = bracket(hu0, hu1, hu_lo_, inv_step_, int(lut_.size()));
+    const auto &row = sparse_min_[r.level];
+    return std::min(row[r.i0], row[r.i1 - (1 << r.level) + 1]);
 }
 
 }  // namespace lvox

@@ -47,3 +47,16 @@ TEST(Clip, PlanesWithoutANormalOrWithNaNAreRefused) {
     EXPECT_THROW(clipped_medium({{Vec3f(0, 0, 0), 1.0f}}), std::invalid_argument);
     EXPECT_THROW(clipped_medium({{Vec3f(1, 0, 0), std::nanf("")}}), std::invalid_argument);
 }
+
+TEST(Clip, TheFloorOfSigmaTIsZeroAcrossAPlaneOrOutsideTheGrid) {
+    // A homogeneous medium (sigma_t 0.5 in every channel): its floor is that value over boxes inside
+    // the grid and the kept side, and 0 over any box that reaches past either.
+    GridMedium whole = clipped_medium({});
+    auto box = [](Vec3f lo, Vec3f hi) { return Bounds3f{lo, hi}; };
+    // World x of the grid: 10 + 2 (i) for i in [-0.5, 3.5] -> [9, 17]; y [-1.5, 10.5]; z [-0.5, 3.5].
+    EXPECT_NEAR(whole.sigma_t_floor(box(Vec3f(10, 0, 0), Vec3f(16, 9, 3))), 0.5f, 1e-6f);
+    EXPECT_EQ(whole.sigma_t_floor(box(Vec3f(8, 0, 0), Vec3f(16, 9, 3))), 0.0f);  // past the grid's x
+    GridMedium cut = clipped_medium({{Vec3f(1, 0, 0), 13.0f}});                 // keep world x <= 13
+    EXPECT_NEAR(cut.sigma_t_floor(box(Vec3f(10, 0, 0), Vec3f(12.5f, 9, 3))), 0.5f, 1e-6f);
+    EXPECT_EQ(cut.sigma_t_floor(box(Vec3f(10, 0, 0), Vec3f(14, 9, 3))), 0.0f);   // across the plane
+}

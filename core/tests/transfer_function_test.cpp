@@ -1,4 +1,4 @@
-// Transfer-function table against the exact curves, and range maxima as true upper bounds.
+// Transfer-function table against the exact curves, and range maxima and minima as true bounds.
 #include <gtest/gtest.h>
 
 #include <stdexcept>
@@ -37,6 +37,20 @@ TEST(TransferFunction, RangeMaxIsAnUpperBound) {
         for (int k = 0; k <= 20; ++k) EXPECT_LE(tf.evaluate(a + (b - a) * k / 20.0f).sigma_t, bound + 1e-6f);
     }
     EXPECT_FLOAT_EQ(tf.max_sigma_t(-1000.0f, 150.0f), 0.0f);  // empty range stays exactly zero
+}
+
+TEST(TransferFunction, RangeMinIsALowerBound) {
+    TransferFunction tf = bone_like();
+    PCG32 rng(5, 11);
+    for (int i = 0; i < 3000; ++i) {
+        float a = rng.next_float() * 3000 - 1200, b = a + rng.next_float() * 600;
+        float bound = tf.min_sigma_t(a, b);
+        EXPECT_LE(bound, tf.max_sigma_t(a, b));
+        for (int k = 0; k <= 20; ++k) EXPECT_GE(tf.evaluate(a + (b - a) * k / 20.0f).sigma_t, bound - 1e-6f);
+    }
+    EXPECT_FLOAT_EQ(tf.min_sigma_t(-1000.0f, 1500.0f), 0.0f);        // the range reaches the empty part
+    EXPECT_NEAR(tf.min_sigma_t(1500.0f, 3000.0f), 0.5f, 2e-3f);     // flat beyond the last point (one entry below)
+    EXPECT_NEAR(tf.min_sigma_t(400.0f, 1500.0f), 0.3f, 2e-3f);      // rising: the low end
 }
 
 TEST(TransferFunction, RejectsUnsortedAndOutOfRange) {

@@ -188,15 +188,55 @@ def test_lvoxel_sizes_count_voxels_by_volume_on_anisotropic_scans():
 
 def test_optically_thin_cells_share_one_indirect_gather_and_thick_ones_do_not():
     # Noisy blocks and a tiny split threshold: every top cell (4 voxels) splits to single voxels. Where a
-    # whole top cell is optically thin its lvoxels share one gather; in the dense block each has its own.
+    # whole top cell is optically thin its lvoxels share one gather; in the dense block each has its own
+    # (dense, not buried: at sigma_t 0.6 to 1.2 per voxel no margin of 4 voxels reaches optical depth 4).
     fine = {"lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6}
     one = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", {**fine, "lvoxel_size": 1.0}, 8, 8, seed=1).stats
     assert one["lvoxel_indirect_gathers"] == one["lvoxels"]  # top cells of one voxel: nothing to share
     shared = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
-    dense = _core.PointCloud(_block_scene(3.0, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
+    dense = _core.PointCloud(_block_scene(1.2, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
+    assert dense["lvoxels_buried"] == 0
     assert shared["lvoxels"] == dense["lvoxels"] == 16**3
     assert shared["lvoxel_indirect_gathers"] == 16**3 / 64
     assert dense["lvoxel_indirect_gathers"] == dense["lvoxels"]
+
+
+def test_a_dense_block_keeps_its_buried_core_whole_and_looks_the_same():
+    # A dense block (sigma_t 2.5 per voxel) in faint medium (0.25), splits forced: the adaptive sampler
+    # would make every voxel an lvoxel, but the block's core, behind 2 voxels (optical depth 5) of it on
+    # every side, stays in whole top cells; its skin, lit and seen, stays in 1-voxel lvoxels (burying by
+    # an optical depth as low as 0.5 fails here: the faint medium then buries the skin too). What the
+    # camera sees with the lvoxels' cached light equals the fixed grid of 1-voxel lvoxels (nothing buried).
+    n = 32
+    hu = np.full((n, n, n), 100, np.int16)
+    hu[4:28, 4:28, 4:28] = 1000
+    tf = _core.TransferFunction(np.array([[0, 0.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.5)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.eye(4))
+    scene.set_camera([16, 60, 70], [16, 16, 16], [0, 1, 0], 40)
+    scene.add_point_light([16, 100, 10], [2e4] * 3)
+    scene.build()
+    forced = {"lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6, "volume_direct": "cache"}
+    cloud = _core.PointCloud(scene, "pcbex", forced, 8, 8, seed=1).stats
+    # The 4 x 4 x 4 inner top cells of the block stay whole, one lvoxel for 64.
+    assert cloud["lvoxels_buried"] == 4**3
+    assert cloud["lvoxels"] == n**3 - 63 * cloud["lvoxels_buried"]
+    lv = _core.PointCloud(scene, "pcbex", forced, 8, 8, seed=1).lvoxels()
+    centre, half = np.asarray(lv["center"]), np.asarray(lv["half_size"]).ravel()
+    # Voxel i spans [i - 0.5, i + 0.5]: the block is [3.5, 27.5]^3; its skin the first 2 voxels inside.
+    depth = np.min(np.minimum(centre - 3.5, 27.5 - centre), axis=1)
+    skin = (depth > 0) & (depth - half < 2.0)
+    assert skin.sum() > 1000 and np.all(half[skin] == 0.5)
+    fixed = {"lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False, "volume_direct": "cache"}
+    every = _core.PointCloud(scene, "pcbex", fixed, 8, 8, seed=1).stats
+    assert every["lvoxels"] == n**3 and every["lvoxels_buried"] == 0
+    a = _core.render(scene, "pcbex", {**forced, "spp": 16}, 48, 48, seed=3, threads=2)["image"][..., :3]
+    b = _core.render(scene, "pcbex", {**fixed, "spp": 16}, 48, 48, seed=3, threads=2)["image"][..., :3]
+    lit = b.mean(-1) > 0.05 * b.mean(-1).max()
+    assert lit.sum() > 200
+    assert a[lit].mean() == pytest.approx(b[lit].mean(), rel=0.03)
+    assert np.abs(a - b)[lit].mean() < 0.05 * b[lit].mean()
 
 
 # ----------------------------------------------------------------------------- leaks

@@ -1,5 +1,6 @@
 // A coarse grid of upper bounds of sigma_t (over all RGB channels) over blocks of voxels, for empty-space skipping
-// (ray marching, delta and ratio tracking). Traversed with a 3D DDA (Amanatides & Woo 1987).
+// (ray marching, delta and ratio tracking). Traversed with a 3D DDA (Amanatides & Woo 1987). Each block also keeps
+// a lower bound (its floor), with which the point cloud finds media buried deep inside dense ones.
 #pragma once
 
 #include <vector>
@@ -14,15 +15,20 @@ class MajorantGrid {
     MajorantGrid() = default;
     // Blocks of `block_size`^3 voxels. Each block's bound covers the voxels whose trilinear
     // footprint reaches into the block (one voxel of border), so it is a true upper bound.
-    MajorantGrid(const VoxelGrid &grid, const TransferFunction &tf, int block_size = 8);
+    // `coarser`, when given, is a grid of the same voxels whose block size is a multiple of this one's:
+    // blocks inside its empty blocks are empty without reading their voxels.
+    MajorantGrid(const VoxelGrid &grid, const TransferFunction &tf, int block_size = 8,
+                 const MajorantGrid *coarser = nullptr);
 
     int block_size() const { return block_; }
     int bx() const { return bx_; }
     int by() const { return by_; }
     int bz() const { return bz_; }
     float at(int i, int j, int k) const { return sigma_max_[(size_t(k) * by_ + j) * bx_ + i]; }
+    // Lower bound of sigma_t (every RGB channel) over block (i, j, k), within the grid.
+    float floor_at(int i, int j, int k) const { return sigma_min_[(size_t(k) * by_ + j) * bx_ + i]; }
     float max_value() const { return global_max_; }
-    size_t bytes() const { return sigma_max_.capacity() * sizeof(float); }
+    size_t bytes() const { return (sigma_max_.capacity() + sigma_min_.capacity()) * sizeof(float); }
     size_t empty_blocks() const;
 
     // Calls f(t0, t1, sigma_maj) for consecutive pieces of the voxel-space ray within [tmin, tmax]
@@ -36,7 +42,7 @@ class MajorantGrid {
   private:
     int block_ = 8, bx_ = 0, by_ = 0, bz_ = 0;
     Bounds3f bounds_;
-    std::vector<float> sigma_max_;
+    std::vector<float> sigma_max_, sigma_min_;
     float global_max_ = 0.0f;
 };
 

@@ -64,6 +64,10 @@ class GridMedium {
                 float(m[1] * g_voxel.x + m[5] * g_voxel.y + m[9] * g_voxel.z),
                 float(m[2] * g_voxel.x + m[6] * g_voxel.y + m[10] * g_voxel.z)};
     }
+    // A lower bound of sigma_t (every channel) over a world box: the least floor of the blocks of
+    // `floors` (a MajorantGrid of this medium's grid and transfer function; the medium's own majorant
+    // where null) that the box overlaps, and 0 where any of it lies outside the grid or the clip region.
+    float sigma_t_floor(const Bounds3f &world_box, const MajorantGrid *floors = nullptr) const;
     // Whether a voxel-space point is on the kept side of every clip plane.
     bool inside_clip(const Vec3f &p) const {
         for (const ClipPlane &c : clip_)

@@ -50,10 +50,18 @@ class TransferFunction {
     // Upper bound of the gray sigma_t over all HU in [hu0, hu1] (times max(extinction_color) for
     // the bound over channels): what the majorant grid stores.
     float max_sigma_t(float hu0, float hu1) const;
+    // Lower bound of the gray sigma_t over all HU in [hu0, hu1] (times min(extinction_color) for the
+    // bound over channels): what the majorant grid's floors store.
+    float min_sigma_t(float hu0, float hu1) const;
 
     float density_scale() const { return density_scale_; }
     const RGB &extinction_color() const { return extinction_color_; }
-    size_t bytes() const { return lut_.capacity() * sizeof(TFSample) + range_max_.size() * sizeof(float); }
+    size_t bytes() const {
+        size_t b = lut_.capacity() * sizeof(TFSample);
+        for (const auto &row : sparse_max_) b += row.capacity() * sizeof(float);
+        for (const auto &row : sparse_min_) b += row.capacity() * sizeof(float);
+        return b;
+    }
     // What the renderer sees of it: the table and its range (the control points are behind the table).
     void hash(ContentHasher &h) const {
         h.vector(lut_);
@@ -69,9 +77,8 @@ class TransferFunction {
     RGB extinction_color_{1.0f};
     float hu_lo_ = 0.0f, inv_step_ = 1.0f;
     std::vector<TFSample> lut_{TFSample{}};
-    // Sparse table of maxima over runs of 2^level table entries, for O(1) range maxima.
-    std::vector<std::vector<float>> sparse_max_;
-    std::vector<float> range_max_;
+    // Sparse tables of maxima and minima over runs of 2^level table entries, for O(1) range bounds.
+    std::vector<std::vector<float>> sparse_max_, sparse_min_;
 };
 
 }  // namespace lvox

@@ -338,6 +338,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
         {"octree_depth", double(c.octree.depth())},
         {"occupied_voxels", double(c.lvoxel_stats.occupied_voxels)},
         {"lvoxel_cells_visited", double(c.lvoxel_stats.cells_visited)},
+        {"lvoxels_buried", double(c.lvoxel_stats.buried)},
         {"lvoxel_indirect_gathers", double(shared_gathers(c))},
         {"point_cloud_reused", cloud_reused_ ? 1.0 : 0.0},
         {"bytes_surfels", surfel_bytes},

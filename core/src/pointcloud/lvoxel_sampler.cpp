@@ -37,6 +37,24 @@ float sigma_bound(const Scene &scene, const Bounds3f &box) {
     return bound;
 }
 
+// Blocks of this many voxels bound sigma_t from below for the burial test: the renderer's majorant
+// blocks (8 voxels, with a voxel of border) are too coarse for it, any air within 20 voxels spoiling them.
+constexpr int kFloorBlock = 2;
+
+// A lower bound of sigma_t (all media) over a world box; floors[i] belongs to active medium i.
+float sigma_floor(const Scene &scene, const std::vector<MajorantGrid> &floors, const Bounds3f &box) {
+    float floor = 0.0f;
+    for (size_t i = 0; i < floors.size(); ++i) floor += scene.active_media()[i]->sigma_t_floor(box, &floors[i]);
+    return floor;
+}
+
+// A box is buried when the medium around it, out to some margin, is so dense that every path from
+// outside to it crosses at least this optical depth: the light that reaches it is under e^-4 (1.8 %) of
+// what falls on the body and what it sends back out under e^-8 of that, so neither its size nor its
+// variation shows, and one lvoxel models it. (The skin preset filled a head with 1-voxel lvoxels:
+// 711 k for 689 k occupied voxels, most of them out of sight and out of the light.)
+constexpr float kBuriedOpticalDepth = 4.0f;
+
 MediumSample sample_point(const Scene &scene, const Vec3f &p) {
     MediumSample sum;
     RGB sigma_s(0.0f);
@@ -52,10 +70,13 @@ MediumSample sample_point(const Scene &scene, const Vec3f &p) {
 struct Sampler {
     const Scene &scene;
     const LvoxelSettings &st;
+    const std::vector<MajorantGrid> &floors;  // per active medium, fine blocks bounding sigma_t from below
     float min_edge;  // world units
+    float voxel;     // world units: the margins tried for burial are 1 to 4 of these
     std::atomic<size_t> &kept;  // lvoxels kept by all threads so far
     size_t limit;               // most lvoxels the memory budget allows
     size_t cells = 0;
+    size_t buried = 0;  // lvoxels kept whole because they are buried
 
     // Depth-first: averages sub-samples over the box, splits it into octants while the optical
     // depth across it may vary too much, and appends the lvoxels it keeps to `out`.
@@ -88,7 +109,17 @@ struct Sampler {
         bool can_split = st.adaptive && edge > 1.5f * min_edge;
         bool varies = edge * (std::max(bound, s_max) - s_min) > st.split_threshold;
         bool thick = edge * max_component(mean_t) > st.max_optical_size;
-        if (can_split && (varies || thick)) {
+        bool split = can_split && (varies || thick);
+        if (split) {
+            // Wider margins bury boxes in fainter media; narrower ones reach closer to a boundary.
+            for (int m = 1; m <= 4 && split; ++m) {
+                const float margin = float(m) * voxel;
+                const Bounds3f around{box.lo - Vec3f(margin), box.hi + Vec3f(margin)};
+                if (sigma_floor(scene, floors, around) * margin >= kBuriedOpticalDepth) split = false;
+            }
+            if (!split) ++buried;
+        }
+        if (split) {
             Vec3f c = box.centroid();
             for (int o = 0; o < 8; ++o) {
                 Bounds3f child;
@@ -130,6 +161,14 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     const size_t top_cells = size_t(nx) * ny * nz;
     if (top_cells > (size_t(1) << 31)) throw std::invalid_argument("lvoxel_size is too small for the volume's extent");
 
+    std::vector<MajorantGrid> floors;
+    for (const GridMedium *m : scene.active_media()) {
+        ctx.check_budget(m->grid().nx() * size_t(m->grid().ny()) * m->grid().nz() / (kFloorBlock * kFloorBlock * kFloorBlock),
+                         2 * sizeof(float), "blocks bounding sigma_t for the lvoxels", "raise lvoxel_size");
+        const bool nested = m->majorant().block_size() % kFloorBlock == 0;  // skip its empty blocks
+        floors.emplace_back(m->grid(), m->transfer_function(), kFloorBlock, nested ? &m->majorant() : nullptr);
+    }
+
     // Top-level cells in parallel; each chunk keeps its own list, joined in chunk order.
     const size_t chunk = 64;
     ctx.check_budget((top_cells + chunk - 1) / chunk, sizeof(std::vector<Lvoxel>) + sizeof(size_t),
@@ -139,10 +178,10 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::atomic<size_t> kept{0};
     std::vector<std::vector<Lvoxel>> parts((top_cells + chunk - 1) / chunk);
     std::vector<std::vector<uint32_t>> groups(parts.size());  // per part, indices local to it
-    std::vector<size_t> visited(parts.size(), 0);
+    std::vector<size_t> visited(parts.size(), 0), buried(parts.size(), 0);
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
-        Sampler sampler{scene, st, st.min_size * voxel, kept, limit};
+        Sampler sampler{scene, st, floors, st.min_size * voxel, voxel, kept, limit};
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];
         for (size_t c = b; c < e; ++c) {
@@ -165,6 +204,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
             for (size_t q = first; q < out.size(); ++q) group.push_back(thin_cell ? shared : uint32_t(q));
         }
         visited[b / chunk] = sampler.cells;
+        buried[b / chunk] = sampler.buried;
     });
     size_t total = 0;
     for (const auto &p : parts) total += p.size();
@@ -193,6 +233,8 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     if (stats) {
         stats->cells_visited = 0;
         for (size_t v : visited) stats->cells_visited += v;
+        stats->buried = 0;
+        for (size_t v : buried) stats->buried += v;
         size_t occupied = 0;
         for (const GridMedium *m : scene.active_media()) {
             const VoxelGrid &g = m->grid();

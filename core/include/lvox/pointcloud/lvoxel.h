@@ -53,6 +53,7 @@ struct LvoxelSettings {
 struct LvoxelStats {
     size_t occupied_voxels = 0;  // voxels of the media with sigma_t > 0 (what the cloud models)
     size_t cells_visited = 0;
+    size_t buried = 0;  // lvoxels kept whole, not split, because dense medium all around hides them
 };
 
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
