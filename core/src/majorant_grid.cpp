@@ -29,8 +29,9 @@ MajorantGrid::MajorantGrid(const VoxelGrid &grid, const TransferFunction &tf, in
                 grid.range(i * block_ - 1, (i + 1) * block_, j * block_ - 1, (j + 1) * block_, k * block_ - 1,
                            (k + 1) * block_, vmin, vmax);
                 float m = tf.max_sigma_t(vmin, vmax) * max_component(tf.extinction_color());
-                sigma_max_[(size_t(k) * by_ + j) * bx_ + i] = m;
-                sigma_min_[(size_t(k) * by_ + j) * bx_ + i] = tf.min_sigma_t(vmin, vmax) * min_component(tf.extinction_color());
+                const size_t b = (size_t(k) * by_ + j) * bx_ + i;
+                sigma_max_[b] = m;
+                sigma_min_[b] = tf.min_sigma_t(vmin, vmax) * min_component(tf.extinction_color());
                 global_max_ = std::max(global_max_, m);
             }
 }

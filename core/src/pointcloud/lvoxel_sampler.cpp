@@ -52,7 +52,7 @@ float sigma_floor(const Scene &scene, const std::vector<MajorantGrid> &floors, c
 // outside to it crosses at least this optical depth: the light that reaches it is under e^-4 (1.8 %) of
 // what falls on the body and what it sends back out under e^-8 of that, so neither its size nor its
 // variation shows, and one lvoxel models it. (The skin preset filled a head with 1-voxel lvoxels:
-// 711 k for 689 k occupied voxels, most of them out of sight and out of the light.)
+// 710 k for 689 k occupied voxels, most of them out of sight and out of the light.)
 constexpr float kBuriedOpticalDepth = 4.0f;
 
 MediumSample sample_point(const Scene &scene, const Vec3f &p) {
@@ -163,8 +163,9 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
 
     std::vector<MajorantGrid> floors;
     for (const GridMedium *m : scene.active_media()) {
-        ctx.check_budget(m->grid().nx() * size_t(m->grid().ny()) * m->grid().nz() / (kFloorBlock * kFloorBlock * kFloorBlock),
-                         2 * sizeof(float), "blocks bounding sigma_t for the lvoxels", "raise lvoxel_size");
+        const size_t voxels = size_t(m->grid().nx()) * m->grid().ny() * m->grid().nz();
+        ctx.check_budget(voxels / (kFloorBlock * kFloorBlock * kFloorBlock), 2 * sizeof(float),
+                         "blocks bounding sigma_t for the lvoxels", "raise lvoxel_size");
         const bool nested = m->majorant().block_size() % kFloorBlock == 0;  // skip its empty blocks
         floors.emplace_back(m->grid(), m->transfer_function(), kFloorBlock, nested ? &m->majorant() : nullptr);
     }
