@@ -138,3 +138,30 @@ def test_all_outputs_finite_on_the_demo_scene_at_low_resolution():
     assert r.image.min() >= 0
     assert r.stats["triangles"] > 10 and r.stats["voxels"] == 112**3
     assert set(r.stats["phase_seconds"]) == {"load", "build", "render"}
+
+
+def test_the_camera_march_sees_a_thin_dense_layer_as_delta_tracking_does():
+    # One voxel layer of dense, purely absorbing medium in a coarse grid (4 mm voxels; trilinear, a tent
+    # of optical depth 3 in all) before a white background, no light: the image is the camera's
+    # transmittance, exp(-3). Steps of 2 voxels by length alone attenuate each step by one sample of a
+    # sigma_t that varies within it (Jensen: too bright); steps no thicker than the optical step agree
+    # with the analytic value and with mc's delta tracking.
+    from lvox import _core
+
+    hu = np.full((9, 4, 4), -1000, np.int16)
+    hu[4] = 1000
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.0, 0.0, 0.0]], np.float32), 0.75)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.diag([4.0, 4.0, 4.0, 1.0]))
+    scene.set_camera([6, 6, 200], [6, 6, 16], [0, 1, 0], 1.0)
+    scene.set_background([1, 1, 1])
+    scene.build()
+    exact = math.exp(-3.0)
+    mc = _core.render(scene, "mc", {"spp": 256}, 9, 9, seed=1, threads=2)["image"][..., :3].mean()
+    by_depth = _core.render(scene, "direct", {"spp": 64, "step_size": 2.0}, 9, 9, seed=1, threads=2)
+    by_length = _core.render(scene, "direct", {"spp": 64, "step_size": 2.0, "optical_step": 0.0}, 9, 9, seed=1,
+                             threads=2)
+    assert mc == pytest.approx(exact, rel=0.05)
+    assert by_depth["image"][..., :3].mean() == pytest.approx(exact, rel=0.04)
+    assert by_length["image"][..., :3].mean() > 1.3 * exact

@@ -97,15 +97,16 @@ PixelSample DirectIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &
     // March the media in front of the first surface (or to where the ray leaves them).
     if (scene.has_media()) {
         thread_local std::vector<MediumRay> mrays;
-        thread_local std::vector<ActiveSegment> segments;
+        thread_local std::vector<MajorantPiece> pieces;
         scene.medium_rays(ray, mrays);
         if (!mrays.empty()) {
-            scene.active_segments(mrays, 0.0f, si.t, segments);
+            scene.majorant_pieces(mrays, 0.0f, si.t, pieces);
             const float step = settings_.step_size * scene.min_voxel_size();
             const float jitter = rng.next_float();
-            march_camera_ray(scene, mrays, segments, step, jitter, settings_.min_transmittance, false, rng, counters,
-                             out, march, [&](float t_step, float t, float dt, const MediumSample &ms, const RGB &T,
-                                             const RGB &, float wmax) {
+            march_camera_ray(scene, mrays, pieces, step, settings_.optical_step, jitter, settings_.min_transmittance,
+                             false, rng, counters, out, march,
+                             [&](float t_step, float t, float dt, const MediumSample &ms, const RGB &T, const RGB &,
+                                 float wmax) {
                 // Russian roulette on lighting faint steps keeps the cost down without bias.
                 constexpr float kLightThreshold = 0.02f;
                 float p_light = std::min(1.0f, wmax / kLightThreshold);

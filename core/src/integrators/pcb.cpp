@@ -169,6 +169,7 @@ DirectSettings PcbSettings::direct() const {
     d.spp = 1;
     d.light_samples = light_samples;
     d.step_size = step_size;
+    d.optical_step = optical_step;
     d.shadow_step_size = shadow_step_size;
     d.shadow_estimator = shadow_estimator;
     d.shadow_optical_step = shadow_optical_step;
@@ -239,7 +240,7 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
         h.string(*str);
     for (float f : {s.cluster_cut, s.near_field, s.shadow_step_size, s.shadow_optical_step, s.min_transmittance,
                     s.surfel_radius, s.screen_footprint, s.view_pullback, s.view_fov, s.view_rate, s.lvoxel_size,
-                    s.lvoxel_min_size, s.lvoxel_split, s.lvoxel_max_optical_size, s.step_size})
+                    s.lvoxel_min_size, s.lvoxel_split, s.lvoxel_max_optical_size, s.step_size, s.optical_step})
         h.value(f);
     for (int i : {s.volume_gather_samples, s.surfel_light_samples, s.lvoxel_samples, s.lvoxel_light_samples,
                   s.light_samples, int(s.lvoxel_adaptive)})
@@ -512,16 +513,17 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
     // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
     if (scene.has_media()) {
         thread_local std::vector<MediumRay> mrays;
-        thread_local std::vector<ActiveSegment> segments;
+        thread_local std::vector<MajorantPiece> pieces;
         scene.medium_rays(ray, mrays);
         if (!mrays.empty()) {
-            scene.active_segments(mrays, 0.0f, si.t, segments);
+            scene.majorant_pieces(mrays, 0.0f, si.t, pieces);
             const float step = settings_.step_size * scene.min_voxel_size();
             const float jitter = rng.next_float();
             SphereSampler sphere(rng);
-            march_camera_ray(scene, mrays, segments, step, jitter, settings_.min_transmittance, true, rng, counters,
-                             out, march, [&](float t_step, float, float dt, const MediumSample &ms, const RGB &T,
-                                             const RGB &, float wmax) {
+            march_camera_ray(scene, mrays, pieces, step, settings_.optical_step, jitter, settings_.min_transmittance,
+                             true, rng, counters, out, march,
+                             [&](float t_step, float, float dt, const MediumSample &ms, const RGB &T, const RGB &,
+                                 float wmax) {
                 // Russian roulette on faint steps, for the light and (dearer) the gather.
                 const float kLightThreshold = settings_.volume_light_threshold;
                 constexpr float kGatherThreshold = 0.05f;

@@ -1,6 +1,8 @@
 // The march of a camera ray through the media in front of its first surface, shared by `direct`
-// and `pcb`/`pcbex`: steps of equal length per active segment, one jitter per ray (no banding, still
-// stratified), the exact per-step weight T (1 - e^{-sigma_t dt}) for a step of constant sigma_t, the
+// and `pcb`/`pcbex`: over the pieces of constant majorant (empty space skipped), steps of equal length
+// per piece, no longer than `step` and no thicker than `optical_step` of the majorant (the bias of
+// lighting a step by one sample of sigma_t grows with its optical depth), one jitter per ray (no
+// banding, still stratified), the exact per-step weight T (1 - e^{-sigma_t dt}) for a step of constant sigma_t, the
 // albedo AOV, the depth where T first falls under 1/2, and Russian roulette once the ray is nearly
 // extinct. What lights a step is the integrator's own: `light_step` adds to the radiance.
 #pragma once
@@ -25,19 +27,24 @@ struct CameraMarch {
 // light_step(t_step, t, dt, ms, T, w, wmax) is called for every step with sigma_t > 0, before T is
 // updated: t_step is the step's start, t = t_step + jitter dt its sample point, w the step's weight and
 // wmax = max(w * albedo). `depth_at_step_start` reports the depth at t_step rather than at t.
+// `pieces` are the ray's majorant pieces in front of the surface (Scene::majorant_pieces); an
+// `optical_step` of 0 steps by length only.
 template <class LightStep>
 void march_camera_ray(const Scene &scene, const std::vector<MediumRay> &mrays,
-                      const std::vector<ActiveSegment> &segments, float step, float jitter, float min_transmittance,
-                      bool depth_at_step_start, PCG32 &rng, RayCounters &counters, PixelSample &out,
-                      CameraMarch &march, LightStep &&light_step) {
+                      const std::vector<MajorantPiece> &pieces, float step, float optical_step, float jitter,
+                      float min_transmittance, bool depth_at_step_start, PCG32 &rng, RayCounters &counters,
+                      PixelSample &out, CameraMarch &march, LightStep &&light_step) {
     RGB &T = march.T;
     bool alive = true;
-    for (const ActiveSegment &seg : segments) {
+    for (const MajorantPiece &piece : pieces) {
         if (!alive) break;
-        int n = std::max(1, int(std::ceil((seg.t1 - seg.t0) / step)));
-        float dt = (seg.t1 - seg.t0) / float(n);  // rays are unit: t is distance
+        const float len = piece.t1 - piece.t0;  // rays are unit: t is distance
+        const float by_length = len / step;
+        const float by_depth = optical_step > 0.0f ? piece.sigma_maj * len / optical_step : 0.0f;
+        int n = int(std::min(65536.0f, std::ceil(std::max(1.0f, std::max(by_length, by_depth)))));
+        float dt = len / float(n);
         for (int k = 0; k < n && alive; ++k) {
-            float t_step = seg.t0 + float(k) * dt;
+            float t_step = piece.t0 + float(k) * dt;
             float t = t_step + jitter * dt;
             MediumSample ms = scene.sample_media(mrays, t);
             counters.medium_steps++;

@@ -16,6 +16,7 @@ struct DirectSettings {
     int spp = 16;
     int light_samples = 1;
     float step_size = 0.5f;         // [voxels of the finest medium]
+    float optical_step = 2.0f;      // camera march: largest majorant optical depth per step (0: by length)
     float shadow_step_size = 1.0f;  // [voxels]
     std::string shadow_estimator = "march";
     float shadow_optical_step = 0.5f;
@@ -35,6 +36,11 @@ void add_march_settings(SettingTable<S> &t) {
     t.add("step_size", &S::step_size,
           "camera-ray march step [voxels of the finest medium]; 0.5: coarser steps bias the thin shells of coarse scans",
           SettingRange::closed(0.01, 16.0))
+        .add("optical_step", &S::optical_step,
+             "camera-ray march: largest optical depth of the majorant per step (0: by length only); 2: by "
+             "0.5-voxel steps alone the thesis head at 64^3 came out 2.2% too bright (0.3% at 2, 0.8% at 4; 0.5 "
+             "doubled its march)",
+             SettingRange::closed(0.0, 100.0))
         .add("shadow_step_size", &S::shadow_step_size, "longest shadow-ray march step [voxels] (shadow_estimator march)",
              SettingRange::closed(0.01, 16.0))
         .add("shadow_estimator", &S::shadow_estimator,

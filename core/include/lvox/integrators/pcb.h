@@ -40,6 +40,7 @@ struct PcbSettings {
     std::string volume_direct = "shadow";
     std::string volume_indirect = "cache";
     float step_size = 0.5f;
+    float optical_step = 2.0f;
     float shadow_step_size = 1.0f;
     std::string shadow_estimator = "march";
     float shadow_optical_step = 0.5f;
