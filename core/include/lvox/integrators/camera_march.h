@@ -2,9 +2,9 @@
 // and `pcb`/`pcbex`: over the pieces of constant majorant (empty space skipped), steps of equal length
 // per piece, no longer than `step` and no thicker than `optical_step` of the majorant (the bias of
 // lighting a step by one sample of sigma_t grows with its optical depth), one jitter per ray (no
-// banding, still stratified), the exact per-step weight T (1 - e^{-sigma_t dt}) for a step of constant sigma_t, the
-// albedo AOV, the depth where T first falls under 1/2, and Russian roulette once the ray is nearly
-// extinct. What lights a step is the integrator's own: `light_step` adds to the radiance.
+// banding, still stratified), the exact per-step weight T (1 - e^{-sigma_t dt}) for a step of
+// constant sigma_t, the albedo AOV, the depth where T first falls under 1/2, and Russian roulette once
+// the ray is nearly extinct. What lights a step is the integrator's own: `light_step` adds to the radiance.
 #pragma once
 
 #include <algorithm>
