@@ -141,6 +141,7 @@ class PcbIntegrator : public Integrator {
     GatherCache gather_cache_;
     RayCounters cache_counters_;
     bool ready_ = false;
+    float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_size voxels)
     uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx) const;
     std::shared_ptr<PointCloud> build_cloud(const Scene &scene, const PreprocessContext &ctx,
                                             std::vector<std::pair<std::string, double>> &phases) const;
