@@ -97,6 +97,10 @@ SettingTable<PcbSettings> pcbex_table() {
              "split lvoxels optically thicker than this; those still thicker at lvoxel_min_size are gathered per step, "
              "not cached (their centre is self-shadowed)",
              SettingRange::above(0.0))
+        .add("lvoxel_filter", &P::lvoxel_filter,
+             "read the lvoxels' cached indirect light through a tent of the box's width (trilinear in the mean); true: "
+             "the thesis head at 64^3 lost its blocks (FLIP 0.065 to 0.058), demo and bone head unchanged, the skin "
+             "head 0.0064 to 0.0075 at 2 spp (the jitter's noise)")
         .add("lvoxel_light_samples", &P::lvoxel_light_samples,
              "area-light samples when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
              "average many lvoxels)",
@@ -561,17 +565,18 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                         // scans). A point that falls outside the media, or into a thick box, reads its own.
                         size_t i = size_t(lv - cloud_->lvoxels.data());
                         const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
-                        const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
-                        auto tent = [&rng]() {
-                            float u = rng.next_float();
-                            return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
-                        };
-                        const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
-                        Vec3f q = ps + Vec3f(tx, ty, tz) * width;
-                        const Lvoxel *near = cloud_->octree.lvoxel_at(q);
-                        const float max_tau = settings_.lvoxel_max_optical_size;
-                        if (near && max_component(near->sigma_t) * 2.0f * near->half <= max_tau)
-                            i = size_t(near - cloud_->lvoxels.data());
+                        if (settings_.lvoxel_filter) {
+                            const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
+                            auto tent = [&rng]() {
+                                float u = rng.next_float();
+                                return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
+                            };
+                            const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
+                            const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
+                            const float max_tau = settings_.lvoxel_max_optical_size;
+                            if (near && max_component(near->sigma_t) * 2.0f * near->half <= max_tau)
+                                i = size_t(near - cloud_->lvoxels.data());
+                        }
                         out.L += w_s * ms.albedo * lvoxel_indirect(scene, i, counters) * (1.0f / p_light);
                     }
                 } else if (with_lvoxels_) {

@@ -39,6 +39,7 @@ struct PcbSettings {
     float thesis_attenuation = 1.0f;
     std::string volume_direct = "shadow";
     std::string volume_indirect = "cache";
+    bool lvoxel_filter = true;
     float step_size = 0.5f;
     float optical_step = 2.0f;
     float shadow_step_size = 1.0f;
