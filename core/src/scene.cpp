@@ -302,9 +302,7 @@ RGB Scene::medium_transmittance(const Vec3f &p0, const Vec3f &p1, float step, fl
     bool rouletted = roulette_u < 0.0f;
     for (const MajorantPiece &piece : pieces) {
         float seg_len = (piece.t1 - piece.t0) * length_world;
-        float by_length = seg_len / step;
-        float by_depth = optical_step > 0.0f ? piece.sigma_maj * seg_len / optical_step : 0.0f;
-        int n = int(std::min(65536.0f, std::ceil(std::max(1.0f, std::max(by_length, by_depth)))));
+        int n = march_steps(seg_len, step, piece.sigma_maj, optical_step);
         float dt = (piece.t1 - piece.t0) / float(n);
         float dl = seg_len / float(n);
         for (int k = 0; k < n; ++k) {

@@ -1,7 +1,9 @@
 // The scene the integrators render: triangles with materials (in one BVH), media, lights, camera.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -38,6 +40,14 @@ struct MajorantPiece {
     float t0, t1;
     float sigma_maj;
 };
+
+// Steps of a march over a piece of length `len` (world units) and majorant `sigma_maj`: no longer than
+// `step`, no thicker than `optical_step` of the majorant (0: by length only), at least 1, at most 65536.
+inline int march_steps(float len, float step, float sigma_maj, float optical_step) {
+    const float by_length = len / step;
+    const float by_depth = optical_step > 0.0f ? sigma_maj * len / optical_step : 0.0f;
+    return int(std::min(65536.0f, std::ceil(std::max(1.0f, std::max(by_length, by_depth)))));
+}
 
 struct SceneStats {
     size_t triangles = 0, emissive_triangles = 0, degenerate_triangles_skipped = 0;

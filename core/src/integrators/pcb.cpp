@@ -306,11 +306,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
             cache.cloud = cloud_;
         }
     }
-    lvoxel_cell_edge_ = 0.0f;
-    for (const GridMedium *m : scene.active_media())
-        lvoxel_cell_edge_ = lvoxel_cell_edge_ > 0.0f ? std::min(lvoxel_cell_edge_, m->voxel_volume_edge())
-                                                     : m->voxel_volume_edge();
-    lvoxel_cell_edge_ *= settings_.lvoxel_size;
+    lvoxel_cell_edge_ = settings_.lvoxel_size * lvoxel_unit(scene);
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
     const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 60, 1, 8);
@@ -556,7 +552,10 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                 // The cache holds what an lvoxel gathers at its centre: right where the box is optically
                 // thin, black inside a thick one (a box of bone that the split could not make thinner,
                 // whose lit skin is a fraction of it). Thick boxes are gathered where the ray scatters.
-                const bool thin = lv && max_component(lv->sigma_t) * 2.0f * lv->half <= settings_.lvoxel_max_optical_size;
+                auto thin_box = [&](const Lvoxel *l) {
+                    return l && max_component(l->sigma_t) * 2.0f * l->half <= settings_.lvoxel_max_optical_size;
+                };
+                const bool thin = thin_box(lv);
                 if (indirect_cache && std::fabs(g) < 1e-3f && (thin || !lv)) {
                     if (lv) {
                         // The cache is constant over a box (over a whole cell where its lvoxels share one
@@ -564,8 +563,8 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                         // the mean interpolates it trilinearly between neighbours (blocks showed on coarse
                         // scans). A point that falls outside the media, or into a thick box, reads its own.
                         size_t i = size_t(lv - cloud_->lvoxels.data());
-                        const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
                         if (settings_.lvoxel_filter) {
+                            const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
                             const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
                             auto tent = [&rng]() {
                                 float u = rng.next_float();
@@ -573,9 +572,7 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                             };
                             const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
                             const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
-                            const float max_tau = settings_.lvoxel_max_optical_size;
-                            if (near && max_component(near->sigma_t) * 2.0f * near->half <= max_tau)
-                                i = size_t(near - cloud_->lvoxels.data());
+                            if (thin_box(near)) i = size_t(near - cloud_->lvoxels.data());
                         }
                         out.L += w_s * ms.albedo * lvoxel_indirect(scene, i, counters) * (1.0f / p_light);
                     }

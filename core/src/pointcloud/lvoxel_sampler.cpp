@@ -142,6 +142,13 @@ struct Sampler {
 
 }  // namespace
 
+float lvoxel_unit(const Scene &scene) {
+    // By volume: a scan of 0.68 x 0.68 x 1 mm voxels made 1.6 lvoxels per occupied voxel at its 0.68 mm edge.
+    float voxel = kInfinity;
+    for (const GridMedium *m : scene.active_media()) voxel = std::min(voxel, m->voxel_volume_edge());
+    return std::isfinite(voxel) ? voxel : scene.min_voxel_size();
+}
+
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
                                    const PreprocessContext &ctx, LvoxelStats *stats,
                                    std::vector<uint32_t> *indirect_group) {
@@ -149,11 +156,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     if (!scene.has_media()) return lvoxels;
     Bounds3f domain;
     for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
-    // Sizes count voxels by volume: at size 1 an lvoxel holds one voxel's volume even where voxels are
-    // not cubes (a scan of 0.68 x 0.68 x 1 mm voxels made 1.6 lvoxels per occupied voxel at its 0.68 mm edge).
-    float voxel = kInfinity;
-    for (const GridMedium *m : scene.active_media()) voxel = std::min(voxel, m->voxel_volume_edge());
-    if (!std::isfinite(voxel)) voxel = scene.min_voxel_size();
+    const float voxel = lvoxel_unit(scene);
     const float top_edge = st.size * voxel;
     Vec3f ext = domain.extent();
     int nx = std::max(1, int(std::ceil(ext.x / top_edge))), ny = std::max(1, int(std::ceil(ext.y / top_edge))),

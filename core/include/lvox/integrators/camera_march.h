@@ -39,9 +39,7 @@ void march_camera_ray(const Scene &scene, const std::vector<MediumRay> &mrays,
     for (const MajorantPiece &piece : pieces) {
         if (!alive) break;
         const float len = piece.t1 - piece.t0;  // rays are unit: t is distance
-        const float by_length = len / step;
-        const float by_depth = optical_step > 0.0f ? piece.sigma_maj * len / optical_step : 0.0f;
-        int n = int(std::min(65536.0f, std::ceil(std::max(1.0f, std::max(by_length, by_depth)))));
+        int n = march_steps(len, step, piece.sigma_maj, optical_step);
         float dt = len / float(n);
         for (int k = 0; k < n && alive; ++k) {
             float t_step = piece.t0 + float(k) * dt;

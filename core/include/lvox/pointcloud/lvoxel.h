@@ -56,6 +56,10 @@ struct LvoxelStats {
     size_t buried = 0;  // lvoxels kept whole, not split, because dense medium all around hides them
 };
 
+// The edge lvoxel sizes count in [world units]: that of a cube of one voxel's volume of the finest
+// medium (at size 1 an lvoxel holds one voxel even where voxels are not cubes).
+float lvoxel_unit(const Scene &scene);
+
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
 // `indirect_group`, when given, gets for each lvoxel the one whose gathered indirect light it shares:
 // the lvoxels of a top-level cell (lvoxel_size) that is optically thin as a whole (max sigma_t x edge
