@@ -89,7 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "pcb: the atrium preset (every pcb/pcbex quality ladder against mc on the bunny CT in the "
                         "atrium), with its size, downsampling and reference spp set here; gui: the app's "
                         "responsiveness on the shared head CT (or --scan PATH); reuse: the app's re-render after "
-                        "orbiting the camera against its first render (the head CT, or --scan PATH)")
+                        "orbiting the camera and after a colour-only transfer-function edit, against its first render "
+                        "(the head CT, or --scan PATH)")
     p.add_argument("--scan", help="gui, reuse: the scan to open (default: ../shared/data/vhf_head_ct)")
     p.add_argument("--width", type=int, help="pcb and presets: film width (pcb: 640, the thesis' size)")
     p.add_argument("--height", type=int, help="pcb and presets: film height (pcb: 480)")

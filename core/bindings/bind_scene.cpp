@@ -234,6 +234,13 @@ void bind_scene(py::module_ &m) {
             },
             "A 64-bit hash of the scene's content without the camera (what a point cloud is made from).")
         .def(
+            "extinction_hash",
+            [](const Scene &s) {
+                if (!s.built()) throw py::value_error("build() the scene first");
+                return s.extinction_hash();
+            },
+            "content_hash without the media's albedo: what a colour-only transfer-function edit keeps.")
+        .def(
             "medium_majorant",
             [](const Scene &s, size_t index) {
                 if (index >= s.media().size()) throw py::index_error("no medium with that index");

@@ -115,30 +115,41 @@ void Scene::build() {
     stats_.build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-uint64_t Scene::content_hash() const {
+void Scene::compute_hashes() const {
     if (!built_) throw std::logic_error("content_hash() needs a built scene");
     std::call_once(hash_once_, [&] {
-        ContentHasher h;
-        h.vector(soup_.v0);
-        h.vector(soup_.e1);
-        h.vector(soup_.e2);
-        h.vector(soup_.material);
-        h.vector(materials_);
-        h.value(delta_lights_.size());
-        for (const DeltaLight &l : delta_lights_) {  // field by field: no padding bytes in the hash
-            h.value(l.type);
-            h.value(l.position);
-            h.value(l.direction);
-            h.value(l.intensity);
-            h.value(l.cos_cone);
-            h.value(l.cos_falloff);
+        for (bool with_albedo : {true, false}) {
+            ContentHasher h;
+            h.vector(soup_.v0);
+            h.vector(soup_.e1);
+            h.vector(soup_.e2);
+            h.vector(soup_.material);
+            h.vector(materials_);
+            h.value(delta_lights_.size());
+            for (const DeltaLight &l : delta_lights_) {  // field by field: no padding bytes in the hash
+                h.value(l.type);
+                h.value(l.position);
+                h.value(l.direction);
+                h.value(l.intensity);
+                h.value(l.cos_cone);
+                h.value(l.cos_falloff);
+            }
+            h.value(media_.size());
+            for (const auto &m : media_) m->hash(h, with_albedo);
+            h.value(background_);
+            (with_albedo ? content_hash_ : extinction_hash_) = h.digest();
         }
-        h.value(media_.size());
-        for (const auto &m : media_) m->hash(h);
-        h.value(background_);
-        content_hash_ = h.digest();
     });
+}
+
+uint64_t Scene::content_hash() const {
+    compute_hashes();
     return content_hash_;
+}
+
+uint64_t Scene::extinction_hash() const {
+    compute_hashes();
+    return extinction_hash_;
 }
 
 SurfaceInteraction Scene::intersect(const Ray &ray, float tmax) const {

@@ -1,5 +1,5 @@
 """`lvox bench reuse` on a small scan: the re-render after an orbit reuses the scan read and the point cloud,
-and equals a fresh render of the new view bit for bit (what the bench reports; its times go to the note)."""
+the one after a colour edit recolours the cloud, and each equals a fresh render of its scene bit for bit (what the bench reports; its times go to the note)."""
 
 from __future__ import annotations
 
@@ -21,4 +21,8 @@ def test_reuse_bench_reports_a_reused_bit_identical_re_render(tmp_path):
     assert res["reused_cloud"] and res["bit_identical_to_fresh"]
     assert res["phases"]["after_orbit"]["point_cloud_reused"] == 0.0 and "lvoxel_sampling" not in res["phases"]["after_orbit"]
     assert json.loads((tmp_path / "out" / "reuse.json").read_text())["scan"] == str(scan)
-    assert "bit-identical to a fresh render: True" in reuse.summary(res)
+    # A colour-only edit re-derives the lvoxels' sigma_s and nothing else of the cloud.
+    assert res["recoloured_cloud"] and res["recolour_bit_identical_to_fresh"]
+    assert "lvoxel_recolour" in res["phases"]["after_recolour"]
+    assert "lvoxel_sampling" not in res["phases"]["after_recolour"]
+    assert "bit-identical to fresh renders: True" in reuse.summary(res)

@@ -1,7 +1,8 @@
 """A point cloud made once, used often: a camera-only change reuses the surfels, lvoxels, octree and their
 cached light, and renders the very image a fresh cloud gives; anything that changes the cloud's content
-(the scene, its transfer function, the settings that shape it, the seed) makes a new one. Scans are read
-once per process while their files are unchanged."""
+(the scene, its transfer function, the settings that shape it, the seed) makes a new one, except a
+colour-only transfer-function edit, which re-derives only the lvoxels' sigma_s and gives the fresh cloud's image
+too. Scans are read once per process while their files are unchanged."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from lvox import _core
 from lvox.scene import Scene
 
 
-def _scene(dx: float = 0.0, density: float = 0.02, width: int = 48, height: int = 36) -> Scene:
+def _scene(dx: float = 0.0, density: float = 0.02, width: int = 48, height: int = 36,
+           color: tuple = (0.9, 0.8, 0.7)) -> Scene:
     return Scene.from_dict({
         "lvox_scene": 1, "film": {"width": width, "height": height},
         "camera": {"position": [dx, 150.0, 420.0], "look_at": [0.0, 90.0, 0.0], "fov_y": 45.0},
@@ -25,7 +27,7 @@ def _scene(dx: float = 0.0, density: float = 0.02, width: int = 48, height: int 
                                                "params": {"size": [24, 24, 20], "spacing": [4, 4, 4]}},
                      "transform": {"translate": [0.0, 90.0, 0.0]},
                      "transfer_function": {"name": "t", "opacity": [[-1000, 0.0], [0, 0.0], [100, 1.0], [3000, 1.0]],
-                                           "color": [[0, 0.9, 0.8, 0.7]], "density_scale": density}}]})
+                                           "color": [[0, *color]], "density_scale": density}}]})
 
 
 @pytest.fixture(autouse=True)
@@ -71,6 +73,53 @@ def test_a_change_of_what_the_cloud_holds_makes_a_new_one(change):
         scene = Scene.from_dict(d)
     r = lvox.render(scene, "pcbex", **kwargs)
     assert r.stats["point_cloud"]["point_cloud_reused"] == 0
+
+
+def test_a_colour_only_edit_recolours_the_cloud_and_gives_a_fresh_clouds_image():
+    settings = {"gather_samples": 16, "spp": 2, "seed": 3}
+    first = lvox.render(_scene(), "pcbex", **settings)
+    red = _scene(color=(0.95, 0.3, 0.2))
+    recoloured = lvox.render(red, "pcbex", **settings)
+    pc = recoloured.stats["point_cloud"]
+    assert pc["point_cloud_recoloured"] == 1 and pc["point_cloud_reused"] == 0
+    assert "lvoxel_recolour" in recoloured.stats["phase_seconds"]
+    assert "lvoxel_sampling" not in recoloured.stats["phase_seconds"]
+    _core.clear_point_cloud_cache()
+    fresh = lvox.render(red, "pcbex", **settings)
+    assert fresh.stats["point_cloud"]["point_cloud_recoloured"] == 0
+    assert np.array_equal(recoloured.image, fresh.image)
+    # The colour shows: where the medium's light changed, it lost blue (albedo 0.7 -> 0.2) and kept red.
+    changed = np.abs(recoloured.image[..., :3] - first.image[..., :3]).max(axis=-1) > 0.01
+    assert changed.sum() > 20
+    assert recoloured.image[..., 2][changed].sum() < 0.8 * first.image[..., 2][changed].sum()
+    assert recoloured.image[..., 0][changed].sum() > 0.98 * first.image[..., 0][changed].sum()
+    # An opacity edit is not a recolour: the lvoxels are sampled again.
+    thicker = lvox.render(_scene(density=0.03, color=(0.95, 0.3, 0.2)), "pcbex", **settings)
+    assert thicker.stats["point_cloud"]["point_cloud_recoloured"] == 0
+    assert "lvoxel_sampling" in thicker.stats["phase_seconds"]
+
+
+def test_pcbs_cloud_of_surfels_survives_a_colour_only_edit():
+    lvox.render(_scene(), "pcb", gather_samples=16, spp=1, seed=3)
+    r = lvox.render(_scene(color=(0.2, 0.9, 0.3)), "pcb", gather_samples=16, spp=1, seed=3)
+    assert r.stats["point_cloud"]["point_cloud_reused"] == 1
+
+
+def test_the_extinction_hash_ignores_the_albedo_and_sees_the_opacity():
+    hu = np.zeros((8, 8, 8), np.int16)
+
+    def built(color, opacity=1.0):
+        tf = _core.TransferFunction(np.array([[-1000, opacity], [1000, opacity]], np.float32),
+                                    np.array([[0, *color]], np.float32), 0.1)
+        s = _core.Scene()
+        s.add_medium(hu, tf, np.eye(4))
+        s.set_camera([0.0, 0.0, 50.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0)
+        s.build()
+        return s
+
+    grey, red, faint = built((0.8, 0.8, 0.8)), built((0.9, 0.2, 0.2)), built((0.8, 0.8, 0.8), 0.5)
+    assert grey.extinction_hash() == red.extinction_hash() and grey.content_hash() != red.content_hash()
+    assert grey.extinction_hash() != faint.extinction_hash()
 
 
 def test_the_content_hash_sees_the_voxels_and_ignores_the_camera():

@@ -1,9 +1,11 @@
-"""``lvox bench reuse``: what a re-render after orbiting the camera costs in the app, against the first
-render of the scan. The app's session opens the scan (the shared head CT by default) and renders it
-with the app's settings; the camera then orbits the scan by a few degrees and the same render runs
-again: the scan read, the point cloud and its cached light are reused, only what depends on the view is
-redone. Wall times as the app waits for them (reading the scan included), medians of several
-repeats, and a check that the re-render equals a fresh render of the new view bit for bit."""
+"""``lvox bench reuse``: what a re-render after orbiting the camera, and after a colour-only edit of the
+transfer function, costs in the app, against the first render of the scan. The app's session opens the
+scan (the shared head CT by default) and renders it with the app's settings; the camera then orbits the
+scan by a few degrees and the same render runs again: the scan read, the point cloud and its cached
+light are reused, only what depends on the view is redone. Then the transfer function's colours are
+tinted (its opacity kept) and it renders once more: the lvoxels keep their boxes and direct light and
+re-derive only their sigma_s. Wall times as the app waits for them (reading the scan included), medians
+of several repeats, and checks that each re-render equals a fresh render of its scene bit for bit."""
 
 from __future__ import annotations
 
@@ -38,6 +40,20 @@ def orbit(camera, degrees: float) -> tuple:
     return tuple((c + rotated).tolist()), tuple(camera.look_at), tuple(camera.up)
 
 
+def tinted(tf, factors=(1.0, 0.85, 0.7)):
+    """``tf`` with its colour points' albedo scaled per channel (a warmer tint), its opacity kept.
+
+    Examples
+    --------
+    >>> from lvox.transfer import preset
+    >>> t = tinted(preset("bone"))
+    >>> t.opacity == preset("bone").opacity and t.color != preset("bone").color
+    True
+    """
+    color = [(hu, r * factors[0], g * factors[1], b * factors[2]) for hu, r, g, b in tf.color]
+    return tf.model_copy(update={"color": color, "name": f"{tf.name} (tinted)"})
+
+
 def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-reuse", *, integrator: str = "pcbex",
         quality: str = "final", size=(320, 240), degrees: float = 15.0, repeats: int = 3) -> dict:
     """Measures first render, orbit and re-render on the scan at ``path``; writes ``reuse.json``.
@@ -59,8 +75,10 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-reuse", *, 
     first_scene = session.to_scene()
     session.set_camera(*orbit(first_scene.camera, degrees))
     second_scene = session.to_scene()
+    session.set_transfer_function(tinted(session.transfer_function))
+    third_scene = session.to_scene()
     settings = session.render.settings()
-    firsts, seconds, phases = [], [], {}
+    firsts, seconds, thirds, phases = [], [], [], {}
     for _ in range(repeats):
         VOLUMES.clear()
         _core.clear_point_cloud_cache()
@@ -70,15 +88,27 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-reuse", *, 
         start = time.perf_counter()
         b = render(second_scene, integrator, seed=1, **settings)
         seconds.append(time.perf_counter() - start)
-        phases = {"first": a.stats["phase_seconds"], "after_orbit": b.stats["phase_seconds"]}
+        start = time.perf_counter()
+        c = render(third_scene, integrator, seed=1, **settings)
+        thirds.append(time.perf_counter() - start)
+        phases = {"first": a.stats["phase_seconds"], "after_orbit": b.stats["phase_seconds"],
+                  "after_recolour": c.stats["phase_seconds"]}
     _core.clear_point_cloud_cache()
     fresh = render(second_scene, integrator, seed=1, **settings)
+    _core.clear_point_cloud_cache()
+    fresh_tinted = render(third_scene, integrator, seed=1, **settings)
+    first = statistics.median(firsts)
+    cloud = c.stats.get("point_cloud", {})
     results = {"scan": str(path), "integrator": integrator, "quality": quality, "settings": settings,
                "size": list(size), "orbit_degrees": degrees, "repeats": repeats,
-               "first_seconds": statistics.median(firsts), "after_orbit_seconds": statistics.median(seconds),
-               "ratio": statistics.median(seconds) / statistics.median(firsts), "phases": phases,
+               "first_seconds": first, "after_orbit_seconds": statistics.median(seconds),
+               "ratio": statistics.median(seconds) / first, "phases": phases,
                "reused_cloud": bool(b.stats.get("point_cloud", {}).get("point_cloud_reused")),
-               "bit_identical_to_fresh": bool(np.array_equal(b.image, fresh.image))}
+               "bit_identical_to_fresh": bool(np.array_equal(b.image, fresh.image)),
+               "after_recolour_seconds": statistics.median(thirds),
+               "recolour_ratio": statistics.median(thirds) / first,
+               "recoloured_cloud": bool(cloud.get("point_cloud_recoloured") or cloud.get("point_cloud_reused")),
+               "recolour_bit_identical_to_fresh": bool(np.array_equal(c.image, fresh_tinted.image))}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "reuse.json", json.dumps(results, indent=2) + "\n")
@@ -91,10 +121,12 @@ def summary(results: dict) -> str:
     Examples
     --------
     >>> summary({"integrator": "pcbex", "quality": "final", "first_seconds": 2.0, "after_orbit_seconds": 0.5,
-    ...          "ratio": 0.25, "bit_identical_to_fresh": True, "orbit_degrees": 15.0})
-    'pcbex final: first render 2.00 s, after a 15 degree orbit 0.50 s (25% of the first); bit-identical to a fresh render: True'
+    ...          "ratio": 0.25, "bit_identical_to_fresh": True, "orbit_degrees": 15.0,
+    ...          "after_recolour_seconds": 1.0, "recolour_ratio": 0.5, "recolour_bit_identical_to_fresh": True})
+    'pcbex final: first render 2.00 s, after a 15 degree orbit 0.50 s (25% of the first), after a colour edit 1.00 s (50%); bit-identical to fresh renders: True'
     """
+    same = results["bit_identical_to_fresh"] and results["recolour_bit_identical_to_fresh"]
     return (f"{results['integrator']} {results['quality']}: first render {results['first_seconds']:.2f} s, after a "
             f"{results['orbit_degrees']:g} degree orbit {results['after_orbit_seconds']:.2f} s "
-            f"({100 * results['ratio']:.0f}% of the first); bit-identical to a fresh render: "
-            f"{results['bit_identical_to_fresh']}")
+            f"({100 * results['ratio']:.0f}% of the first), after a colour edit {results['after_recolour_seconds']:.2f} s "
+            f"({100 * results['recolour_ratio']:.0f}%); bit-identical to fresh renders: {same}")

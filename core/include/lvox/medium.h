@@ -91,9 +91,11 @@ class GridMedium {
     }
     bool clipped() const { return !clip_.empty(); }
     size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
-    void hash(ContentHasher &h) const {
+    // `with_albedo` false: all but the transfer function's albedo (Scene::extinction_hash).
+    void hash(ContentHasher &h, bool with_albedo = true) const {
         grid_.hash(h);
-        tf_.hash(h);
+        tf_.hash_extinction(h);
+        if (with_albedo) tf_.hash_albedo(h);
         h.value(world_from_voxel_.m);
         h.value(g_);
         h.value(majorant_.block_size());

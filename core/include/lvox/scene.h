@@ -132,6 +132,9 @@ class Scene {
     // A hash of everything but the camera: triangles, materials, media (voxels, transfer functions,
     // placement), lights and background. Computed on first use after build(), then kept.
     uint64_t content_hash() const;
+    // The same but for the media's albedo: what shapes the point cloud's lvoxels, its surfels and all
+    // their direct light (a colour-only transfer-function edit keeps it).
+    uint64_t extinction_hash() const;
 
   private:
     std::vector<Material> materials_;
@@ -150,7 +153,8 @@ class Scene {
     SceneStats stats_;
     mutable std::atomic<int> renders_in_flight_{0};
     mutable std::once_flag hash_once_;
-    mutable uint64_t content_hash_ = 0;
+    mutable uint64_t content_hash_ = 0, extinction_hash_ = 0;
+    void compute_hashes() const;
     void check_mutable() const;
 };
 

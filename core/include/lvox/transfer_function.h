@@ -64,10 +64,23 @@ class TransferFunction {
     }
     // What the renderer sees of it: the table and its range (the control points are behind the table).
     void hash(ContentHasher &h) const {
-        h.vector(lut_);
+        hash_extinction(h);
+        hash_albedo(h);
+    }
+    // Its two halves: the extinction (what shapes the lvoxels and every transmittance) and the albedo
+    // (what a colour-only edit changes; the point cloud re-derives only its sigma_s then).
+    void hash_extinction(ContentHasher &h) const {
+        std::vector<float> sigma_t(lut_.size());
+        for (size_t i = 0; i < lut_.size(); ++i) sigma_t[i] = lut_[i].sigma_t;
+        h.vector(sigma_t);
         h.value(hu_lo_);
         h.value(inv_step_);
         h.value(extinction_color_);
+    }
+    void hash_albedo(ContentHasher &h) const {
+        std::vector<RGB> albedo(lut_.size());
+        for (size_t i = 0; i < lut_.size(); ++i) albedo[i] = lut_[i].albedo;
+        h.vector(albedo);
     }
 
   private:

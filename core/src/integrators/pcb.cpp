@@ -204,6 +204,7 @@ namespace {
 struct PointCloudCache {
     std::mutex mutex;
     uint64_t key = 0;
+    uint64_t extinction_key = 0;  // the key without the media's albedo: a recolour's base
     std::shared_ptr<PointCloud> cloud;
     static PointCloudCache &instance() {
         static PointCloudCache cache;
@@ -214,7 +215,7 @@ struct PointCloudCache {
 size_t cloud_bytes(const PointCloud &c) {
     return c.surfels.capacity() * sizeof(Surfel) + c.lvoxels.capacity() * sizeof(Lvoxel) + c.octree.bytes() +
            c.lvoxels.size() * (sizeof(std::atomic<uint8_t>) + 3 * sizeof(std::atomic<float>)) +
-           c.indirect_group.capacity() * sizeof(uint32_t);
+           c.indirect_group.capacity() * sizeof(uint32_t) + c.lvoxel_origins.capacity() * sizeof(LvoxelOrigin);
 }
 
 }  // namespace
@@ -232,11 +233,11 @@ size_t point_cloud_cache_bytes() {
     return cache.cloud ? cloud_bytes(*cache.cloud) : 0;
 }
 
-uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &ctx) const {
+uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const {
     // Everything the cloud's making reads: the scene's content, the seed, and every setting but those
     // that only the camera samples and the film-space gathers use.
     ContentHasher h;
-    h.value(scene.content_hash());
+    h.value(with_albedo ? scene.content_hash() : scene.extinction_hash());
     h.value(ctx.seed);
     h.value(with_lvoxels_);
     const PcbSettings &s = settings_;
@@ -272,7 +273,7 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
     auto t1 = std::chrono::steady_clock::now();
     if (with_lvoxels_ && !ctx.cancelled())
         cloud->lvoxels = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &cloud->lvoxel_stats,
-                                        &cloud->indirect_group);
+                                        &cloud->indirect_group, &cloud->lvoxel_origins);
     phases.emplace_back("lvoxel_sampling", seconds_since(t1));
     const size_t n = cloud->lvoxels.size();
     cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
@@ -284,25 +285,60 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
     return cloud;
 }
 
+std::shared_ptr<PointCloud> PcbIntegrator::recolour_cloud(const Scene &scene, const PointCloud &base,
+                                                           const PreprocessContext &ctx,
+                                                           std::vector<std::pair<std::string, double>> &phases) const {
+    if (base.lvoxel_origins.size() != base.lvoxels.size()) return nullptr;
+    auto t0 = std::chrono::steady_clock::now();
+    auto cloud = std::make_shared<PointCloud>();
+    cloud->surfels = base.surfels;  // lit through the media's extinction, which is unchanged
+    cloud->lvoxels = base.lvoxels;
+    if (!recolour_lvoxels(scene, settings_.lvoxels(), ctx, base.lvoxel_origins, cloud->lvoxels)) return nullptr;
+    cloud->lvoxel_stats = base.lvoxel_stats;
+    cloud->indirect_group = base.indirect_group;
+    cloud->lvoxel_origins = base.lvoxel_origins;
+    phases.emplace_back("lvoxel_recolour", seconds_since(t0));
+    // The indirect light cached per lvoxel is what the others scatter: gathered anew, lazily.
+    const size_t n = cloud->lvoxels.size();
+    cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
+    cloud->indirect_value.reset(new std::atomic<float>[3 * n]);
+    for (size_t i = 0; i < n; ++i) cloud->indirect_ready[i].store(0, std::memory_order_relaxed);
+    auto t1 = std::chrono::steady_clock::now();
+    if (!ctx.cancelled()) cloud->octree.build(cloud->surfels, cloud->lvoxels, ctx.threads, 8, ctx.cancel);
+    phases.emplace_back("octree_build", seconds_since(t1));
+    return cloud;
+}
+
 std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scene &scene,
                                                                       const PreprocessContext &ctx) {
     ctx_ = ctx;
     ctx_.cancel = nullptr;  // only preprocessing may poll it; sample() never does
     std::vector<std::pair<std::string, double>> phases;
-    const uint64_t key = cloud_key(scene, ctx);
+    // pcb's cloud holds surfels alone, lit through the media's extinction: their albedo is not in it.
+    const uint64_t key = cloud_key(scene, ctx, with_lvoxels_);
+    const uint64_t extinction_key = with_lvoxels_ ? cloud_key(scene, ctx, false) : key;
     PointCloudCache &cache = PointCloudCache::instance();
+    std::shared_ptr<PointCloud> recolour_base;
     {
         std::lock_guard<std::mutex> lock(cache.mutex);
         if (cache.cloud && cache.key == key) cloud_ = cache.cloud;
+        else if (cache.cloud && cache.extinction_key == extinction_key) recolour_base = cache.cloud;
     }
     cloud_reused_ = bool(cloud_);
+    cloud_recoloured_ = false;
     if (cloud_reused_) {
         phases.emplace_back("point_cloud_reused", 0.0);
     } else {
-        cloud_ = build_cloud(scene, ctx, phases);
+        if (recolour_base) {
+            cloud_ = recolour_cloud(scene, *recolour_base, ctx, phases);
+            cloud_recoloured_ = bool(cloud_);
+            if (!cloud_) phases.clear();
+        }
+        if (!cloud_) cloud_ = build_cloud(scene, ctx, phases);
         if (!ctx.cancelled()) {  // a cut-short cloud is this render's only
             std::lock_guard<std::mutex> lock(cache.mutex);
             cache.key = key;
+            cache.extinction_key = extinction_key;
             cache.cloud = cloud_;
         }
     }
@@ -347,6 +383,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::statistics() const {
         {"lvoxels_buried", double(c.lvoxel_stats.buried)},
         {"lvoxel_indirect_gathers", double(shared_gathers(c))},
         {"point_cloud_reused", cloud_reused_ ? 1.0 : 0.0},
+        {"point_cloud_recoloured", cloud_recoloured_ ? 1.0 : 0.0},
         {"bytes_surfels", surfel_bytes},
         {"bytes_lvoxels", lvoxel_bytes},
         {"bytes_octree", octree_bytes},

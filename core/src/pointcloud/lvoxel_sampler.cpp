@@ -67,6 +67,71 @@ MediumSample sample_point(const Scene &scene, const Vec3f &p) {
     return sum;
 }
 
+// The means of sigma_t and sigma_s over a box from `n` sub-samples (stratified over the eight
+// octants, jittered within each), the draws fixed by the box's key; and the range of max(sigma_t).
+// Recolouring an lvoxel repeats exactly these draws.
+struct BoxMeans {
+    RGB sigma_t{0.0f}, sigma_s{0.0f};
+    float s_min = kInfinity, s_max = 0.0f;
+};
+BoxMeans box_means(const Scene &scene, const Bounds3f &box, uint64_t key, int n) {
+    PCG32 rng(mix64(key), mix64(key ^ kLvoxelSalt));
+    const Vec3f e = box.extent();
+    BoxMeans m;
+    RGB sum_t(0.0f), sum_s(0.0f);
+    for (int k = 0; k < n; ++k) {
+        int o = k % 8;
+        Vec3f u(0.5f * (float(o & 1) + rng.next_float()), 0.5f * (float((o >> 1) & 1) + rng.next_float()),
+                0.5f * (float((o >> 2) & 1) + rng.next_float()));
+        if (n < 8) u = Vec3f(rng.next_float(), rng.next_float(), rng.next_float());
+        MediumSample ms = sample_point(scene, box.lo + e * u);
+        sum_t += ms.sigma_t;
+        sum_s += ms.albedo;
+        float s = max_component(ms.sigma_t);
+        m.s_min = std::min(m.s_min, s);
+        m.s_max = std::max(m.s_max, s);
+    }
+    m.sigma_t = sum_t * (1.0f / float(n));
+    m.sigma_s = sum_s * (1.0f / float(n));
+    return m;
+}
+
+Bounds3f child_box(const Bounds3f &box, int o) {
+    Vec3f c = box.centroid();
+    Bounds3f child;
+    child.lo = Vec3f((o & 1) ? c.x : box.lo.x, (o & 2) ? c.y : box.lo.y, (o & 4) ? c.z : box.lo.z);
+    child.hi = Vec3f((o & 1) ? box.hi.x : c.x, (o & 2) ? box.hi.y : c.y, (o & 4) ? box.hi.z : c.z);
+    return child;
+}
+uint64_t child_key(uint64_t key, int o) { return mix64(key * 8 + uint64_t(o) + 1); }
+
+// The top-level cells (lvoxel_size edges) over the media's bounds, in x-fastest order.
+struct TopCells {
+    Bounds3f domain;
+    float edge = 0.0f;
+    int nx = 0, ny = 0, nz = 0;
+    TopCells(const Scene &scene, const LvoxelSettings &st) {
+        for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+        edge = st.size * lvoxel_unit(scene);
+        Vec3f ext = domain.extent();
+        nx = std::max(1, int(std::ceil(ext.x / edge)));
+        ny = std::max(1, int(std::ceil(ext.y / edge)));
+        nz = std::max(1, int(std::ceil(ext.z / edge)));
+    }
+    size_t count() const { return size_t(nx) * ny * nz; }
+    Bounds3f box(size_t c) const {
+        int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
+        Bounds3f b;
+        b.lo = domain.lo + Vec3f(float(i), float(j), float(k)) * edge;
+        b.hi = b.lo + Vec3f(edge);
+        return b;
+    }
+    static uint64_t key(uint64_t seed, size_t c) { return mix64(seed ^ kLvoxelSalt ^ mix64(c)); }
+};
+
+// LvoxelOrigin::path: the depth in its low 4 bits, then 3 bits of octant per level.
+constexpr int kMaxOriginDepth = 9;
+
 struct Sampler {
     const Scene &scene;
     const LvoxelSettings &st;
@@ -78,37 +143,22 @@ struct Sampler {
     size_t cells = 0;
     size_t buried = 0;  // lvoxels kept whole because they are buried
 
+    std::vector<LvoxelOrigin> *origins = nullptr;  // where each kept lvoxel came from (null: not recorded)
+    bool origins_overflow = false;       // an lvoxel deeper than LvoxelOrigin::path can say
+
     // Depth-first: averages sub-samples over the box, splits it into octants while the optical
     // depth across it may vary too much, and appends the lvoxels it keeps to `out`.
-    void visit(const Bounds3f &box, uint64_t key, std::vector<Lvoxel> &out) {
+    void visit(const Bounds3f &box, uint64_t key, uint32_t cell, uint32_t path, std::vector<Lvoxel> &out) {
         if (kept.load(std::memory_order_relaxed) > limit) return;  // over budget: the caller throws
         ++cells;
         float bound = sigma_bound(scene, box);
         if (!(bound > 0.0f)) return;  // the transfer function makes all of it empty
         Vec3f e = box.extent();
         float edge = std::max(e.x, std::max(e.y, e.z));
-        PCG32 rng(mix64(key), mix64(key ^ kLvoxelSalt));
-        // Stratified over the eight octants, jittered within each.
-        const int n = st.samples;
-        RGB sum_t(0.0f), sum_s(0.0f);
-        float s_min = kInfinity, s_max = 0.0f;
-        for (int k = 0; k < n; ++k) {
-            int o = k % 8;
-            Vec3f u(0.5f * (float(o & 1) + rng.next_float()), 0.5f * (float((o >> 1) & 1) + rng.next_float()),
-                    0.5f * (float((o >> 2) & 1) + rng.next_float()));
-            if (n < 8) u = Vec3f(rng.next_float(), rng.next_float(), rng.next_float());
-            Vec3f p = box.lo + e * u;
-            MediumSample ms = sample_point(scene, p);
-            sum_t += ms.sigma_t;
-            sum_s += ms.albedo;
-            float m = max_component(ms.sigma_t);
-            s_min = std::min(s_min, m);
-            s_max = std::max(s_max, m);
-        }
-        RGB mean_t = sum_t * (1.0f / float(n)), mean_s = sum_s * (1.0f / float(n));
+        const BoxMeans means = box_means(scene, box, key, st.samples);
         bool can_split = st.adaptive && edge > 1.5f * min_edge;
-        bool varies = edge * (std::max(bound, s_max) - s_min) > st.split_threshold;
-        bool thick = edge * max_component(mean_t) > st.max_optical_size;
+        bool varies = edge * (std::max(bound, means.s_max) - means.s_min) > st.split_threshold;
+        bool thick = edge * max_component(means.sigma_t) > st.max_optical_size;
         bool split = can_split && (varies || thick);
         if (split) {
             // Wider margins bury boxes in fainter media; narrower ones reach closer to a boundary.
@@ -120,22 +170,23 @@ struct Sampler {
             if (!split) ++buried;
         }
         if (split) {
-            Vec3f c = box.centroid();
+            const uint32_t depth = path & 15u;
             for (int o = 0; o < 8; ++o) {
-                Bounds3f child;
-                child.lo = Vec3f((o & 1) ? c.x : box.lo.x, (o & 2) ? c.y : box.lo.y, (o & 4) ? c.z : box.lo.z);
-                child.hi = Vec3f((o & 1) ? box.hi.x : c.x, (o & 2) ? box.hi.y : c.y, (o & 4) ? box.hi.z : c.z);
-                visit(child, mix64(key * 8 + uint64_t(o) + 1), out);
+                const uint32_t child_path =
+                    depth < kMaxOriginDepth ? ((path & ~15u) | (uint32_t(o) << (4 + 3 * depth)) | (depth + 1)) : path;
+                if (depth >= kMaxOriginDepth) origins_overflow = true;
+                visit(child_box(box, o), child_key(key, o), cell, child_path, out);
             }
             return;
         }
-        if (!(max_component(mean_t) > 0.0f)) return;
+        if (!(max_component(means.sigma_t) > 0.0f)) return;
         Lvoxel lv;
         lv.center = box.centroid();
         lv.half = 0.5f * edge;
-        lv.sigma_t = mean_t;
-        lv.sigma_s = mean_s;
+        lv.sigma_t = means.sigma_t;
+        lv.sigma_s = means.sigma_s;
         out.push_back(lv);
+        if (origins) origins->push_back({cell, path});
         kept.fetch_add(1, std::memory_order_relaxed);
     }
 };
@@ -151,17 +202,14 @@ float lvoxel_unit(const Scene &scene) {
 
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
                                    const PreprocessContext &ctx, LvoxelStats *stats,
-                                   std::vector<uint32_t> *indirect_group) {
+                                   std::vector<uint32_t> *indirect_group, std::vector<LvoxelOrigin> *origins) {
     std::vector<Lvoxel> lvoxels;
+    if (origins) origins->clear();
     if (!scene.has_media()) return lvoxels;
-    Bounds3f domain;
-    for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    const TopCells top(scene, st);
     const float voxel = lvoxel_unit(scene);
-    const float top_edge = st.size * voxel;
-    Vec3f ext = domain.extent();
-    int nx = std::max(1, int(std::ceil(ext.x / top_edge))), ny = std::max(1, int(std::ceil(ext.y / top_edge))),
-        nz = std::max(1, int(std::ceil(ext.z / top_edge)));
-    const size_t top_cells = size_t(nx) * ny * nz;
+    const float top_edge = top.edge;
+    const size_t top_cells = top.count();
     if (top_cells > (size_t(1) << 31)) throw std::invalid_argument("lvoxel_size is too small for the volume's extent");
 
     std::vector<MajorantGrid> floors;
@@ -183,18 +231,18 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::vector<std::vector<Lvoxel>> parts((top_cells + chunk - 1) / chunk);
     std::vector<std::vector<uint32_t>> groups(parts.size());  // per part, indices local to it
     std::vector<size_t> visited(parts.size(), 0), buried(parts.size(), 0);
+    std::vector<std::vector<LvoxelOrigin>> part_origins(origins ? parts.size() : 0);
+    std::atomic<bool> overflow{false};
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
         Sampler sampler{scene, st, floors, st.min_size * voxel, voxel, kept, limit};
+        sampler.origins = origins ? &part_origins[b / chunk] : nullptr;
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];
         for (size_t c = b; c < e; ++c) {
-            int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
-            Bounds3f box;
-            box.lo = domain.lo + Vec3f(float(i), float(j), float(k)) * top_edge;
-            box.hi = box.lo + Vec3f(top_edge);
+            const Bounds3f box = top.box(c);
             const size_t first = out.size();
-            sampler.visit(box, mix64(ctx.seed ^ kLvoxelSalt ^ mix64(c)), out);
+            sampler.visit(box, TopCells::key(ctx.seed, c), uint32_t(c), 0u, out);
             // The cell's lvoxels are contiguous (depth first). Where the whole cell is optically thin
             // (what an lvoxel of its size would need to be cached), its lvoxels share one gather.
             uint32_t shared = UINT32_MAX;
@@ -209,6 +257,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         }
         visited[b / chunk] = sampler.cells;
         buried[b / chunk] = sampler.buried;
+        if (sampler.origins_overflow) overflow.store(true);
     });
     size_t total = 0;
     for (const auto &p : parts) total += p.size();
@@ -224,7 +273,9 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         if (indirect_group)
             for (uint32_t g : groups[p]) indirect_group->push_back(offset + g);
         lvoxels.insert(lvoxels.end(), parts[p].begin(), parts[p].end());
+        if (origins) origins->insert(origins->end(), part_origins[p].begin(), part_origins[p].end());
     }
+    if (origins && overflow.load()) origins->clear();  // too deep to replay: a recolour rebuilds
 
     // Cache the direct light each lvoxel scatters (shadow rays marched through the media).
     cache_direct_light(lvoxels.size(), direct_settings, st.light_samples, kLvoxelSalt ^ 0x77ull, 256, ctx,
@@ -254,6 +305,36 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         stats->occupied_voxels = occupied;
     }
     return lvoxels;
+}
+
+bool recolour_lvoxels(const Scene &scene, const LvoxelSettings &st, const PreprocessContext &ctx,
+                      const std::vector<LvoxelOrigin> &origins, std::vector<Lvoxel> &lvoxels) {
+    if (origins.size() != lvoxels.size() || !scene.has_media()) return false;
+    const TopCells top(scene, st);
+    std::atomic<bool> same_boxes{true};
+    parallel_for(lvoxels.size(), ctx.threads, 1024, [&](size_t b, size_t e) {
+        for (size_t i = b; i < e && !ctx.cancelled(); ++i) {
+            // The box and its key, as the sampler's descent made them.
+            const LvoxelOrigin &o = origins[i];
+            Bounds3f box = top.box(o.cell);
+            uint64_t key = TopCells::key(ctx.seed, o.cell);
+            for (uint32_t d = 0, depth = o.path & 15u; d < depth; ++d) {
+                const int octant = int((o.path >> (4 + 3 * d)) & 7u);
+                box = child_box(box, octant);
+                key = child_key(key, octant);
+            }
+            Lvoxel &lv = lvoxels[i];
+            const Vec3f ext = box.extent();
+            const Vec3f c = box.centroid();
+            if (c.x != lv.center.x || c.y != lv.center.y || c.z != lv.center.z ||
+                0.5f * std::max(ext.x, std::max(ext.y, ext.z)) != lv.half) {
+                same_boxes.store(false);
+                return;
+            }
+            lv.sigma_s = box_means(scene, box, key, st.samples).sigma_s;
+        }
+    });
+    return same_boxes.load() && !ctx.cancelled();
 }
 
 }  // namespace lvox

@@ -85,6 +85,7 @@ struct PointCloud {
     PointOctree octree;  // refers to the two vectors above: a PointCloud never moves once built
     LvoxelStats lvoxel_stats;
     std::vector<uint32_t> indirect_group;  // the lvoxel whose indirect light each one shares
+    std::vector<LvoxelOrigin> lvoxel_origins;  // for a recolour (empty: not possible)
     std::unique_ptr<std::atomic<uint8_t>[]> indirect_ready;
     std::unique_ptr<std::atomic<float>[]> indirect_value;
 };
@@ -139,13 +140,19 @@ class PcbIntegrator : public Integrator {
     PreprocessContext ctx_;
     std::shared_ptr<PointCloud> cloud_;
     bool cloud_reused_ = false;
+    bool cloud_recoloured_ = false;  // made from the cached cloud by re-deriving its lvoxels' sigma_s
     GatherCache gather_cache_;
     RayCounters cache_counters_;
     bool ready_ = false;
     float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_size voxels)
-    uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx) const;
+    // `with_albedo` false: the key of what a recolour keeps (Scene::extinction_hash).
+    uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const;
     std::shared_ptr<PointCloud> build_cloud(const Scene &scene, const PreprocessContext &ctx,
                                             std::vector<std::pair<std::string, double>> &phases) const;
+    // A cloud of `base`'s scene after a change of the media's albedo alone: its surfels and lvoxels
+    // with their light, sigma_s re-derived, the octree rebuilt; null when `base` cannot be recoloured.
+    std::shared_ptr<PointCloud> recolour_cloud(const Scene &scene, const PointCloud &base, const PreprocessContext &ctx,
+                                               std::vector<std::pair<std::string, double>> &phases) const;
 };
 
 }  // namespace lvox

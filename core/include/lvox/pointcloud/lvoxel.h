@@ -36,8 +36,15 @@ struct Lvoxel {
     }
 };
 
-// An lvoxel's bytes in a point cloud: itself, its share of the octree, its cached indirect light and group.
-constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 20;
+// An lvoxel's bytes in a point cloud: itself, its share of the octree, its cached indirect light, group and origin.
+constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 28;
+
+// Where an lvoxel came from: its top-level cell and the octants of the sampler's descent to it (the
+// depth in the low 4 bits, then 3 bits per level), from which its box and sub-samples can be redrawn.
+struct LvoxelOrigin {
+    uint32_t cell = 0;
+    uint32_t path = 0;
+};
 
 struct LvoxelSettings {
     float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium]
@@ -66,8 +73,19 @@ float lvoxel_unit(const Scene &scene);
 // <= max_optical_size) share the gather of the one nearest the cell's centre (there indirect light
 // varies over more than the cell, and 1-voxel lvoxels gathering each for itself spent half the demo's
 // render time); in thicker cells, where it falls off within a few voxels, every lvoxel is its own.
+// `origins`, when given, gets where each lvoxel came from (left empty when an lvoxel lies deeper than
+// an origin can say; then a recolour is not possible).
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &settings, const DirectSettings &direct,
                                    const PreprocessContext &ctx, LvoxelStats *stats = nullptr,
-                                   std::vector<uint32_t> *indirect_group = nullptr);
+                                   std::vector<uint32_t> *indirect_group = nullptr,
+                                   std::vector<LvoxelOrigin> *origins = nullptr);
+
+// After a change of the media's albedo alone (Scene::extinction_hash unchanged): re-derives each
+// lvoxel's sigma_s from the same sub-samples the sampler drew, so the lvoxels equal those a fresh
+// sampling of the recoloured scene (same settings and seed) makes, bit for bit; their boxes, sigma_t
+// and cached direct light S stay (none of them depends on the albedo). Returns false, leaving the
+// lvoxels half done, when the origins do not fit them (the caller samples afresh).
+bool recolour_lvoxels(const Scene &scene, const LvoxelSettings &settings, const PreprocessContext &ctx,
+                      const std::vector<LvoxelOrigin> &origins, std::vector<Lvoxel> &lvoxels);
 
 }  // namespace lvox
