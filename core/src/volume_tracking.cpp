@@ -68,6 +68,28 @@ MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, 
     return mi;
 }
 
+MediumInteraction sample_medium_collision(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng, RGB &beta,
+                                          RayCounters &counters) {
+    MediumInteraction mi;
+    for_each_tentative_collision(scene, ray, tmax, rng, [&](float t, const MediumSample &ms, float sigma_maj,
+                                                            const std::vector<MediumRay> &rays) {
+        counters.medium_steps++;
+        RGB sigma_n = max(RGB(sigma_maj) - ms.sigma_t, RGB(0.0f));
+        float p_real = std::min(1.0f, average(ms.sigma_t) / sigma_maj);
+        if (rng.next_float() < p_real) {
+            beta *= ms.sigma_t * (1.0f / (sigma_maj * p_real));
+            mi.event = MediumEvent::Scattered;
+            mi.t = t;
+            mi.sample = ms;
+            mi.medium = scene.scattering_medium(rays, t, rng.next_float());
+            return false;
+        }
+        beta *= sigma_n * (1.0f / (sigma_maj * (1.0f - p_real)));
+        return true;
+    });
+    return mi;
+}
+
 RGB ratio_tracking_transmittance(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
                                  RayCounters &counters) {
     RGB T(1.0f);

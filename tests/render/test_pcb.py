@@ -543,3 +543,100 @@ def test_an_optically_thick_block_gets_its_indirect_light(tmp_path):
     pcbex = lvox.render(dense, "pcbex")
     ratio = pcbex.image[face].mean() / mc.image[face].mean()
     assert 0.7 < ratio < 1.4, ratio
+
+
+# ----------------------------------------------------------------------------- camera rays in media
+
+def _fog_room(extinction_color=(1.0, 1.0, 1.0)):
+    scene = _core.Scene()
+    _box_room(scene, light="point")
+    hu = np.random.default_rng(5).integers(-1000, 1000, (16, 16, 16)).astype(np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.2], [1000, 1.0]], np.float32),
+                                np.array([[-1000, 0.9, 0.7, 0.5], [1000, 0.6, 0.8, 0.9]], np.float32), 0.04,
+                                extinction_color=list(extinction_color))
+    w = np.diag([4.0, 4.0, 4.0, 1.0])
+    w[:3, 3] = [-30, -60, -30]
+    scene.add_medium(hu, tf, w)
+    scene.build()
+    return scene
+
+
+@pytest.mark.parametrize("extinction_color", [(1.0, 1.0, 1.0), (1.0, 0.6, 0.3)])
+def test_tracked_camera_rays_agree_with_the_march_and_with_mc(extinction_color):
+    # One delta-tracked collision per camera sample, lit there, estimates what the march integrates:
+    # in the mean over the medium's pixels the two and mc agree within their noise, per channel.
+    scene = _fog_room(extinction_color)
+    common = {"gather_samples": 32, "surfel_radius": 5.0, "gather_spacing": 1}
+    march = _core.render(scene, "pcbex", {**common, "spp": 16}, 24, 18, seed=2, threads=2)["image"][..., :3]
+    track = _core.render(scene, "pcbex", {**common, "spp": 256, "volume_estimator": "track"}, 24, 18, seed=2,
+                         threads=2)["image"][..., :3]
+    mc = _core.render(scene, "mc", {"spp": 1024, "max_depth": 2}, 24, 18, seed=2, threads=2)["image"][..., :3]
+    direct = _core.render(scene, "direct", {"spp": 16}, 24, 18, seed=2, threads=2)
+    # Every pixel sees a wall: the fog's pixels are where the fog changes what a room alone shows.
+    room = _core.Scene()
+    _box_room(room, light="point")
+    room.build()
+    bare = _core.render(room, "direct", {"spp": 16}, 24, 18, seed=2, threads=2)["image"][..., :3]
+    fog = np.abs(direct["image"][..., :3] - bare).max(axis=-1) > 0.02
+    assert fog.sum() > 30
+    for c in range(3):
+        m, t, r = march[..., c][fog].mean(), track[..., c][fog].mean(), mc[..., c][fog].mean()
+        assert abs(t - m) < 0.03 * m and abs(t - r) < 0.04 * r, (c, m, t, r)
+
+
+def test_a_bad_volume_estimator_is_refused_naming_the_choices():
+    scene = _fog_room()
+    with pytest.raises(ValueError, match="volume_estimator.*march.*track"):
+        _core.render(scene, "pcbex", {"volume_estimator": "walk"}, 8, 6, seed=1)
+
+
+# ----------------------------------------------------------------------------- lvoxels and the film
+
+def _fine_block_far_away():
+    hu = np.full((48, 48, 48), 400, np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [400, 0.5], [3000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
+    hu[:, :, 24:] = np.random.default_rng(1).integers(0, 3000, (48, 48, 24))  # varies: split to the finest
+    scene = _core.Scene()
+    w = np.diag([0.25, 0.25, 0.25, 1.0])  # 0.25 mm voxels: a 12 mm block
+    w[:3, 3] = [-6, -6, -6]
+    scene.add_medium(hu, tf, w)
+    scene.add_point_light([0, 100, 100], [1e4, 1e4, 1e4])
+    scene.set_camera([0, 0, 206], [0, 0, 0], [0, 1, 0], 30)  # 200 mm from its nearest face
+    scene.build()
+    return scene
+
+
+def test_no_lvoxel_is_finer_than_the_films_footprint():
+    scene = _fine_block_far_away()
+    width, height = 64, 48
+    fine = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_footprint": 0.0}, width, height, seed=1)
+    coarse = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_footprint": 1.0}, width, height, seed=1)
+    # One pixel 200 mm away: 2 * 200 * tan(15 deg) / 48 = 2.23 mm, rounded down to a half-octave: 2 mm.
+    pixel = 2 * 200 * math.tan(math.radians(15)) / height
+    edge = 2.0 ** (math.floor(2 * math.log2(pixel)) / 2)
+    assert edge == pytest.approx(2.0)
+    fine_edges, coarse_edges = 2 * fine.lvoxels()["half_size"], 2 * coarse.lvoxels()["half_size"]
+    assert fine_edges.min() <= 0.5  # the split goes to a voxel or two without the footprint
+    assert coarse_edges.min() >= edge / 1.5 - 1e-6 and coarse_edges.min() < 1.5 * edge
+    assert len(coarse_edges) * 5 < len(fine_edges)
+    # Both model the same medium: the same extinction in the mean.
+    for cloud in (fine, coarse):
+        lv = cloud.lvoxels()
+        volume = (2 * lv["half_size"]) ** 3
+        assert (lv["sigma_t"][:, 0] * volume).sum() / volume.sum() == pytest.approx(
+            (fine.lvoxels()["sigma_t"][:, 0] * (2 * fine.lvoxels()["half_size"]) ** 3).sum() / 12**3, rel=0.05)
+
+
+def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
+    settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0, "spp": 1, "gather_samples": 8}
+    _core.clear_point_cloud_cache()
+    first = _core.render(_fine_block_far_away(), "pcbex", settings, 32, 24, seed=1, threads=2)
+    assert first["stats"]["integrator"]["point_cloud_reused"] == 0
+    for position, reused in [([10.0, 0.0, 205.8], 1), ([0.0, 0.0, 60.0], 0)]:
+        scene = _fine_block_far_away()
+        scene.set_camera(position, [0, 0, 0], [0, 1, 0], 30)
+        scene.build()
+        r = _core.render(scene, "pcbex", settings, 32, 24, seed=1, threads=2)
+        assert r["stats"]["integrator"]["point_cloud_reused"] == reused, position
+    _core.clear_point_cloud_cache()

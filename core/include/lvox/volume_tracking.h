@@ -26,6 +26,13 @@ struct MediumInteraction {
 MediumInteraction sample_medium_interaction(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,
                                             RGB &beta, RayCounters &counters);
 
+// Samples the first real collision (absorbing or scattering alike) on ray within (0, tmax): Scattered
+// there, with `beta` the weight of reaching it and colliding, times sigma_t / (its average over RGB)
+// so that beta * albedo * L_in estimates what the collision sends back; Escaped with the weight of
+// passing through otherwise. A point estimator needs no absorption event: the albedo weighs it.
+MediumInteraction sample_medium_collision(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng, RGB &beta,
+                                          RayCounters &counters);
+
 // Ratio-tracking estimate of the media's transmittance over (0, tmax) of ray (surfaces ignored).
 // Russian roulette ends nearly opaque paths without bias.
 RGB ratio_tracking_transmittance(const Scene &scene, const Ray &ray, float tmax, PCG32 &rng,

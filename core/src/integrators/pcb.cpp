@@ -9,6 +9,7 @@
 
 #include "lvox/integrators/camera_march.h"
 #include "lvox/sampling.h"
+#include "lvox/volume_tracking.h"
 
 namespace lvox {
 
@@ -58,7 +59,12 @@ SettingTable<PcbSettings> pcbex_table() {
         .add("volume_indirect", &P::volume_indirect,
              "indirect light in media: gather at every march step (the thesis) or the lazily gathered lvoxel cache "
              "(isotropic: media with g != 0 are gathered per step either way)",
-             {"gather", "cache"});
+             {"gather", "cache"})
+        .add("volume_estimator", &P::volume_estimator,
+             "camera rays in media: march (the thesis: every step lit, low noise per sample, a shadow ray per lit "
+             "step) or track (delta tracking to one collision per sample, lit there: mc's first vertex with the "
+             "cached indirect light)",
+             {"march", "track"});
     add_march_settings(t);
     t.add("volume_light_threshold", &P::volume_light_threshold,
           "march steps weighing less than this are lit with probability weight / threshold (unbiased Russian "
@@ -87,6 +93,13 @@ SettingTable<PcbSettings> pcbex_table() {
              "largest lvoxel edge [voxels: edges of a cube of one voxel's volume, so that anisotropic scans get one "
              "lvoxel per voxel at size 1]; also the cells whose optically thin lvoxels share one indirect gather",
              SettingRange::closed(0.5, 256.0))
+        .add("lvoxel_footprint", &P::lvoxel_footprint,
+             "no lvoxel finer than this many pixels of the film where the media come nearest the camera (rounded "
+             "down to half-octaves; 0: off, the thesis; the app's final quality: 1, with which its render of the "
+             "512^2-slice head CT at 320x240 went from 1.42 M to 0.40 M lvoxels, 17.6 to 10.3 s, FLIP 0.0096 to "
+             "0.0089, while the demo and the 2 mm head kept their images; 2 made the demo 1.5x faster at its FLIP but "
+             "raised the 2 mm skin head's from 0.0075 to 0.0101)",
+             SettingRange::closed(0.0, 64.0))
         .add("lvoxel_min_size", &P::lvoxel_min_size,
              "smallest lvoxel edge of the adaptive split [voxels], at most lvoxel_size", SettingRange::closed(0.25, 256.0))
         .add("lvoxel_adaptive", &P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: a fixed grid)")
@@ -101,6 +114,9 @@ SettingTable<PcbSettings> pcbex_table() {
              "read the lvoxels' cached indirect light through a tent of the box's width (trilinear in the mean); true: "
              "the thesis head at 64^3 lost its blocks (FLIP 0.065 to 0.058), demo and bone head unchanged, the skin "
              "head 0.0064 to 0.0075 at 2 spp (the jitter's noise)")
+        .add("lvoxel_shadow_estimator", &P::lvoxel_shadow_estimator,
+             "shadow rays of the lvoxels' cached direct light: march (as the camera's) or ratio tracking",
+             {"march", "ratio"})
         .add("lvoxel_light_samples", &P::lvoxel_light_samples,
              "area-light samples when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
              "average many lvoxels)",
@@ -194,7 +210,8 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 PcbIntegrator::PcbIntegrator(const PcbSettings &settings, bool with_lvoxels)
     : settings_(validated(settings)), with_lvoxels_(with_lvoxels),
       direct_cache_(with_lvoxels && settings.volume_direct == "cache"),
-      indirect_cache_(with_lvoxels && settings.volume_indirect == "cache"), surfel_settings_(settings.surfels()),
+      indirect_cache_(with_lvoxels && settings.volume_indirect == "cache"),
+      track_(settings.volume_estimator == "track"), surfel_settings_(settings.surfels()),
       direct_(settings.direct()) {}
 
 namespace {
@@ -241,7 +258,8 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
     h.value(ctx.seed);
     h.value(with_lvoxels_);
     const PcbSettings &s = settings_;
-    for (const std::string *str : {&s.volume_direct, &s.volume_indirect, &s.surfel_sampler, &s.shadow_estimator})
+    for (const std::string *str :
+         {&s.volume_direct, &s.volume_indirect, &s.surfel_sampler, &s.shadow_estimator, &s.lvoxel_shadow_estimator})
         h.string(*str);
     for (float f : {s.cluster_cut, s.near_field, s.shadow_step_size, s.shadow_optical_step, s.min_transmittance,
                     s.surfel_radius, s.screen_footprint, s.view_pullback, s.view_fov, s.view_rate, s.lvoxel_size,
@@ -250,6 +268,8 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
     for (int i : {s.volume_gather_samples, s.surfel_light_samples, s.lvoxel_samples, s.lvoxel_light_samples,
                   s.light_samples, int(s.lvoxel_adaptive)})
         h.value(i);
+    // The lvoxels' smallest edge follows the film's footprint (rounded: a small orbit keeps it).
+    if (with_lvoxels_) h.value(lvoxel_footprint_edge(scene, ctx.height, s.lvoxel_footprint));
     // The view sampler and the footprint-following radius place surfels by the camera and film.
     if (s.surfel_sampler == "view" || s.screen_footprint > 0.0f) {
         h.value(scene.camera().position());
@@ -259,6 +279,18 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
         h.value(ctx.height);
     }
     return h.digest();
+}
+
+DirectSettings PcbIntegrator::lvoxel_direct() const {
+    DirectSettings d = settings_.direct();
+    d.shadow_estimator = settings_.lvoxel_shadow_estimator;
+    return d;
+}
+
+LvoxelSettings PcbIntegrator::lvoxel_settings(const Scene &scene, const PreprocessContext &ctx) const {
+    LvoxelSettings s = settings_.lvoxels();
+    s.min_world_edge = lvoxel_footprint_edge(scene, ctx.height, settings_.lvoxel_footprint);
+    return s;
 }
 
 std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const PreprocessContext &ctx,
@@ -272,7 +304,7 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
     // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
     auto t1 = std::chrono::steady_clock::now();
     if (with_lvoxels_ && !ctx.cancelled())
-        cloud->lvoxels = sample_lvoxels(scene, settings_.lvoxels(), settings_.direct(), ctx, &cloud->lvoxel_stats,
+        cloud->lvoxels = sample_lvoxels(scene, lvoxel_settings(scene, ctx), lvoxel_direct(), ctx, &cloud->lvoxel_stats,
                                         &cloud->indirect_group, &cloud->lvoxel_origins);
     phases.emplace_back("lvoxel_sampling", seconds_since(t1));
     const size_t n = cloud->lvoxels.size();
@@ -293,7 +325,8 @@ std::shared_ptr<PointCloud> PcbIntegrator::recolour_cloud(const Scene &scene, co
     auto cloud = std::make_shared<PointCloud>();
     cloud->surfels = base.surfels;  // lit through the media's extinction, which is unchanged
     cloud->lvoxels = base.lvoxels;
-    if (!recolour_lvoxels(scene, settings_.lvoxels(), ctx, base.lvoxel_origins, cloud->lvoxels)) return nullptr;
+    if (!recolour_lvoxels(scene, lvoxel_settings(scene, ctx), ctx, base.lvoxel_origins, cloud->lvoxels))
+        return nullptr;
     cloud->lvoxel_stats = base.lvoxel_stats;
     cloud->indirect_group = base.indirect_group;
     cloud->lvoxel_origins = base.lvoxel_origins;
@@ -543,6 +576,52 @@ RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &co
     return L;
 }
 
+RGB PcbIntegrator::light_in_medium(const Scene &scene, const Ray &ray, const Vec3f &ps, float g, float weight,
+                                   SphereSampler &sphere, PCG32 &rng, RayCounters &counters) const {
+    const bool cache = direct_cache_, indirect_cache = indirect_cache_;
+    RGB L(0.0f);
+    const Lvoxel *lv = (cache || indirect_cache) ? cloud_->octree.lvoxel_at(ps) : nullptr;
+    if (cache) {
+        if (lv) L = lv->S;
+    } else {
+        L = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
+    }
+    // The cache holds what an lvoxel gathers at its centre: right where the box is optically
+    // thin, black inside a thick one (a box of bone that the split could not make thinner,
+    // whose lit skin is a fraction of it). Thick boxes are gathered where the ray scatters.
+    auto thin_box = [&](const Lvoxel *l) {
+        return l && max_component(l->sigma_t) * 2.0f * l->half <= settings_.lvoxel_max_optical_size;
+    };
+    if (indirect_cache && std::fabs(g) < 1e-3f && (thin_box(lv) || !lv)) {
+        if (lv) {
+            // The cache is constant over a box (over a whole cell where its lvoxels share one
+            // gather): read it at a point jittered by a tent of that width per axis, which in
+            // the mean interpolates it trilinearly between neighbours (blocks showed on coarse
+            // scans). A point that falls outside the media, or into a thick box, reads its own.
+            size_t i = size_t(lv - cloud_->lvoxels.data());
+            if (settings_.lvoxel_filter) {
+                const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
+                const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
+                auto tent = [&rng]() {
+                    float u = rng.next_float();
+                    return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
+                };
+                const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
+                const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
+                if (thin_box(near)) i = size_t(near - cloud_->lvoxels.data());
+            }
+            L += lvoxel_indirect(scene, i, counters);
+        }
+    } else if (with_lvoxels_) {
+        // Russian roulette on faint points for the (dear) gather.
+        constexpr float kGatherThreshold = 0.05f;
+        float p_gather = std::min(1.0f, weight / kGatherThreshold);
+        if (p_gather >= 1.0f || rng.next_float() < p_gather)
+            L += gather_volume(scene, ps, ray.d, g, sphere, rng, counters) * (1.0f / p_gather);
+    }
+    return L;
+}
+
 PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng, RayCounters &counters) const {
     if (!ready_) throw std::logic_error("pcb integrator used before preprocess()");
     PixelSample out;
@@ -550,10 +629,27 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
     SurfaceInteraction si = scene.intersect(ray);
     CameraMarch march;
     march.depth = si.valid() ? si.t : 0.0f;
-    const bool cache = direct_cache_, indirect_cache = indirect_cache_;
 
-    // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
-    if (scene.has_media()) {
+    if (scene.has_media() && track_) {
+        // ---- Free flight along the camera ray: one collision per camera sample, lit there ----
+        // (mc's first vertex, with the cached indirect light in place of the rest of the path)
+        RGB beta(1.0f);
+        MediumInteraction mi = sample_medium_collision(scene, ray, si.t, rng, beta, counters);
+        if (mi.event == MediumEvent::Scattered) {
+            const MediumSample &ms = mi.sample;
+            const float g = mi.medium ? mi.medium->phase_g() : 0.0f;
+            SphereSampler sphere(rng);
+            const RGB w = beta * ms.albedo;
+            out.L += w * light_in_medium(scene, ray, ray.at(mi.t), g, max_component(w), sphere, rng, counters);
+            out.albedo += beta * ms.albedo;
+            march.T = RGB(0.0f);
+            march.depth = mi.t;
+            march.depth_set = true;
+        } else {
+            march.T = beta;
+        }
+    } else if (scene.has_media()) {
+        // ---- Volume integration along the camera ray (thesis 4.5.4, step 5) ----
         thread_local std::vector<MediumRay> mrays;
         thread_local std::vector<MajorantPiece> pieces;
         scene.medium_rays(ray, mrays);
@@ -566,60 +662,16 @@ PixelSample PcbIntegrator::sample(const Scene &scene, const Ray &ray, PCG32 &rng
                              true, rng, counters, out, march,
                              [&](float t_step, float, float dt, const MediumSample &ms, const RGB &T, const RGB &,
                                  float wmax) {
-                // Russian roulette on faint steps, for the light and (dearer) the gather.
-                const float kLightThreshold = settings_.volume_light_threshold;
-                constexpr float kGatherThreshold = 0.05f;
-                float p_light = std::min(1.0f, wmax / kLightThreshold);
+                // Russian roulette on faint steps.
+                const float p_light = std::min(1.0f, wmax / settings_.volume_light_threshold);
                 if (!(wmax > 0.0f && (p_light >= 1.0f || rng.next_float() < p_light))) return;
                 // The step is lit at a point drawn in proportion to its transmittance (as `direct`).
                 StepPoint sp = sample_step_point(T, ms.sigma_t, dt, rng.next_float());
-                const float s = sp.s;
-                const RGB &w_s = sp.weight;
-                const GridMedium *medium = scene.scattering_medium(mrays, t_step + s, rng.next_float());
-                float g = medium ? medium->phase_g() : 0.0f;
-                Vec3f ps = ray.at(t_step + s);
-                RGB Ls(0.0f);
-                const Lvoxel *lv = (cache || indirect_cache) ? cloud_->octree.lvoxel_at(ps) : nullptr;
-                if (cache) {
-                    if (lv) Ls = lv->S;
-                } else {
-                    Ls = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
-                }
-                out.L += w_s * ms.albedo * Ls * (1.0f / p_light);
-                // The cache holds what an lvoxel gathers at its centre: right where the box is optically
-                // thin, black inside a thick one (a box of bone that the split could not make thinner,
-                // whose lit skin is a fraction of it). Thick boxes are gathered where the ray scatters.
-                auto thin_box = [&](const Lvoxel *l) {
-                    return l && max_component(l->sigma_t) * 2.0f * l->half <= settings_.lvoxel_max_optical_size;
-                };
-                const bool thin = thin_box(lv);
-                if (indirect_cache && std::fabs(g) < 1e-3f && (thin || !lv)) {
-                    if (lv) {
-                        // The cache is constant over a box (over a whole cell where its lvoxels share one
-                        // gather): read it at a point jittered by a tent of that width per axis, which in
-                        // the mean interpolates it trilinearly between neighbours (blocks showed on coarse
-                        // scans). A point that falls outside the media, or into a thick box, reads its own.
-                        size_t i = size_t(lv - cloud_->lvoxels.data());
-                        if (settings_.lvoxel_filter) {
-                            const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
-                            const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
-                            auto tent = [&rng]() {
-                                float u = rng.next_float();
-                                return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
-                            };
-                            const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
-                            const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
-                            if (thin_box(near)) i = size_t(near - cloud_->lvoxels.data());
-                        }
-                        out.L += w_s * ms.albedo * lvoxel_indirect(scene, i, counters) * (1.0f / p_light);
-                    }
-                } else if (with_lvoxels_) {
-                    float p_gather = std::min(1.0f, wmax / kGatherThreshold);
-                    if (p_gather >= 1.0f || rng.next_float() < p_gather) {
-                        RGB Li = gather_volume(scene, ps, ray.d, g, sphere, rng, counters);
-                        out.L += w_s * ms.albedo * Li * (1.0f / (p_light * p_gather));
-                    }
-                }
+                const GridMedium *medium = scene.scattering_medium(mrays, t_step + sp.s, rng.next_float());
+                const float g = medium ? medium->phase_g() : 0.0f;
+                out.L += sp.weight * ms.albedo *
+                         light_in_medium(scene, ray, ray.at(t_step + sp.s), g, wmax, sphere, rng, counters) *
+                         (1.0f / p_light);
             });
         }
     }

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -200,6 +201,19 @@ float lvoxel_unit(const Scene &scene) {
     return std::isfinite(voxel) ? voxel : scene.min_voxel_size();
 }
 
+float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
+    if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return 0.0f;
+    Bounds3f domain;
+    for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    const Vec3f &eye = scene.camera().position();
+    const Vec3f nearest(std::clamp(eye.x, domain.lo.x, domain.hi.x), std::clamp(eye.y, domain.lo.y, domain.hi.y),
+                        std::clamp(eye.z, domain.lo.z, domain.hi.z));
+    const float distance = length(nearest - eye);
+    const float edge = pixels * 2.0f * distance * scene.camera().tan_half_fov() / float(film_height);
+    if (!(edge > 0.0f) || !std::isfinite(edge)) return 0.0f;
+    return std::exp2(0.5f * std::floor(2.0f * std::log2(edge)));
+}
+
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
                                    const PreprocessContext &ctx, LvoxelStats *stats,
                                    std::vector<uint32_t> *indirect_group, std::vector<LvoxelOrigin> *origins) {
@@ -235,7 +249,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::atomic<bool> overflow{false};
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
-        Sampler sampler{scene, st, floors, st.min_size * voxel, voxel, kept, limit};
+        Sampler sampler{scene, st, floors, std::max(st.min_size * voxel, st.min_world_edge), voxel, kept, limit};
         sampler.origins = origins ? &part_origins[b / chunk] : nullptr;
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];

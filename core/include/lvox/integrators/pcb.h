@@ -39,6 +39,7 @@ struct PcbSettings {
     float thesis_attenuation = 1.0f;
     std::string volume_direct = "shadow";
     std::string volume_indirect = "cache";
+    std::string volume_estimator = "march";
     bool lvoxel_filter = true;
     float step_size = 0.5f;
     float optical_step = 2.0f;
@@ -57,6 +58,8 @@ struct PcbSettings {
     float view_rate = 2.0f;
     int surfel_light_samples = 1;
     // Lvoxels (pcbex).
+    std::string lvoxel_shadow_estimator = "march";
+    float lvoxel_footprint = 0.0f;  // pixels; 0: off (the app's final quality: 1)
     float lvoxel_size = 4.0f;  // voxels
     float lvoxel_min_size = 1.0f;
     bool lvoxel_adaptive = true;
@@ -127,6 +130,11 @@ class PcbIntegrator : public Integrator {
                     RayCounters &counters) const;
     RGB gather_volume(const Scene &scene, const Vec3f &p, const Vec3f &dir, float g, SphereSampler &sampler,
                       PCG32 &rng, RayCounters &counters) const;
+    // The light a medium point ps on camera ray `ray` scatters back along it, before its albedo: direct
+    // (shadow rays or the lvoxel cache) plus indirect (the lvoxel cache, or a gather, rouletted by
+    // `weight`, the point's share of the pixel).
+    RGB light_in_medium(const Scene &scene, const Ray &ray, const Vec3f &ps, float g, float weight,
+                        SphereSampler &sphere, PCG32 &rng, RayCounters &counters) const;
 
     // The lazily gathered indirect in-scattered radiance of lvoxel i (volume_indirect = "cache"); the
     // value depends on i and the seed only, so whichever thread computes it first, the image is the same.
@@ -135,6 +143,7 @@ class PcbIntegrator : public Integrator {
     PcbSettings settings_;
     bool with_lvoxels_;
     bool direct_cache_, indirect_cache_;  // volume_direct / volume_indirect == "cache" (pcbex only)
+    bool track_;                          // volume_estimator == "track"
     SurfelSettings surfel_settings_;
     DirectIntegrator direct_;
     PreprocessContext ctx_;
@@ -147,6 +156,9 @@ class PcbIntegrator : public Integrator {
     float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_size voxels)
     // `with_albedo` false: the key of what a recolour keeps (Scene::extinction_hash).
     uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const;
+    // The lvoxel settings for this scene and film: the footprint's smallest edge added.
+    LvoxelSettings lvoxel_settings(const Scene &scene, const PreprocessContext &ctx) const;
+    DirectSettings lvoxel_direct() const;  // the direct light of the lvoxels' cache
     std::shared_ptr<PointCloud> build_cloud(const Scene &scene, const PreprocessContext &ctx,
                                             std::vector<std::pair<std::string, double>> &phases) const;
     // A cloud of `base`'s scene after a change of the media's albedo alone: its surfels and lvoxels

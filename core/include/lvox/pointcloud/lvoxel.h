@@ -54,6 +54,7 @@ struct LvoxelSettings {
     float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
     int light_samples = 4;    // area-light samples when caching the direct light
+    float min_world_edge = 0.0f;  // no split below this edge [world units] either (lvoxel_footprint_edge)
     // Validated as pcbex's settings (pcb_settings_table in pcb.cpp), where their ranges are declared.
 };
 
@@ -66,6 +67,11 @@ struct LvoxelStats {
 // The edge lvoxel sizes count in [world units]: that of a cube of one voxel's volume of the finest
 // medium (at size 1 an lvoxel holds one voxel even where voxels are not cubes).
 float lvoxel_unit(const Scene &scene);
+
+// The world edge of `pixels` pixels of the film at the media's nearest point to the camera, rounded
+// down to a half-octave (2^(k/2)) so that a small orbit keeps it, and the cloud with it; 0 when
+// `pixels` is 0, or the camera is within the media's bounds. Lvoxels finer than a pixel cannot show.
+float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels);
 
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
 // `indirect_group`, when given, gets for each lvoxel the one whose gathered indirect light it shares:
