@@ -15,6 +15,23 @@ namespace {
 
 constexpr uint64_t kLvoxelSalt = 0x2f8e61c4b03a7d95ull;
 
+// Whether the medium's majorant blocks over a voxel-space box are all empty: then so is every voxel
+// whose trilinear footprint reaches into it (a block's bound covers a voxel of border), and the
+// box's voxels need not be read (most of a CT's top cells are air).
+bool majorant_empty(const GridMedium &m, const Bounds3f &vb) {
+    const MajorantGrid &g = m.majorant();
+    const float inv_b = 1.0f / float(g.block_size());
+    auto block = [&](float v, int n) { return std::clamp(int(std::floor((v + 0.5f) * inv_b)), 0, n - 1); };
+    const int i0 = block(vb.lo.x, g.bx()), i1 = block(vb.hi.x, g.bx());
+    const int j0 = block(vb.lo.y, g.by()), j1 = block(vb.hi.y, g.by());
+    const int k0 = block(vb.lo.z, g.bz()), k1 = block(vb.hi.z, g.bz());
+    for (int k = k0; k <= k1; ++k)
+        for (int j = j0; j <= j1; ++j)
+            for (int i = i0; i <= i1; ++i)
+                if (g.at(i, j, k) > 0.0f) return false;
+    return true;
+}
+
 // Upper bound of sigma_t (all channels, all media) over a world box: the voxels whose trilinear
 // footprint reaches into it, classified through the transfer function's range maximum.
 float sigma_bound(const Scene &scene, const Bounds3f &box) {
@@ -30,6 +47,7 @@ float sigma_bound(const Scene &scene, const Bounds3f &box) {
         int j0 = int(std::floor(vb.lo.y)), j1 = int(std::ceil(vb.hi.y));
         int k0 = int(std::floor(vb.lo.z)), k1 = int(std::ceil(vb.hi.z));
         if (i1 < 0 || j1 < 0 || k1 < 0 || i0 > g.nx() - 1 || j0 > g.ny() - 1 || k0 > g.nz() - 1) continue;
+        if (majorant_empty(*m, vb)) continue;
         float vmin, vmax;
         g.range(i0, i1, j0, j1, k0, k1, vmin, vmax);
         if (!(vmax >= vmin)) continue;
@@ -307,12 +325,20 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         size_t occupied = 0;
         for (const GridMedium *m : scene.active_media()) {
             const VoxelGrid &g = m->grid();
+            // Voxels of empty majorant blocks are empty: only the others are classified.
+            const MajorantGrid &mg = m->majorant();
+            const int B = mg.block_size();
             std::vector<size_t> per_slice(g.nz(), 0);
             parallel_for(size_t(g.nz()), ctx.threads, 4, [&](size_t b, size_t e) {
                 for (size_t k = b; k < e; ++k)
                     for (int j = 0; j < g.ny(); ++j)
-                        for (int i = 0; i < g.nx(); ++i)
+                        for (int i = 0; i < g.nx(); ++i) {
+                            if (!(mg.at(i / B, j / B, int(k) / B) > 0.0f)) {
+                                i = (i / B + 1) * B - 1;  // to the next block
+                                continue;
+                            }
                             if (m->transfer_function().evaluate(g.at(i, j, int(k))).sigma_t > 0.0f) ++per_slice[k];
+                        }
             });
             for (size_t c : per_slice) occupied += c;
         }
