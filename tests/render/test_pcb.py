@@ -640,3 +640,26 @@ def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
         r = _core.render(scene, "pcbex", settings, 32, 24, seed=1, threads=2)
         assert r["stats"]["integrator"]["point_cloud_reused"] == reused, position
     _core.clear_point_cloud_cache()
+
+
+def test_the_occupied_voxel_count_is_exact_on_odd_sizes_with_sparse_content():
+    # Empty majorant blocks are skipped, not read: the count must still be every voxel that the
+    # transfer function makes non-empty, up to the grid's last (partial) blocks and its corners.
+    rng = np.random.default_rng(11)
+    hu = np.full((23, 29, 37), -1000, np.int16)
+    hu[rng.random(hu.shape) < 0.004] = 500
+    hu[0, 0, 0] = hu[-1, -1, -1] = hu[-1, 0, -1] = 500
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [99, 0.0], [100, 1.0], [3000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 0.5)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.eye(4))
+    scene.set_camera([18, 14, 200], [18, 14, 11], [0, 1, 0], 30)
+    scene.build()
+    cloud = _core.PointCloud(scene, "pcbex", {}, 16, 12, seed=1)
+    assert cloud.stats["occupied_voxels"] == int((hu == 500).sum())
+    # Every occupied voxel lies in some lvoxel: isolated voxels in empty blocks are not culled.
+    lv = cloud.lvoxels()
+    lo, hi = lv["center"] - lv["half_size"][:, None], lv["center"] + lv["half_size"][:, None]
+    for k, j, i in [(0, 0, 0), (22, 28, 36), (22, 0, 36)]:
+        p = np.array([i, j, k], np.float32)
+        assert ((lo <= p + 1e-4) & (p - 1e-4 <= hi)).all(axis=1).any(), (i, j, k)

@@ -10,7 +10,7 @@ from lvox.integrators import check_integrator, MAX_FILM_SIZE
 #: The settings behind each quality preset, per integrator (everything else at its default; an
 #: integrator not named here renders a quality at its defaults).
 QUALITY: dict[str, dict[str, dict]] = {
-    "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 2, "lvoxel_min_size": 2.0},
+    "preview": {"pcbex": {"spp": 1, "gather_samples": 32, "volume_gather_samples": 1, "lvoxel_min_size": 2.0},
                 "pcb": {"spp": 1, "gather_samples": 32},
                 "mc": {"spp": 8, "pass_spp": 1, "max_depth": 2},
                 "direct": {"spp": 2}},

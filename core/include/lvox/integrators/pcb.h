@@ -32,7 +32,7 @@ struct PcbSettings {
     int gather_samples = 192;
     int gather_spacing = 0;    // pixels per axis; 0: by the film
     float gather_refine = 0.2f;
-    int volume_gather_samples = 2;
+    int volume_gather_samples = 1;
     float cluster_cut = 0.5f;
     float near_field = 3.0f;   // surfel radii
     bool thesis_eq41 = false;
