@@ -45,7 +45,7 @@ SettingTable<PcbSettings> pcbex_table() {
              "sphere rays per march step in media (x8 per cached lvoxel; the thesis: 16); 1 (with the tent-filtered "
              "cache read, which averages neighbours' gathers): against 2 the 2 mm head CT rendered 40 % faster at its "
              "FLIP (skin 0.0075 / 0.0074, bone 0.0053 / 0.0053), the demo 0.0382 / 0.0385 in 0.5 s less, the "
-             "atrium's bunny at 320x240 0.0460 / 0.0463, the thesis head at 64^3 0.0594 / 0.0599",
+             "atrium's bunny at 320x240 0.0460 / 0.0463, the thesis head at 64^3 0.0594 / 0.0599 (against 256 spp)",
              SettingRange::closed(1, 4096))
         .add("cluster_cut", &P::cluster_cut,
              "octree nodes under this fraction of one gather ray's solid angle are used whole (0: never)",
