@@ -118,26 +118,28 @@ void Scene::build() {
 void Scene::compute_hashes() const {
     if (!built_) throw std::logic_error("content_hash() needs a built scene");
     std::call_once(hash_once_, [&] {
+        // What both hashes share, hashed once; then the media, with and without their albedo.
+        ContentHasher h;
+        h.vector(soup_.v0);
+        h.vector(soup_.e1);
+        h.vector(soup_.e2);
+        h.vector(soup_.material);
+        h.vector(materials_);
+        h.value(delta_lights_.size());
+        for (const DeltaLight &l : delta_lights_) {  // field by field: no padding bytes in the hash
+            h.value(l.type);
+            h.value(l.position);
+            h.value(l.direction);
+            h.value(l.intensity);
+            h.value(l.cos_cone);
+            h.value(l.cos_falloff);
+        }
+        h.value(background_);
+        h.value(media_.size());
         for (bool with_albedo : {true, false}) {
-            ContentHasher h;
-            h.vector(soup_.v0);
-            h.vector(soup_.e1);
-            h.vector(soup_.e2);
-            h.vector(soup_.material);
-            h.vector(materials_);
-            h.value(delta_lights_.size());
-            for (const DeltaLight &l : delta_lights_) {  // field by field: no padding bytes in the hash
-                h.value(l.type);
-                h.value(l.position);
-                h.value(l.direction);
-                h.value(l.intensity);
-                h.value(l.cos_cone);
-                h.value(l.cos_falloff);
-            }
-            h.value(media_.size());
-            for (const auto &m : media_) m->hash(h, with_albedo);
-            h.value(background_);
-            (with_albedo ? content_hash_ : extinction_hash_) = h.digest();
+            ContentHasher hm = h;
+            for (const auto &m : media_) m->hash(hm, with_albedo);
+            (with_albedo ? content_hash_ : extinction_hash_) = hm.digest();
         }
     });
 }

@@ -78,25 +78,24 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-reuse", *, 
     session.set_transfer_function(tinted(session.transfer_function))
     third_scene = session.to_scene()
     settings = session.render.settings()
+    def timed(scene, into):
+        start = time.perf_counter()
+        result = render(scene, integrator, seed=1, **settings)
+        into.append(time.perf_counter() - start)
+        return result
+
+    def fresh(scene):
+        _core.clear_point_cloud_cache()
+        return render(scene, integrator, seed=1, **settings)
+
     firsts, seconds, thirds, phases = [], [], [], {}
     for _ in range(repeats):
         VOLUMES.clear()
         _core.clear_point_cloud_cache()
-        start = time.perf_counter()
-        a = render(first_scene, integrator, seed=1, **settings)
-        firsts.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        b = render(second_scene, integrator, seed=1, **settings)
-        seconds.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        c = render(third_scene, integrator, seed=1, **settings)
-        thirds.append(time.perf_counter() - start)
+        a, b, c = timed(first_scene, firsts), timed(second_scene, seconds), timed(third_scene, thirds)
         phases = {"first": a.stats["phase_seconds"], "after_orbit": b.stats["phase_seconds"],
                   "after_recolour": c.stats["phase_seconds"]}
-    _core.clear_point_cloud_cache()
-    fresh = render(second_scene, integrator, seed=1, **settings)
-    _core.clear_point_cloud_cache()
-    fresh_tinted = render(third_scene, integrator, seed=1, **settings)
+    fresh_orbit, fresh_tinted = fresh(second_scene), fresh(third_scene)
     first = statistics.median(firsts)
     cloud = c.stats.get("point_cloud", {})
     results = {"scan": str(path), "integrator": integrator, "quality": quality, "settings": settings,
@@ -104,7 +103,7 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-reuse", *, 
                "first_seconds": first, "after_orbit_seconds": statistics.median(seconds),
                "ratio": statistics.median(seconds) / first, "phases": phases,
                "reused_cloud": bool(b.stats.get("point_cloud", {}).get("point_cloud_reused")),
-               "bit_identical_to_fresh": bool(np.array_equal(b.image, fresh.image)),
+               "bit_identical_to_fresh": bool(np.array_equal(b.image, fresh_orbit.image)),
                "after_recolour_seconds": statistics.median(thirds),
                "recolour_ratio": statistics.median(thirds) / first,
                "recoloured_cloud": bool(cloud.get("point_cloud_recoloured") or cloud.get("point_cloud_reused")),

@@ -283,6 +283,19 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
     return h.digest();
 }
 
+namespace {
+// What every new cloud ends with: its lvoxels' indirect-light cache, empty (filled lazily), and the octree.
+void finish_cloud(PointCloud &cloud, const PreprocessContext &ctx, std::vector<std::pair<std::string, double>> &phases) {
+    const size_t n = cloud.lvoxels.size();
+    cloud.indirect_ready.reset(new std::atomic<uint8_t>[n]);
+    cloud.indirect_value.reset(new std::atomic<float>[3 * n]);
+    for (size_t i = 0; i < n; ++i) cloud.indirect_ready[i].store(0, std::memory_order_relaxed);
+    auto t = std::chrono::steady_clock::now();
+    if (!ctx.cancelled()) cloud.octree.build(cloud.surfels, cloud.lvoxels, ctx.threads, 8, ctx.cancel);
+    phases.emplace_back("octree_build", seconds_since(t));
+}
+}  // namespace
+
 DirectSettings PcbIntegrator::lvoxel_direct() const {
     DirectSettings d = settings_.direct();
     d.shadow_estimator = settings_.lvoxel_shadow_estimator;
@@ -309,13 +322,7 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
         cloud->lvoxels = sample_lvoxels(scene, lvoxel_settings(scene, ctx), lvoxel_direct(), ctx, &cloud->lvoxel_stats,
                                         &cloud->indirect_group, &cloud->lvoxel_origins);
     phases.emplace_back("lvoxel_sampling", seconds_since(t1));
-    const size_t n = cloud->lvoxels.size();
-    cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
-    cloud->indirect_value.reset(new std::atomic<float>[3 * n]);
-    for (size_t i = 0; i < n; ++i) cloud->indirect_ready[i].store(0, std::memory_order_relaxed);
-    auto t2 = std::chrono::steady_clock::now();
-    if (!ctx.cancelled()) cloud->octree.build(cloud->surfels, cloud->lvoxels, ctx.threads, 8, ctx.cancel);
-    phases.emplace_back("octree_build", seconds_since(t2));
+    finish_cloud(*cloud, ctx, phases);
     return cloud;
 }
 
@@ -334,13 +341,7 @@ std::shared_ptr<PointCloud> PcbIntegrator::recolour_cloud(const Scene &scene, co
     cloud->lvoxel_origins = base.lvoxel_origins;
     phases.emplace_back("lvoxel_recolour", seconds_since(t0));
     // The indirect light cached per lvoxel is what the others scatter: gathered anew, lazily.
-    const size_t n = cloud->lvoxels.size();
-    cloud->indirect_ready.reset(new std::atomic<uint8_t>[n]);
-    cloud->indirect_value.reset(new std::atomic<float>[3 * n]);
-    for (size_t i = 0; i < n; ++i) cloud->indirect_ready[i].store(0, std::memory_order_relaxed);
-    auto t1 = std::chrono::steady_clock::now();
-    if (!ctx.cancelled()) cloud->octree.build(cloud->surfels, cloud->lvoxels, ctx.threads, 8, ctx.cancel);
-    phases.emplace_back("octree_build", seconds_since(t1));
+    finish_cloud(*cloud, ctx, phases);
     return cloud;
 }
 

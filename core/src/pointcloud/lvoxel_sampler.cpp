@@ -124,13 +124,19 @@ Bounds3f child_box(const Bounds3f &box, int o) {
 }
 uint64_t child_key(uint64_t key, int o) { return mix64(key * 8 + uint64_t(o) + 1); }
 
+// The world bounds of the active media.
+Bounds3f media_domain(const Scene &scene) {
+    Bounds3f domain;
+    for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    return domain;
+}
+
 // The top-level cells (lvoxel_size edges) over the media's bounds, in x-fastest order.
 struct TopCells {
     Bounds3f domain;
     float edge = 0.0f;
     int nx = 0, ny = 0, nz = 0;
-    TopCells(const Scene &scene, const LvoxelSettings &st) {
-        for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    TopCells(const Scene &scene, const LvoxelSettings &st) : domain(media_domain(scene)) {
         edge = st.size * lvoxel_unit(scene);
         Vec3f ext = domain.extent();
         nx = std::max(1, int(std::ceil(ext.x / edge)));
@@ -190,10 +196,10 @@ struct Sampler {
         }
         if (split) {
             const uint32_t depth = path & 15u;
+            if (depth >= kMaxOriginDepth) origins_overflow = true;
             for (int o = 0; o < 8; ++o) {
                 const uint32_t child_path =
                     depth < kMaxOriginDepth ? ((path & ~15u) | (uint32_t(o) << (4 + 3 * depth)) | (depth + 1)) : path;
-                if (depth >= kMaxOriginDepth) origins_overflow = true;
                 visit(child_box(box, o), child_key(key, o), cell, child_path, out);
             }
             return;
@@ -221,8 +227,7 @@ float lvoxel_unit(const Scene &scene) {
 
 float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
     if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return 0.0f;
-    Bounds3f domain;
-    for (const GridMedium *m : scene.active_media()) domain.expand(m->world_bounds());
+    const Bounds3f domain = media_domain(scene);
     const Vec3f &eye = scene.camera().position();
     const Vec3f nearest(std::clamp(eye.x, domain.lo.x, domain.hi.x), std::clamp(eye.y, domain.lo.y, domain.hi.y),
                         std::clamp(eye.z, domain.lo.z, domain.hi.z));
