@@ -219,25 +219,6 @@ def test_session_saves_and_reloads_identically(window, qtbot, phantom_scene, tmp
     assert window.preview.preview.camera()[0] == pytest.approx((5.0, -300.0, 60.0))
 
 
-def test_the_raw_dialog_proposes_dims_and_remembers_them(qtbot, tmp_path):
-    from lvox.gui.raw_dialog import RawDialog
-    from lvox.io.raw import read_sidecar
-
-    path = tmp_path / "scan.raw"
-    path.write_bytes(np.zeros(256 * 256 * 180, np.int16).tobytes())
-    dialog = RawDialog(path)
-    qtbot.addWidget(dialog)
-    assert dialog.proposals.itemData(0) == (256, 256, 180)
-    assert tuple(b.value() for b in dialog.dims) == (256, 256, 180)
-    dialog.dtype.setCurrentText("uint8")  # twice the voxels: new proposals
-    assert dialog.proposals.itemData(0) != (256, 256, 180)
-    dialog.dtype.setCurrentText("int16")
-    dialog.spacing[2].setValue(2.5)
-    dialog._accept()
-    side = read_sidecar(path)
-    assert tuple(side["dims"]) == (256, 256, 180) and side["spacing"][2] == 2.5
-
-
 def test_a_raw_file_opens_through_the_dialog(window, tmp_path):
     path = tmp_path / "cube.raw"
     path.write_bytes(np.full(32**3, 500, np.int16).tobytes())

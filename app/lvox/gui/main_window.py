@@ -22,13 +22,17 @@ from lvox.io.raw import MAYBE_RAW_EXTENSIONS, RAW_EXTENSIONS
 from lvox.model.windowing import WINDOW_PRESETS
 
 AUTOSAVE_MS = 60_000
+# Keys of the options of a load that are the window's, not the reader's.
+_DATA_PATH, _REMEMBER = "_data_path", "_remember_raw"
 
 
 class MainWindow(QMainWindow):
     """The lvox app's window over one :class:`~lvox.model.session.Session`.
 
     ``choose_series`` and ``ask_raw`` are the dialogs used when a folder holds several DICOM series
-    or a raw file has no sidecar; tests replace them with functions that answer at once.
+    or a raw file or slice folder has no sidecar; tests replace them with functions that answer at
+    once. ``ask_raw(path)`` answers None (cancelled), the raw reader's options, or (the path to read,
+    options) when the user chose to read the whole folder of a slice file.
 
     Examples
     --------
@@ -129,6 +133,7 @@ class MainWindow(QMainWindow):
         for text, shortcut, slot in (("&Open…", QKeySequence.StandardKey.Open, self._ask_open_file),
                                      ("Open &DICOM folder…", None, self._ask_open_folder),
                                      ("Open r&aw volume…", None, self._ask_open_raw),
+                                     ("Open raw s&lice folder…", None, self._ask_open_raw_folder),
                                      ("Add &mesh…", None, self._ask_add_mesh),
                                      ("&Save scene…", QKeySequence.StandardKey.Save, self.render_panel._ask_save_scene),
                                      ("Save &image…", None, self.render_panel._ask_save_image)):
@@ -213,7 +218,11 @@ class MainWindow(QMainWindow):
     def _open_with(self, path: Path, options: dict, wait: bool) -> bool:
         from lvox.model.load_task import LoadTask
 
+        options = dict(options)
+        path = options.pop(_DATA_PATH, path)
+        remember = options.pop(_REMEMBER, False)
         task = LoadTask(path, **options)
+        task.remember_raw = remember
         if wait:
             task.wait()
             return self._loaded(task)
@@ -238,15 +247,31 @@ class MainWindow(QMainWindow):
                 if uid is None:
                     return None
                 options["series"] = uid
-        elif path.suffix.lower() in MAYBE_RAW_EXTENSIONS:
-            from lvox.io.raw import read_sidecar
-
-            if read_sidecar(path) is None:
-                raw = self.ask_raw(path)
-                if raw is None:
-                    return None
-                options.update(raw)
+            elif not series and self._needs_raw_answers(path):
+                return self._raw_answers(path)
+        elif path.suffix.lower() in MAYBE_RAW_EXTENSIONS and self._needs_raw_answers(path):
+            return self._raw_answers(path)
         return options
+
+    @staticmethod
+    def _needs_raw_answers(path: Path) -> bool:
+        """A raw file or slice folder that no sidecar describes."""
+        from lvox.io.load import detect
+        from lvox.io.raw import read_sidecar
+
+        if read_sidecar(path) is not None:
+            return False
+        if path.is_dir():
+            return detect(path).reader == "raw_folder"
+        return True
+
+    def _raw_answers(self, path: Path) -> dict | None:
+        """Asks the raw dialog; its answers go with the load and reach the sidecar only if it succeeds."""
+        answer = self.ask_raw(path)
+        if answer is None:
+            return None
+        data_path, options = answer if isinstance(answer, tuple) else (path, answer)
+        return {**options, _DATA_PATH: Path(data_path), _REMEMBER: True}
 
     def _poll_loading(self) -> None:
         task = self.loading
@@ -269,11 +294,26 @@ class MainWindow(QMainWindow):
             return False
         self.banner.hide()
         self._banner_row.hide()
+        remembered = ""
+        if getattr(task, "remember_raw", False):
+            remembered = self._remember_raw(path, task.options)
         add_recent(path)
         self._fill_recent()
         self.setWindowTitle(f"lvox: {path.name}")
-        self.statusBar().showMessage(f"opened {path} (read in {task.seconds:.1f} s)")
+        self.statusBar().showMessage(f"opened {path} (read in {task.seconds:.1f} s){remembered}")
         return True
+
+    def _remember_raw(self, path: Path, options: dict) -> str:
+        """Writes the sidecar of a raw volume that has just opened with the dialog's answers; returns
+        what the status bar says of it."""
+        from lvox.io.raw import SPEC_FIELDS, save_sidecar
+
+        try:
+            side = save_sidecar(path, **{k: v for k, v in options.items() if k in SPEC_FIELDS})
+        except (LvoxError, OSError) as e:
+            self.report_error(f"opened, but the raw layout could not be remembered: {e}")
+            return ""
+        return f"; its layout is remembered in {side.name}"
 
     def open_recovery(self) -> bool:
         """Opens the session autosaved in the recovery file (the last minute before a crash).
@@ -307,7 +347,7 @@ class MainWindow(QMainWindow):
         from lvox.gui.raw_dialog import RawDialog
 
         dialog = RawDialog(path, self)
-        return dialog.options() if dialog.exec() else None
+        return (dialog.data_path, dialog.options()) if dialog.exec() else None
 
     def _ask_open_file(self) -> None:
         raw = " ".join(f"*{e}" for e in RAW_EXTENSIONS)
@@ -327,9 +367,15 @@ class MainWindow(QMainWindow):
         if path:
             self.open_raw(path)
 
+    def _ask_open_raw_folder(self) -> None:
+        path = QFileDialog.getExistingDirectory(self, "Open a folder of raw slice files")
+        if path:
+            self.open_raw(path)
+
     def open_raw(self, path: str | Path, *, wait: bool = False) -> bool:
-        """Opens any file as raw voxels through the raw dialog (which proposes dims from its size and
-        remembers the answer in the sidecar), whatever its name.
+        """Opens any file, or a folder of slice files, as raw voxels through the raw dialog (which
+        guesses dims, byte order and signedness from the data), whatever its name; the answers are
+        remembered in the sidecar once the volume has opened.
 
         Examples
         --------
@@ -345,7 +391,7 @@ class MainWindow(QMainWindow):
         (True, (8, 8, 8))
         >>> d.cleanup()
         """
-        options = self.ask_raw(Path(path))
+        options = self._raw_answers(Path(path))
         if options is None:
             return False
         return self._open_with(Path(path), options, wait)
