@@ -1,23 +1,63 @@
 """One slice view (axial, coronal or sagittal): the windowed slice at its true aspect, the linked
-crosshair, orientation letters, and mouse control (wheel: slice; left drag: window/level; click:
-move the crosshair)."""
+crosshair, orientation letters, a scale bar, a ruler, and mouse and keyboard control (see
+``SLICE_VIEW_KEYS``).
+
+The overlay texts sit on translucent dark backings so they read on white bone, laid out in separate
+places: the orientation letters at the middle of the edges, the slice number top left, window/level
+top right, the scale bar bottom left and the ruler's length bottom right; where a corner is too small
+a text goes on two lines, then the font shrinks (see :meth:`SliceView.overlay_rects`)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QPainter, QPen
+from PySide6.QtGui import QColor, QFont, QFontMetricsF, QPainter, QPen
 from PySide6.QtWidgets import QWidget
 
 from lvox.gui.image_view import fit_rect
 from lvox.gui.qimage import to_qimage
-from lvox.model.windowing import drag_window, window_to_uint8
+from lvox.model.windowing import auto_window, drag_window, window_to_uint8
+
+#: What the mouse and the keys do in a slice view (for a help menu). Up = towards the last slice, as the wheel.
+SLICE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
+    ("Wheel, Up / Down", "next / previous slice"),
+    ("Page Up / Page Down", "10 % of the slices forward / back (at least one)"),
+    ("Home / End", "first / last slice"),
+    ("Left drag", "window / level (right: wider, down: higher level)"),
+    ("Left click", "move the crosshair (all three views)"),
+    ("Right drag, Shift + left drag", "ruler: a line and its length in mm (until the next ruler or Esc)"),
+    ("Esc", "remove the ruler"),
+    ("A", "auto window/level from the scan's histogram"),
+)
+#: A page of Page Up / Page Down, as a fraction of the view's slice count.
+PAGE_FRACTION = 0.1
+#: The round lengths a scale bar may show [mm].
+SCALE_BAR_MM = (1, 2, 5, 10, 20, 50, 100)
+
+_BACKING = QColor(0, 0, 0, 170)  # behind every overlay text: white bone shows through as dark grey
+_LETTER_COLOR = QColor(255, 255, 120)
+_TEXT_COLOR = QColor(225, 225, 225)
+_BAR_COLOR = QColor(255, 255, 255)
+_RULER_COLOR = QColor(80, 220, 255)
+_MARGIN = 3.0  # backing to widget edge
+_PAD = 2.0  # text to backing edge
+_GAP = 4.0  # between backings
+_BAR_HEIGHT = 3.0
+_FONT_PX = (7, 14)  # smallest and largest overlay font [px]
+
+
+def _block_size(metrics: QFontMetricsF, lines) -> tuple[float, float]:
+    width = max(metrics.horizontalAdvance(line) for line in lines)
+    return math.ceil(width) + 2 * _PAD, math.ceil(metrics.height()) * len(lines) + 2 * _PAD
 
 
 class SliceView(QWidget):
     """Draws one view of the session's scan; the crosshair voxel is shared by the three views.
 
     Signals: ``cursor_moved(i, j, k)`` on a click; ``hovered(text)`` with the voxel and HU under the mouse.
+    Keys (when it has focus; a click gives it): see ``SLICE_VIEW_KEYS``.
 
     Examples
     --------
@@ -45,9 +85,12 @@ class SliceView(QWidget):
         self._image = None
         self._press = None
         self._dragged = False
+        self.ruler = None  # (start, end) in slice pixels (column, row), so it follows resizes
+        self._measuring = False
         self.setMinimumSize(160, 160)
         self.setMouseTracking(True)
         self.setFocusPolicy(Qt.FocusPolicy.WheelFocus)
+        self.setContextMenuPolicy(Qt.ContextMenuPolicy.PreventContextMenu)  # the right button draws rulers
         self.setAccessibleName(f"{view} slice")
         self.setStyleSheet("background: black")
 
@@ -71,6 +114,7 @@ class SliceView(QWidget):
         """
         self.geometry_ = geometry
         self.index = geometry.count(self.view) // 2 if geometry else 0
+        self.ruler = None
         self.refresh()
 
     def set_cursor(self, ijk) -> None:
@@ -162,6 +206,147 @@ class SliceView(QWidget):
         row_mm, col_mm = self.geometry_.pixel_mm(self.view)
         return fit_rect(self.width(), self.height(), self._image.width() * col_mm, self._image.height() * row_mm)
 
+    def mm_per_pixel(self) -> float | None:
+        """Millimetres per widget pixel of the shown slice (the same across and down: the aspect is true).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> view.mm_per_pixel()  # 5 columns of 1 mm across 200 pixels
+        0.025
+        """
+        if self._image is None:
+            return None
+        return self._image.width() * self.geometry_.pixel_mm(self.view)[1] / self.image_rect().width()
+
+    def _layout(self):
+        """(font, {name: (backing, lines, colour, alignment)}, scale bar or None) for the current size."""
+        width, height = float(self.width()), float(self.height())
+        g = self.geometry_
+        labels = g.labels(self.view)
+        n = g.count(self.view)
+        forms = {"slice": ([f"{self.view} {self.index + 1}/{n}"], [self.view, f"{self.index + 1}/{n}"]),
+                 "window": ([f"W {self.session.window:.0f} L {self.session.level:.0f}"],
+                            [f"W {self.session.window:.0f}", f"L {self.session.level:.0f}"])}
+        mm = self.ruler_mm()
+        if mm is not None:
+            forms["ruler"] = ([f"ruler {mm:.1f} mm"], [f"{mm:.1f} mm"])
+        left_, right_ = Qt.AlignmentFlag.AlignLeft, Qt.AlignmentFlag.AlignRight
+        biggest = int(np.clip(min(width, height) / 16, *_FONT_PX))
+        for size in range(biggest, _FONT_PX[0] - 1, -1):
+            last_try = size == _FONT_PX[0]
+            font = QFont(self.font())
+            font.setPixelSize(size)
+            metrics = QFontMetricsF(font)
+            blocks = {}
+            for edge in ("left", "right", "top", "bottom"):
+                w, h = _block_size(metrics, [labels[edge]])
+                x = {"left": _MARGIN, "right": width - _MARGIN - w}.get(edge, (width - w) / 2)
+                y = {"top": _MARGIN, "bottom": height - _MARGIN - h}.get(edge, (height - h) / 2)
+                blocks[edge] = (QRectF(x, y, w, h), [labels[edge]], _LETTER_COLOR, Qt.AlignmentFlag.AlignHCenter)
+            top, bottom, left, right = (blocks[e][0] for e in ("top", "bottom", "left", "right"))
+            # Each corner's text keeps to the space between the letters of its two edges.
+            corners = {
+                "slice": (QRectF(QPointF(_MARGIN, _MARGIN), QPointF(top.left() - _GAP, left.top() - _GAP)), left_),
+                "window": (QRectF(QPointF(top.right() + _GAP, _MARGIN), QPointF(width - _MARGIN, right.top() - _GAP)),
+                           right_),
+                "ruler": (QRectF(QPointF(bottom.right() + _GAP, right.bottom() + _GAP),
+                                 QPointF(width - _MARGIN, height - _MARGIN)), right_),
+            }
+            fits = True
+            for name, candidates in forms.items():
+                region, align = corners[name]
+                for lines in candidates:
+                    w, h = _block_size(metrics, lines)
+                    if (w <= region.width() and h <= region.height()) or (last_try and lines is candidates[-1]):
+                        break
+                else:
+                    fits = False
+                    break
+                x = region.left() if align == left_ else region.right() - w
+                y = region.top() if name != "ruler" else region.bottom() - h
+                blocks[name] = (QRectF(x, y, w, h), lines, _TEXT_COLOR, align)
+            if fits:
+                break
+        scale_region = QRectF(QPointF(_MARGIN, left.bottom() + _GAP), QPointF(bottom.left() - _GAP, height - _MARGIN))
+        return font, blocks, self._fit_scale_bar(metrics, scale_region)
+
+    def _fit_scale_bar(self, metrics: QFontMetricsF, region: QRectF):
+        """(backing, label, bar, mm) of the round length nearest 1/5 of the image width that fits ``region``."""
+        px_per_mm = 1.0 / self.mm_per_pixel()
+        target = self.image_rect().width() / 5.0
+        best = None
+        for mm in SCALE_BAR_MM:
+            bar = mm * px_per_mm
+            label = f"{mm} mm"
+            w, h = _block_size(metrics, [label])
+            w, h = max(w, bar + 2 * _PAD), h + 2 + _BAR_HEIGHT
+            if w > region.width() or h > region.height() or bar < 2:
+                continue
+            miss = abs(math.log(bar / target))
+            if best is None or miss < best[0]:
+                best = (miss, mm, bar, label, w, h)
+        if best is None:
+            return None
+        _, mm, bar, label, w, h = best
+        backing = QRectF(region.left(), region.bottom() - h, w, h)
+        bar_rect = QRectF(backing.left() + _PAD, backing.bottom() - _PAD - _BAR_HEIGHT, bar, _BAR_HEIGHT)
+        return backing, label, bar_rect, mm
+
+    def overlay_rects(self) -> dict[str, QRectF]:
+        """The backings of the overlay texts in widget pixels: the edge letters ``left``, ``right``, ``top``,
+        ``bottom``; ``slice`` (top left), ``window`` (top right), ``scale`` (bottom left) and, while there is a
+        ruler, ``ruler`` (bottom right). They never overlap (empty without a scan).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> sorted(view.overlay_rects())
+        ['bottom', 'left', 'right', 'scale', 'slice', 'top', 'window']
+        """
+        if self._image is None:
+            return {}
+        _, blocks, scale = self._layout()
+        rects = {name: block[0] for name, block in blocks.items()}
+        if scale is not None:
+            rects["scale"] = scale[0]
+        return rects
+
+    def scale_bar(self) -> tuple[int, QRectF] | None:
+        """The scale bar: (its length in mm, its rectangle in widget pixels); None without a scan or room.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> mm, bar = view.scale_bar(); mm, bar.width()  # 40 pixels per mm
+        (1, 40.0)
+        """
+        if self._image is None:
+            return None
+        scale = self._layout()[2]
+        return None if scale is None else (scale[3], scale[2])
+
     def paintEvent(self, event) -> None:  # noqa: N802 - Qt's name
         p = QPainter(self)
         p.fillRect(self.rect(), QColor(0, 0, 0))
@@ -178,21 +363,32 @@ class SliceView(QWidget):
         p.setPen(QPen(QColor(255, 200, 0, 160), 1))
         p.drawLine(QPointF(rect.left(), y), QPointF(rect.right(), y))
         p.drawLine(QPointF(x, rect.top()), QPointF(x, rect.bottom()))
-        p.setPen(QColor(255, 255, 120))
-        labels = self.geometry_.labels(self.view)
-        m = 4
-        p.drawText(QRectF(m, 0, self.width() - 2 * m, self.height()), Qt.AlignmentFlag.AlignLeft |
-                   Qt.AlignmentFlag.AlignVCenter, labels["left"])
-        p.drawText(QRectF(m, 0, self.width() - 2 * m, self.height()), Qt.AlignmentFlag.AlignRight |
-                   Qt.AlignmentFlag.AlignVCenter, labels["right"])
-        p.drawText(QRectF(0, m, self.width(), self.height() - 2 * m), Qt.AlignmentFlag.AlignHCenter |
-                   Qt.AlignmentFlag.AlignTop, labels["top"])
-        p.drawText(QRectF(0, m, self.width(), self.height() - 2 * m), Qt.AlignmentFlag.AlignHCenter |
-                   Qt.AlignmentFlag.AlignBottom, labels["bottom"])
-        p.setPen(QColor(200, 200, 200))
-        p.drawText(QRectF(m, m, self.width(), 20), Qt.AlignmentFlag.AlignLeft,
-                   f"{self.view} {self.index + 1}/{self.geometry_.count(self.view)}   "
-                   f"W {self.session.window:.0f} L {self.session.level:.0f}")
+        if self.ruler is not None:
+            a, b = (self._widget_point(q) for q in self.ruler)
+            p.setRenderHint(QPainter.RenderHint.Antialiasing)
+            p.setPen(QPen(QColor(0, 0, 0, 200), 4))  # a dark outline keeps the line visible on bone
+            p.drawLine(a, b)
+            p.setPen(QPen(_RULER_COLOR, 2))
+            p.drawLine(a, b)
+            for end in (a, b):
+                p.drawEllipse(end, 3, 3)
+            p.setRenderHint(QPainter.RenderHint.Antialiasing, False)
+        font, blocks, scale = self._layout()
+        p.setFont(font)
+        line_height = math.ceil(QFontMetricsF(font).height())
+        for backing, lines, color, align in blocks.values():
+            p.fillRect(backing, _BACKING)
+            p.setPen(color)
+            for n, line in enumerate(lines):
+                p.drawText(QRectF(backing.left() + _PAD, backing.top() + _PAD + n * line_height,
+                                  backing.width() - 2 * _PAD, line_height), align | Qt.AlignmentFlag.AlignVCenter, line)
+        if scale is not None:
+            backing, label, bar, _ = scale
+            p.fillRect(backing, _BACKING)
+            p.setPen(_TEXT_COLOR)
+            p.drawText(QRectF(backing.left() + _PAD, backing.top() + _PAD, backing.width() - 2 * _PAD, line_height),
+                       Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter, label)
+            p.fillRect(bar, _BAR_COLOR)
 
     # ----------------------------------------------------------------------------- mouse
 
@@ -222,11 +418,140 @@ class SliceView(QWidget):
         row = min(max(row, 0), self._image.height() - 1)
         return self.geometry_.voxel(self.view, self.index, row, col)
 
+    def _slice_point(self, pos, clamp: bool = False) -> QPointF | None:
+        """A widget position in slice pixels (column, row, fractional); None outside the image unless ``clamp``."""
+        rect = self.image_rect()
+        if self._image is None or (not clamp and not rect.contains(pos)):
+            return None
+        col = (pos.x() - rect.left()) / rect.width() * self._image.width()
+        row = (pos.y() - rect.top()) / rect.height() * self._image.height()
+        return QPointF(min(max(col, 0.0), self._image.width()), min(max(row, 0.0), self._image.height()))
+
+    def _widget_point(self, point: QPointF) -> QPointF:
+        rect = self.image_rect()
+        return QPointF(rect.left() + point.x() * rect.width() / self._image.width(),
+                       rect.top() + point.y() * rect.height() / self._image.height())
+
+    def ruler_mm(self) -> float | None:
+        """Length of the ruler in mm, from the scan's true pixel spacing (None: no ruler).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> from PySide6.QtCore import QPointF
+        >>> view.ruler = (QPointF(0, 0), QPointF(3, 4)); view.ruler_mm()  # 3 columns, 4 rows of 1 mm
+        5.0
+        """
+        if self.ruler is None or self.geometry_ is None:
+            return None
+        (a, b), (row_mm, col_mm) = self.ruler, self.geometry_.pixel_mm(self.view)
+        return math.hypot((b.x() - a.x()) * col_mm, (b.y() - a.y()) * row_mm)
+
+    def clear_ruler(self) -> None:
+        """Removes the ruler (what Esc does).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> from PySide6.QtCore import QPointF
+        >>> view.ruler = (QPointF(0, 0), QPointF(3, 4)); view.clear_ruler(); view.ruler_mm() is None
+        True
+        """
+        self.ruler = None
+        self.update()
+
+    def page_step(self) -> int:
+        """Slices per Page Up / Page Down: ``PAGE_FRACTION`` (10 %) of the view's slices, at least one.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> view.page_step()  # 3 axial slices
+        1
+        """
+        if self.geometry_ is None:
+            return 1
+        return max(1, round(self.geometry_.count(self.view) * PAGE_FRACTION))
+
+    def apply_auto_window(self) -> tuple[float, float] | None:
+        """Sets the session's window/level from the scan's histogram (:func:`auto_window`; key A); returns it.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import numpy as np
+        >>> from lvox.model.session import Session
+        >>> from lvox.model.slices import SliceGeometry
+        >>> from lvox.volume import Volume
+        >>> s = Session(); s.volume = Volume.from_spacing(np.arange(60, dtype=np.int16).reshape(3, 4, 5))
+        >>> view = SliceView(s, "axial"); view.resize(200, 200)
+        >>> view.set_geometry(SliceGeometry(s.volume.world_from_voxel, s.volume.hu.shape))
+        >>> view.apply_auto_window(), (s.window, s.level)  # values 0..59: percentiles 2 and 98
+        ((57.0, 30.0), (57.0, 30.0))
+        """
+        if self.session.volume is None:
+            return None
+        window, level = auto_window(self.session.volume.hu)
+        self.session.set_window(window, level)
+        return window, level
+
     def wheelEvent(self, event) -> None:  # noqa: N802
         steps = event.angleDelta().y() // 120 or (1 if event.angleDelta().y() > 0 else -1)
         self.set_index(self.index + steps)
 
+    def keyPressEvent(self, event) -> None:  # noqa: N802
+        if self.geometry_ is None:
+            super().keyPressEvent(event)
+            return
+        key, page = event.key(), self.page_step()
+        steps = {Qt.Key.Key_Up: 1, Qt.Key.Key_Down: -1, Qt.Key.Key_PageUp: page, Qt.Key.Key_PageDown: -page}
+        plain = not event.modifiers() & (Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.AltModifier |
+                                         Qt.KeyboardModifier.MetaModifier)
+        if key in steps:
+            self.set_index(self.index + steps[key])
+        elif key == Qt.Key.Key_Home:
+            self.set_index(0)
+        elif key == Qt.Key.Key_End:
+            self.set_index(self.geometry_.count(self.view) - 1)
+        elif key == Qt.Key.Key_Escape and self.ruler is not None:
+            self.clear_ruler()
+        elif key == Qt.Key.Key_A and plain:
+            self.apply_auto_window()
+        else:
+            super().keyPressEvent(event)  # not ours: the window's shortcuts may want it
+            return
+        event.accept()
+
     def mousePressEvent(self, event) -> None:  # noqa: N802
+        self.setFocus(Qt.FocusReason.MouseFocusReason)  # the keys page this view after a click
+        shifted = bool(event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+        if event.button() == Qt.MouseButton.RightButton or (event.button() == Qt.MouseButton.LeftButton and shifted):
+            start = self._slice_point(event.position())
+            if start is not None:  # a new ruler replaces the old one
+                self.ruler, self._measuring = (start, start), True
+                self.update()
+            return
         if event.button() == Qt.MouseButton.LeftButton:
             self._press = (event.position(), self.session.window, self.session.level)
             self._dragged = False
@@ -238,6 +563,10 @@ class SliceView(QWidget):
             i, j, k = ijk
             hu = float(self.session.volume.hu[k, j, i])
             self.hovered.emit(f"{self.view}: voxel ({i}, {j}, {k})  {hu:.0f} HU")
+        if self._measuring:
+            self.ruler = (self.ruler[0], self._slice_point(pos, clamp=True))
+            self.update()
+            return
         if self._press is not None:
             start, window, level = self._press
             dx, dy = pos.x() - start.x(), pos.y() - start.y()
@@ -247,6 +576,14 @@ class SliceView(QWidget):
                 self.session.set_window(*drag_window(window, level, dx, dy))
 
     def mouseReleaseEvent(self, event) -> None:  # noqa: N802
+        if self._measuring:
+            self._measuring = False
+            self.ruler = (self.ruler[0], self._slice_point(event.position(), clamp=True))
+            a, b = (self._widget_point(q) for q in self.ruler)
+            if math.hypot(b.x() - a.x(), b.y() - a.y()) < 3:  # a click, not a drag: no ruler
+                self.ruler = None
+            self.update()
+            return
         if self._press is not None and not self._dragged:
             ijk = self.voxel_at(event.position())
             if ijk is not None:

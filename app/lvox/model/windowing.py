@@ -38,3 +38,40 @@ def drag_window(window: float, level: float, dx: float, dy: float, hu_per_pixel:
     (440.0, 20.0)
     """
     return max(1.0, window + hu_per_pixel * dx), level + hu_per_pixel * dy
+
+
+#: Voxels at or below this HU are air (and outside-the-scan padding) for :func:`auto_window`.
+AUTO_AIR_HU = -900.0
+#: Percentiles of the non-air voxels that :func:`auto_window` maps to black and white.
+AUTO_PERCENTILES = (2.0, 98.0)
+
+
+def auto_window(hu: np.ndarray, air_hu: float = AUTO_AIR_HU, percentiles: tuple[float, float] = AUTO_PERCENTILES,
+                max_samples: int = 1_000_000) -> tuple[float, float]:
+    """(window, level) from the scan's value histogram: the window spans the 2nd to 98th percentile of the
+    voxels above ``air_hu`` (air would otherwise take most of the histogram of a CT), rounded to whole HU.
+
+    Robust percentiles ignore the few very dense voxels (metal, noise) that a min-max window would follow.
+    Where no voxel is above ``air_hu`` (a scan that is not in HU, or all air) all voxels count. Large scans
+    are read at a fixed stride, ``max_samples`` voxels at most, so the answer is deterministic and quick.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> hu = np.concatenate([np.full(5000, -1000), np.arange(0, 1001)])  # air, and tissue 0..1000 HU
+    >>> auto_window(hu)
+    (960.0, 500.0)
+    >>> auto_window(np.full((2, 2, 2), 40))  # one value: the narrowest window at it
+    (1.0, 40.0)
+    """
+    values = np.asarray(hu).reshape(-1)
+    if values.size == 0:
+        return WINDOW_PRESETS["soft tissue"]
+    stride = max(1, values.size // max(1, int(max_samples)))
+    values = values[::stride]
+    tissue = values[values > air_hu]
+    if tissue.size:
+        values = tissue
+    low, high = np.percentile(values.astype(np.float64), percentiles)
+    window = max(1.0, float(np.round(high - low)))
+    return window, float(np.round((low + high) / 2.0))
