@@ -5,9 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import Qt
-from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QPushButton, QSlider, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QComboBox, QGridLayout, QHBoxLayout, QLabel, QPushButton, QSlider, QVBoxLayout, QWidget
 
+from lvox.gui.colormap import ColorBar
 from lvox.gui.image_view import ImageView, display_bytes
+from lvox.model.colormap import MAGMA, apply_colormap
+
+#: The ticks of the FLIP scale bar.
+FLIP_TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 def wipe(a: np.ndarray, b: np.ndarray, fraction: float) -> np.ndarray:
@@ -28,8 +33,9 @@ def wipe(a: np.ndarray, b: np.ndarray, fraction: float) -> np.ndarray:
 
 
 class CompareView(QWidget):
-    """Holds renders A and B (finished RenderTasks) and shows them with their FLIP map.
-    
+    """Holds renders A and B (finished RenderTasks) and shows them with their FLIP map, painted in
+    FLIP's magma with a scale bar (``flip_bar``) under it.
+
     Examples
     --------
     >>> from lvox.gui import qapp; app = qapp()
@@ -53,9 +59,17 @@ class CompareView(QWidget):
         top = QHBoxLayout()
         top.addWidget(self.mode)
         top.addWidget(self.slider, 1)
-        images = QHBoxLayout()
-        images.addWidget(self.left)
-        images.addWidget(self.right)
+        # The scale bar of the FLIP map, under it (the right image), shown in that mode only.
+        self.flip_bar = ColorBar("FLIP error")
+        self.flip_bar.set_scale(MAGMA, 0.0, 1.0, FLIP_TICKS)
+        self.flip_bar.setVisible(False)
+        images = QGridLayout()
+        images.addWidget(self.left, 0, 0)
+        images.addWidget(self.right, 0, 1)
+        images.addWidget(self.flip_bar, 1, 1)
+        images.setRowStretch(0, 1)
+        images.setColumnStretch(0, 1)
+        images.setColumnStretch(1, 1)
         layout = QVBoxLayout(self)
         layout.addLayout(top)
         layout.addWidget(self.info)
@@ -110,12 +124,14 @@ class CompareView(QWidget):
         mode = self.mode.currentText()
         self.slider.setVisible(mode == "wipe")
         self.right.setVisible(mode != "wipe")
+        self.flip_bar.setVisible(mode == "FLIP error map" and self._flip() is not None)
         if mode == "wipe" and a is not None and b is not None and a.shape == b.shape:
             self.left.set_bytes(wipe(a, b, self.slider.value() / 1000))
         elif mode == "FLIP error map":
             fm = self._flip()
             self.left.set_bytes(a)
-            self.right.set_bytes(None if fm is None else (np.repeat(fm[..., None], 3, 2) * 255).astype(np.uint8))
+            # FLIP's own look: its error in [0, 1] through magma, black none, pale yellow the most.
+            self.right.set_bytes(None if fm is None else apply_colormap(fm, MAGMA, 0.0, 1.0))
         else:
             self.left.set_bytes(a)
             self.right.set_bytes(b)

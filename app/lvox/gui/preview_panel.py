@@ -9,6 +9,8 @@ from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QPushButton, QSpinBox, QVBoxLayout,
                                QWidget)
 
+from lvox.gui.colormap import ColorBar
+
 
 class PreviewPanel(QWidget):
     """Watches the session: a new scene rebuilds the view; a transfer-function edit updates the
@@ -49,6 +51,9 @@ class PreviewPanel(QWidget):
         self.node_depth.setRange(0, 30)
         self.node_depth.setValue(3)
         self.cloud_info = QLabel("overlays: build the point cloud first; click a render pixel for its gather rays")
+        # What the lvoxels' colours mean, under the view while they are shown.
+        self.lvoxel_legend = ColorBar()
+        self.lvoxel_legend.setVisible(False)
         row = QHBoxLayout()
         for w in (self.build_button, self.show_surfels, self.show_lvoxels, self.lvoxel_color, self.show_nodes,
                   self.node_depth):
@@ -57,6 +62,7 @@ class PreviewPanel(QWidget):
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.view, 1)
+        layout.addWidget(self.lvoxel_legend)
         layout.addWidget(self.note)
         layout.addLayout(row)
         layout.addWidget(self.cloud_info)
@@ -268,6 +274,7 @@ class PreviewPanel(QWidget):
             if name != "gather":
                 self.view.remove_actor(self.preview.overlay_actors.pop(name))
         if self.cloud is None:
+            self.lvoxel_legend.setVisible(False)
             self.request_render(False)
             return
         surfels = self.cloud.surfels() if self.show_surfels.isChecked() else {"position": []}
@@ -275,12 +282,17 @@ class PreviewPanel(QWidget):
             discs = overlays.surfel_discs(surfels)
             self.preview.overlay_actors["surfels"] = self.view.add_mesh(discs, scalars="rgb", rgb=True,
                                                                         lighting=False, reset_camera=False)
+        legend = None
         if self.show_lvoxels.isChecked():
             lv = self.cloud.lvoxels()
             if len(lv["center"]):
                 pts = overlays.lvoxel_points(lv, self.lvoxel_color.currentText())
                 self.preview.overlay_actors["lvoxels"] = self.view.add_mesh(
                     pts, scalars="rgb", rgb=True, point_size=4, render_points_as_spheres=True, reset_camera=False)
+                legend = overlays.lvoxel_legend(lv, self.lvoxel_color.currentText())
+        if legend is not None:
+            self.lvoxel_legend.set_scale(legend["colors"], legend["lo"], legend["hi"], title=legend["title"])
+        self.lvoxel_legend.setVisible(legend is not None)
         if self.show_nodes.isChecked():
             boxes = overlays.node_boxes(self.cloud.nodes(), self.node_depth.value())
             if boxes.n_points:

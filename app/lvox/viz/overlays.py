@@ -83,19 +83,72 @@ def lvoxel_points(lvoxels: dict, color_by: str = "density") -> pv.PolyData:
     >>> lvoxel_points(lv)["rgb"].shape
     (1, 3)
     """
-    if color_by not in ("density", "light"):
-        raise ValueError(f"color_by must be 'density' or 'light', got {color_by!r}")
+    values = lvoxel_values(lvoxels, color_by)
     pts = pv.PolyData(np.asarray(lvoxels["center"], float))
-    half = np.asarray(lvoxels["half_size"], float).reshape(-1)
-    pts["half_size"] = half
+    pts["half_size"] = np.asarray(lvoxels["half_size"], float).reshape(-1)
     if color_by == "density":
-        tau = np.asarray(lvoxels["sigma_t"], float).mean(axis=1) * 2.0 * half
-        t = 1.0 - np.exp(-tau)  # the share of light one lvoxel stops
-        rgb = np.stack([t, 0.3 + 0.4 * t, 1.0 - t], axis=1)
+        rgb = _density_rgb(values)
     else:
         rgb = _display(np.asarray(lvoxels["light"], float))
-    pts["rgb"] = (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+    pts["rgb"] = _to_bytes(rgb)
     return pts
+
+
+#: What each lvoxel colouring shows, for its legend.
+LVOXEL_LEGEND_TITLES = {"density": "lvoxel density: share of light stopped",
+                        "light": "lvoxel direct light (mean RGB)"}
+
+
+def lvoxel_values(lvoxels: dict, color_by: str = "density") -> np.ndarray:
+    """The number each lvoxel's colour stands for: with ``density`` the share of light one lvoxel
+    stops, ``1 - exp(-tau)`` with ``tau`` its mean sigma_t times its edge; with ``light`` the mean
+    of its cached direct light's RGB.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lv = {"half_size": np.array([0.5]), "sigma_t": np.full((1, 3), np.log(2)), "light": [[1.0, 2.0, 3.0]]}
+    >>> lvoxel_values(lv, "density").round(6).tolist(), lvoxel_values(lv, "light").tolist()
+    ([0.5], [2.0])
+    """
+    if color_by not in ("density", "light"):
+        raise ValueError(f"color_by must be 'density' or 'light', got {color_by!r}")
+    if color_by == "density":
+        half = np.asarray(lvoxels["half_size"], float).reshape(-1)
+        tau = np.asarray(lvoxels["sigma_t"], float).reshape(-1, 3).mean(axis=1) * 2.0 * half
+        return 1.0 - np.exp(-tau)
+    return np.asarray(lvoxels["light"], float).reshape(-1, 3).mean(axis=1)
+
+
+def lvoxel_legend(lvoxels: dict, color_by: str = "density", steps: int = 64) -> dict:
+    """The legend of :func:`lvoxel_points`' colouring: ``{"title", "lo", "hi", "colors"}``, the
+    smallest and largest value of :func:`lvoxel_values` and ``steps`` colours (uint8) of the values
+    evenly between them, as the points show them (for ``light``, a gray light of that value).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lv = {"half_size": np.ones(2), "sigma_t": np.array([[0.0] * 3, [1e3] * 3]), "light": np.ones((2, 3))}
+    >>> legend = lvoxel_legend(lv, "density", steps=2)
+    >>> legend["lo"], round(legend["hi"], 6), legend["colors"].tolist()
+    (0.0, 1.0, [[0, 76, 255], [255, 178, 0]])
+    """
+    values = lvoxel_values(lvoxels, color_by)
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 0.0)
+    ramp = np.linspace(lo, hi, steps)
+    rgb = _density_rgb(ramp) if color_by == "density" else _display(np.repeat(ramp[:, None], 3, axis=1))
+    return {"title": LVOXEL_LEGEND_TITLES[color_by], "lo": lo, "hi": hi, "colors": _to_bytes(rgb)}
+
+
+def _density_rgb(share: np.ndarray) -> np.ndarray:
+    """Blue (stops nothing) through to orange (stops all light), in [0, 1]."""
+    t = np.asarray(share, float)
+    return np.stack([t, 0.3 + 0.4 * t, 1.0 - t], axis=-1)
+
+
+def _to_bytes(rgb: np.ndarray) -> np.ndarray:
+    return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
 
 
 def node_boxes(nodes: dict, depth: int) -> pv.PolyData:
