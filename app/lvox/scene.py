@@ -609,6 +609,27 @@ class IntegratorSpec(_Model):
         return self
 
 
+class AppView(_Model):
+    """What the app showed when it saved the scene, so that opening it shows the same: the slices'
+    window and level [HU], the crosshair voxel (i, j, k) and the render quality preset. Renders
+    ignore it.
+
+    Examples
+    --------
+    >>> AppView(window=400, level=40, cursor=(10, 20, 5), quality="final").cursor
+    (10, 20, 5)
+    >>> AppView(cursor=(1, -2, 3))
+    Traceback (most recent call last):
+    ...
+    lvox.errors.SceneError: invalid AppView: cursor[1]: Input should be greater than or equal to 0 (got -2)
+    """
+
+    window: Annotated[float, Field(gt=0, le=1e7, allow_inf_nan=False)] | None = None
+    level: Annotated[float, Field(ge=-1e7, le=1e7, allow_inf_nan=False)] | None = None
+    cursor: tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]] | None = None
+    quality: Annotated[str, Field(min_length=1, max_length=64)] | None = None  # the session checks the name
+
+
 class Scene(_Model):
     """Everything a render needs. Load with :meth:`load`, save with :meth:`save`.
 
@@ -628,6 +649,7 @@ class Scene(_Model):
     volumes: list[VolumeEntry] = []
     integrator: IntegratorSpec = IntegratorSpec()
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    app: AppView | None = None  # the app's view state; not part of the render
 
     _base_dir: Path | None = PrivateAttr(default=None)
     _source_path: Path | None = PrivateAttr(default=None)

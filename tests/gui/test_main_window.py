@@ -151,7 +151,7 @@ def test_a_render_can_be_cancelled_and_the_ui_stays_responsive(window, qtbot, ph
     qtbot.mouseClick(panel.cancel_button, Qt.MouseButton.LeftButton)
     _wait_render(qtbot, window, timeout=10_000)
     assert panel.task.status == "cancelled" and time.monotonic() - t0 < 5
-    assert panel.status.text() == "cancelled"
+    assert panel.status.text().startswith("cancelled")
 
 
 def test_a_render_completes_shows_stats_and_saves(window, qtbot, phantom_scene, tmp_path):
@@ -360,7 +360,7 @@ def test_a_failed_render_shows_the_error_and_the_session_survives(window, qtbot,
     assert window.render_panel.task.status == "failed"
     assert "cube.raw" in window.last_error and window.banner.isVisible()
     assert window.session.volume.dims == (16, 16, 16)  # still open, slices still there
-    assert window.render_panel.status.text() == "failed"
+    assert window.render_panel.status.text().startswith("failed")
 
 
 def test_the_settings_form_is_built_from_the_integrators_specs(window, qtbot, phantom_scene):

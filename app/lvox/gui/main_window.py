@@ -8,7 +8,7 @@ from pathlib import Path
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QComboBox, QDockWidget, QFileDialog, QGridLayout, QHBoxLayout, QLabel, QMainWindow,
-                               QPushButton, QTabWidget, QToolBar, QVBoxLayout, QWidget)
+                               QPushButton, QSizePolicy, QTabWidget, QToolBar, QVBoxLayout, QWidget)
 
 from lvox.errors import LvoxError
 from lvox.gui.compare_view import CompareView
@@ -22,6 +22,8 @@ from lvox.io.raw import MAYBE_RAW_EXTENSIONS, RAW_EXTENSIONS
 from lvox.model.windowing import WINDOW_PRESETS
 
 AUTOSAVE_MS = 60_000
+# What the window/level preset box says when the window is none of the presets (after a drag).
+CUSTOM_WINDOW = "custom"
 # Keys of the options of a load that are the window's, not the reader's.
 _DATA_PATH, _REMEMBER = "_data_path", "_remember_raw"
 
@@ -89,6 +91,10 @@ class MainWindow(QMainWindow):
             self.preview = PreviewPanel(self.session, self.report_error, busy=lambda: self.render_panel.running)
             self.render_panel.stopped.connect(self.preview.render_stopped)
             grid.addWidget(self.preview, 1, 1)
+        # The four cells share the grid by its stretch alone: a cell whose text grows (the point
+        # cloud's counts under the 3D view) must not widen its column.
+        for cell in (*self.slice_views.values(), *([self.preview] if self.preview is not None else [])):
+            cell.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Ignored)
         self.compare = CompareView()
         compare_box = QWidget()
         cb = QVBoxLayout(compare_box)
@@ -115,6 +121,7 @@ class MainWindow(QMainWindow):
         self._menus()
         self.session.volume_changed.connect(self._volume_changed)
         self.session.window_changed.connect(self._window_changed)
+        self.render_panel.scene_saved.connect(self._scene_saved)
         self.session.error.connect(self.report_error)
         self.loading = None  # a LoadTask reading a file on its thread
         self._load_timer = QTimer(self)
@@ -161,12 +168,24 @@ class MainWindow(QMainWindow):
         bar = QToolBar("Window/level")
         bar.addWidget(QLabel(" Window/level "))
         self.window_presets = QComboBox()
-        self.window_presets.addItems(list(WINDOW_PRESETS))
+        self.window_presets.addItems([*WINDOW_PRESETS, CUSTOM_WINDOW])
         self.window_presets.setCurrentText("soft tissue")
-        self.window_presets.activated.connect(lambda _: self.session.set_window(
-            *WINDOW_PRESETS[self.window_presets.currentText()]))
+        self.window_presets.activated.connect(self._window_preset_chosen)
         bar.addWidget(self.window_presets)
         self.addToolBar(bar)
+
+    def _window_preset_chosen(self, _=None) -> None:
+        name = self.window_presets.currentText()
+        if name in WINDOW_PRESETS:
+            self.session.set_window(*WINDOW_PRESETS[name])
+        else:  # "custom" names what a drag made; choosing it keeps the window as it is
+            self._window_changed()
+
+    def _scene_saved(self, path: str) -> None:
+        add_recent(path)
+        self._fill_recent()
+        self.setWindowTitle(f"lvox: {Path(path).name}")
+        self.statusBar().showMessage(f"saved {path}", 8000)
 
     def _fill_recent(self) -> None:
         self.recent_menu.clear()
@@ -421,11 +440,10 @@ class MainWindow(QMainWindow):
         for view in self.slice_views.values():
             view.set_geometry(geometry)
         if vol is not None:
-            nx, ny, nz = vol.dims
-            self.set_cursor(nx // 2, ny // 2, nz // 2)
+            self.set_cursor(*(self.session.cursor or tuple(n // 2 for n in vol.dims)))
 
     def set_cursor(self, i: int, j: int, k: int) -> None:
-        """Moves the linked crosshair of the three slice views to voxel (i, j, k).
+        """Moves the linked crosshair of the three slice views to voxel (i, j, k) (the session keeps it).
 
         Examples
         --------
@@ -433,6 +451,7 @@ class MainWindow(QMainWindow):
         >>> w = MainWindow(preview_3d=False); w.set_cursor(1, 2, 3); w.slice_views["axial"].cursor
         (1, 2, 3)
         """
+        self.session.set_cursor((i, j, k))
         for view in self.slice_views.values():
             view.set_cursor((i, j, k))
 
@@ -448,6 +467,12 @@ class MainWindow(QMainWindow):
     def _window_changed(self) -> None:
         for view in self.slice_views.values():
             view.refresh()
+        # The preset box names the preset the window is, or says it is one of the user's own.
+        current = (self.session.window, self.session.level)
+        name = next((n for n, wl in WINDOW_PRESETS.items() if tuple(map(float, wl)) == current), CUSTOM_WINDOW)
+        self.window_presets.blockSignals(True)
+        self.window_presets.setCurrentText(name)
+        self.window_presets.blockSignals(False)
 
     def closeEvent(self, event) -> None:  # noqa: N802
         if self.render_panel.task is not None:

@@ -18,7 +18,8 @@ from lvox.model.render_task import RenderTask
 
 class RenderPanel(QWidget):
     """Starts, shows, cancels and saves renders of the session. ``finished(task)`` fires when a render
-    completes (the compare view listens); ``stopped(task)`` whenever one ends (done, cancelled or failed).
+    completes (the compare view listens); ``stopped(task)`` whenever one ends (done, cancelled or failed);
+    ``scene_saved(path)`` after the session was saved as a scene file.
 
     Examples
     --------
@@ -31,12 +32,14 @@ class RenderPanel(QWidget):
 
     finished = Signal(object)
     stopped = Signal(object)
+    scene_saved = Signal(str)
 
     def __init__(self, session, report_error, parent=None) -> None:
         super().__init__(parent)
         self.session, self.report_error = session, report_error
         self.task: RenderTask | None = None
         self.last_done: RenderTask | None = None
+        self.shown_task: RenderTask | None = None  # whose image the view shows: what "Save image" saves
         self.integrator = QComboBox()
         for i, name in enumerate(available_integrators()):
             self.integrator.addItem(name)
@@ -61,9 +64,14 @@ class RenderPanel(QWidget):
         self.exposure.setSuffix(" stops")
         self.render_button, self.cancel_button = QPushButton("Render"), QPushButton("Cancel")
         self.save_image_button, self.save_scene_button = QPushButton("Save image…"), QPushButton("Save scene…")
+        # As wide as its longest text, so that a new text does not move its neighbour.
+        widest = self.save_image_button.fontMetrics().horizontalAdvance("Save last finished image…") + 24
+        self.save_image_button.setMinimumWidth(widest)
         self.progress = QProgressBar()
         self.progress.setRange(0, 1000)
         self.status = QLabel("idle")
+        self.status.setWordWrap(True)  # two lines kept for it: a longer text does not move what is below
+        self.status.setMinimumHeight(2 * self.status.fontMetrics().lineSpacing() + 4)
         self.stats = QPlainTextEdit()
         self.stats.setReadOnly(True)
         self.view = ImageView("no render yet: press Render")
@@ -76,7 +84,6 @@ class RenderPanel(QWidget):
         size.addWidget(self.height_box)
         form.addRow("Resolution", size)
         form.addRow("", self.denoise)
-        form.addRow("", self.behind)
         form.addRow("Exposure", self.exposure)
         buttons = QHBoxLayout()
         for b in (self.render_button, self.cancel_button):
@@ -86,12 +93,15 @@ class RenderPanel(QWidget):
             saves.addWidget(b)
         left = QWidget()
         col = QVBoxLayout(left)
+        # The buttons sit under rows of a fixed height: a quality or integrator whose settings form has
+        # more rows, or a longer "behind the preset" text, never moves them (a click lands on them).
         col.addLayout(form)
-        col.addWidget(self.settings_form, 2)
         col.addLayout(buttons)
         col.addWidget(self.progress)
         col.addWidget(self.status)
         col.addLayout(saves)
+        col.addWidget(self.behind)
+        col.addWidget(self.settings_form, 2)
         col.addWidget(self.stats, 1)
         split = QSplitter()
         split.addWidget(left)
@@ -173,6 +183,7 @@ class RenderPanel(QWidget):
             self.report_error(str(e))
             return
         self.task = RenderTask(scene, self.session.render.integrator, self.session.render.settings())
+        self.shown_task = self.task
         self._shown = None
         self.status.setText("rendering: coarse image…")
         self.timer.start()
@@ -217,11 +228,10 @@ class RenderPanel(QWidget):
             self.stats.setPlainText(t.result.summary())
             self.last_done = t
             self.finished.emit(t)
-        elif t.status == "cancelled":
-            self.status.setText("cancelled")
         else:
-            self.status.setText("failed")
-            self.report_error(f"render failed: {t.error}")
+            self.status.setText(t.status + self._back_to_last_done())
+            if t.status == "failed":
+                self.report_error(f"render failed: {t.error}")
         self._update_buttons()
         self.stopped.emit(t)
 
@@ -238,15 +248,32 @@ class RenderPanel(QWidget):
         """
         return self.task is not None and self.task.status == "running"
 
+    def _back_to_last_done(self) -> str:
+        """After a cancelled or failed render: the view, the stats and "Save image" go back to the last
+        finished render (what is saved is what is shown); returns what the status line adds."""
+        done = self.last_done
+        if done is None:
+            return " (nothing finished to save: the partial image is shown)"
+        self.shown_task = done
+        self._show_image()
+        return f"; showing the last finished render ({done.integrator}, {done.result.total_seconds:.1f} s)"
+
     def _show_image(self, *_) -> None:
-        t = self.task
+        t = self.shown_task
         if t is not None and t.image is not None:
             self.view.set_bytes(display_bytes(t.image, self.exposure.value()))
 
     def _update_buttons(self) -> None:
         running = self.task is not None and self.task.status == "running"
         self.cancel_button.setEnabled(running)
-        self.save_image_button.setEnabled(self.last_done is not None)
+        done = self.last_done
+        self.save_image_button.setEnabled(done is not None)
+        # While another image is shown (a render in progress), the button names what it saves.
+        self.save_image_button.setText("Save image…" if done is None or self.shown_task is done
+                                       else "Save last finished image…")
+        self.save_image_button.setToolTip("" if done is None else
+                                          f"saves the {done.integrator} render finished in "
+                                          f"{done.result.total_seconds:.1f} s")
 
     # ----------------------------------------------------------------------------- saving
 
@@ -277,7 +304,23 @@ class RenderPanel(QWidget):
     def _ask_save_scene(self) -> None:
         path, _ = QFileDialog.getSaveFileName(self, "Save the scene", "scene.json", "lvox scenes (*.json)")
         if path:
-            try:
-                self.session.save(path)
-            except (LvoxError, OSError) as e:
-                self.report_error(str(e))
+            self.save_scene(path)
+
+    def save_scene(self, path: str) -> bool:
+        """Saves the session as a scene file (with the app's view: window/level, crosshair, quality).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> errors = []; panel = RenderPanel(Session(), errors.append)
+        >>> panel.save_scene("scene.json"), errors
+        (False, ['the session has no scene yet; open a scan, mesh or scene first'])
+        """
+        try:
+            saved = self.session.save(path)
+        except (LvoxError, OSError) as e:
+            self.report_error(str(e))
+            return False
+        self.scene_saved.emit(str(saved))
+        return True

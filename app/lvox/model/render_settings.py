@@ -58,19 +58,24 @@ class RenderSettings:
     @classmethod
     def from_scene_settings(cls, integrator: str, quality: str, width: int, height: int,
                             settings: dict) -> "RenderSettings":
-        """The panel's choice for a scene's integrator settings: ``denoise: oidn`` becomes the box, and
-        the guides stay an override only where they differ from what the box implies.
+        """The panel's choice for a scene's integrator settings: ``denoise: oidn`` becomes the box, the
+        guides stay an override only where they differ from what the box implies, and so does every
+        setting that the quality preset already gives (a saved "final" render opens as "final").
 
         Examples
         --------
         >>> r = RenderSettings.from_scene_settings("mc", "preview", 64, 48, {"spp": 4, "denoise": "oidn"})
         >>> r.denoise, r.overrides
         (True, {'spp': 4})
+        >>> RenderSettings.from_scene_settings("pcbex", "final", 64, 48, {"lvoxel_footprint": 1.0}).overrides
+        {}
         """
         overrides = dict(settings)
         denoise = overrides.pop("denoise", "none") == "oidn"
         if denoise and overrides.get("denoise_guides") == denoise_settings(quality)["denoise_guides"]:
             overrides.pop("denoise_guides")
+        preset = QUALITY.get(quality, {}).get(integrator, {})
+        overrides = {k: v for k, v in overrides.items() if k not in preset or preset[k] != v}
         return cls(integrator, quality, width, height, overrides, denoise)
 
     def __post_init__(self) -> None:

@@ -13,7 +13,7 @@ from lvox._validation import read_json
 from lvox.errors import LoadError, LvoxError, SceneError
 from lvox.model.events import Event
 from lvox.model.history import History
-from lvox.model.render_settings import RenderSettings
+from lvox.model.render_settings import QUALITY, RenderSettings
 from lvox.model.windowing import WINDOW_PRESETS
 from lvox.scene import Scene
 from lvox.transfer import TransferFunction
@@ -142,6 +142,7 @@ class Session:
         self.tf_history: History[TransferFunction | None] = History(None)
         self.render = RenderSettings()
         self.window, self.level = WINDOW_PRESETS["soft tissue"]
+        self.cursor: tuple[int, int, int] | None = None  # the slices' crosshair voxel (i, j, k)
         self.dirty = False
         self.scene_changed, self.volume_changed, self.tf_changed = Event(), Event(), Event()
         self.window_changed, self.render_settings_changed, self.error = Event(), Event(), Event()
@@ -180,14 +181,29 @@ class Session:
         tf = scene.transfer_function(scene.volumes[0]) if scene.volumes else None
         self.scene, self.volume = scene, volume
         self.tf_history.reset(tf)
-        self.render = RenderSettings.from_scene_settings(scene.integrator.name, self.render.quality,
+        view = scene.app
+        quality = view.quality if view is not None and view.quality else self.render.quality
+        if quality not in QUALITY:  # view state only: the scene still opens, at the quality shown
+            self.error.emit(f"app.quality: unknown quality {quality!r} (qualities: {', '.join(QUALITY)}); "
+                            f"kept {self.render.quality!r}")
+            quality = self.render.quality
+        self.render = RenderSettings.from_scene_settings(scene.integrator.name, quality,
                                                          scene.film.width, scene.film.height,
                                                          dict(scene.integrator.settings))
+        dims = volume.dims if volume is not None else None
+        cursor = view.cursor if view is not None else None
+        self.cursor = cursor if cursor is not None and dims is not None and all(
+            c < n for c, n in zip(cursor, dims)) else (tuple(n // 2 for n in dims) if dims else None)
+        if view is not None and view.window is not None:
+            self.window = max(1.0, float(view.window))
+        if view is not None and view.level is not None:
+            self.level = float(view.level)
         self.dirty = False
         self.scene_changed.emit()
         self.volume_changed.emit()
         self.tf_changed.emit()
         self.render_settings_changed.emit()
+        self.window_changed.emit()
 
     # ----------------------------------------------------------------------------- editing
 
@@ -268,6 +284,16 @@ class Session:
         """
         self.window, self.level = max(1.0, float(window)), float(level)
         self.window_changed.emit()
+
+    def set_cursor(self, ijk) -> None:
+        """Moves the slices' crosshair to voxel (i, j, k) (saved with the scene; the views follow).
+
+        Examples
+        --------
+        >>> s = Session(); s.set_cursor((1, 2, 3)); s.cursor
+        (1, 2, 3)
+        """
+        self.cursor = tuple(int(v) for v in ijk)
 
     def set_camera(self, position, look_at, up, fov_y: float | None = None) -> None:
         """Moves the render camera (the 3D preview's camera is this one).
@@ -350,6 +376,10 @@ class Session:
             data["volumes"][0]["transfer_function"] = self.transfer_function.model_dump(mode="json")
         data["film"] = {"width": self.render.width, "height": self.render.height}
         data["integrator"] = {"name": self.render.integrator, "settings": self.render.settings()}
+        view = {"window": self.window, "level": self.level, "quality": self.render.quality}
+        if self.cursor is not None:
+            view["cursor"] = list(self.cursor)
+        data["app"] = view
         scene = Scene.from_dict(data)
         scene._base_dir, scene._source_path = self.scene._base_dir, self.scene._source_path
         return scene
