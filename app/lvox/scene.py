@@ -320,7 +320,9 @@ class FileSource(_Model):
     DICOM (a file or a folder), NRRD, NIfTI, MetaImage, VTI, NumPy, meshes, or raw volumes with a
     sidecar.
 
-    ``series`` picks a DICOM series by UID; ``downsample`` and ``storage`` apply to volumes.
+    ``series`` picks a DICOM series by UID; ``exclude`` names DICOM files to leave out (relative to
+    the folder: broken slices the user chose to do without); ``downsample`` and ``storage`` apply to
+    volumes.
 
     Examples
     --------
@@ -333,6 +335,7 @@ class FileSource(_Model):
     kind: Literal["file"] = "file"
     path: str
     series: str | None = None
+    exclude: list[Annotated[str, Field(min_length=1)]] | None = None
     downsample: PositiveInt = 1
     storage: Literal["int16", "float32"] | None = None
 
@@ -347,6 +350,8 @@ class FileSource(_Model):
         out = {}
         if self.series is not None:
             out["series"] = self.series
+        if self.exclude:
+            out["exclude"] = list(self.exclude)
         if self.downsample != 1:
             out["downsample"] = self.downsample
         if self.storage is not None:

@@ -245,7 +245,8 @@ def test_sr_and_a_non_dicom_dcm_file_are_skipped(tmp_path):
     with pytest.warns(LvoxWarning, match="skipped junk.dcm: not a DICOM file"):
         v = load_dicom(tmp_path)
     assert np.array_equal(v.hu, hu)
-    assert any("SR" in n for n in v.metadata["notes"]) and any("non-DICOM" in n for n in v.metadata["notes"])
+    assert any("SR" in n for n in v.metadata["notes"])
+    assert "skipped 1 file that is not DICOM: README.txt" in v.metadata["notes"]  # named, not only counted
 
 
 def test_a_cd_export_with_dicomdir_files():

@@ -22,6 +22,8 @@ from lvox.io.raw import MAYBE_RAW_EXTENSIONS, RAW_EXTENSIONS
 from lvox.model.windowing import WINDOW_PRESETS
 
 AUTOSAVE_MS = 60_000
+#: The views File > Export view saves as PNG screenshots.
+EXPORTABLE_VIEWS = ("axial", "coronal", "sagittal", "3D view", "render", "compare", "window")
 # What the window/level preset box says when the window is none of the presets (after a drag).
 CUSTOM_WINDOW = "custom"
 # Keys of the options of a load that are the window's, not the reader's.
@@ -62,13 +64,25 @@ class MainWindow(QMainWindow):
         self.banner.hide()
         dismiss = QPushButton("×")
         dismiss.setFixedWidth(24)
-        dismiss.clicked.connect(self.banner.hide)
+        dismiss.clicked.connect(self._dismiss_banner)
+        # What the banner offers to do about its error (e.g. load a series without its broken slice).
+        self.banner_action = QPushButton()
+        self.banner_action.hide()
+        self.banner_action.clicked.connect(self._banner_action_clicked)
+        self._banner_offer = None
         self._banner_row = QWidget()
         banner_row = QHBoxLayout(self._banner_row)
         banner_row.setContentsMargins(0, 0, 0, 0)
         banner_row.addWidget(self.banner, 1)
+        banner_row.addWidget(self.banner_action)
         banner_row.addWidget(dismiss)
         self._banner_row.hide()
+        # The notice: what an open left out (files that are not slices of the series), in blue, not an error.
+        self.notice = QLabel()
+        self.notice.setStyleSheet("background:#1f4a7a; color:white; padding:4px")
+        self.notice.setWordWrap(True)
+        self.notice.setAccessibleName("notice")
+        self.notice.hide()
 
         # The views: three slices and the 3D preview.
         self.slice_views = {v: SliceView(self.session, v) for v in VIEWS}
@@ -91,10 +105,12 @@ class MainWindow(QMainWindow):
             self.preview = PreviewPanel(self.session, self.report_error, busy=lambda: self.render_panel.running)
             self.render_panel.stopped.connect(self.preview.render_stopped)
             grid.addWidget(self.preview, 1, 1)
-        # The four cells share the grid by its stretch alone: a cell whose text grows (the point
-        # cloud's counts under the 3D view) must not widen its column.
-        for cell in (*self.slice_views.values(), *([self.preview] if self.preview is not None else [])):
-            cell.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Ignored)
+        # The grid's columns keep their widths when a text under the 3D view grows (the point cloud's
+        # counts, a gather's summary): those labels wrap instead of asking for more width.
+        if self.preview is not None:
+            for label in (self.preview.cloud_info, self.preview.note):
+                label.setWordWrap(True)
+                label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self.compare = CompareView()
         compare_box = QWidget()
         cb = QVBoxLayout(compare_box)
@@ -108,6 +124,7 @@ class MainWindow(QMainWindow):
         col = QVBoxLayout(central)
         col.setContentsMargins(2, 2, 2, 2)
         col.addWidget(self._banner_row)
+        col.addWidget(self.notice)
         col.addWidget(self.tabs, 1)
         self.setCentralWidget(central)
         if self.preview is not None:
@@ -138,7 +155,7 @@ class MainWindow(QMainWindow):
     def _menus(self) -> None:
         file_menu = self.menuBar().addMenu("&File")
         for text, shortcut, slot in (("&Open…", QKeySequence.StandardKey.Open, self._ask_open_file),
-                                     ("Open &DICOM folder…", None, self._ask_open_folder),
+                                     ("Open &DICOM folder…", QKeySequence("Ctrl+Shift+O"), self._ask_open_folder),
                                      ("Open r&aw volume…", None, self._ask_open_raw),
                                      ("Open raw s&lice folder…", None, self._ask_open_raw_folder),
                                      ("Add &mesh…", None, self._ask_add_mesh),
@@ -149,6 +166,13 @@ class MainWindow(QMainWindow):
                 action.setShortcut(shortcut)
             action.triggered.connect(slot)
             file_menu.addAction(action)
+        self.export_menu = file_menu.addMenu("&Export view")
+        for name in EXPORTABLE_VIEWS:
+            action = QAction(f"{name}…", self)
+            if name == "window":
+                action.setShortcut(QKeySequence("Ctrl+E"))
+            action.triggered.connect(lambda _=False, n=name: self._ask_export_view(n))
+            self.export_menu.addAction(action)
         recover = QAction("Open the &recovery file (autosaved)", self)
         recover.triggered.connect(self.open_recovery)
         file_menu.addAction(recover)
@@ -165,6 +189,18 @@ class MainWindow(QMainWindow):
             action.setShortcut(shortcut)
             action.triggered.connect(slot)
             edit.addAction(action)
+        render_menu = self.menuBar().addMenu("&Render")
+        for text, shortcut, slot in (("&Render", "Ctrl+R", self.render_panel.start),
+                                     ("&Cancel render", "Ctrl+.", self.render_panel.cancel)):
+            action = QAction(text, self)
+            action.setShortcut(QKeySequence(shortcut))
+            action.triggered.connect(slot)
+            render_menu.addAction(action)
+        help_menu = self.menuBar().addMenu("&Help")
+        keys = QAction("&Keyboard and mouse…", self)
+        keys.setShortcut(QKeySequence("F1"))
+        keys.triggered.connect(self._show_keys)
+        help_menu.addAction(keys)
         bar = QToolBar("Window/level")
         bar.addWidget(QLabel(" Window/level "))
         self.window_presets = QComboBox()
@@ -172,7 +208,103 @@ class MainWindow(QMainWindow):
         self.window_presets.setCurrentText("soft tissue")
         self.window_presets.activated.connect(self._window_preset_chosen)
         bar.addWidget(self.window_presets)
+        self.auto_window_button = QPushButton("Auto")
+        self.auto_window_button.setToolTip("window/level from the scan's histogram (the non-air voxels' 2nd..98th "
+                                           "percentile; key A in a slice view)")
+        self.auto_window_button.clicked.connect(self.auto_window)
+        bar.addWidget(self.auto_window_button)
         self.addToolBar(bar)
+
+    def auto_window(self) -> tuple[float, float] | None:
+        """Sets window/level from the scan's histogram; returns it (None without a scan).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> MainWindow(preview_3d=False).auto_window() is None
+        True
+        """
+        return self.slice_views["axial"].apply_auto_window()
+
+    def keys_text(self) -> str:
+        """What the keys and the mouse do, view by view (the Help menu shows it).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> "Page Up" in MainWindow(preview_3d=False).keys_text()
+        True
+        """
+        from lvox.gui.slice_view import SLICE_VIEW_KEYS
+        from lvox.gui.tf_editor import EDITOR_KEYS
+
+        lines = ["Slice views"] + [f"  {k}: {what}" for k, what in SLICE_VIEW_KEYS]
+        lines += ["", "Transfer-function editor"] + [f"  {k}: {what}" for k, what in EDITOR_KEYS]
+        lines += ["", "3D view", "  Left drag: rotate; Shift + left drag or middle drag: pan; wheel: zoom",
+                  "", "Menus"]
+
+        def walk(menu, where):
+            for action in menu.actions():
+                name = action.text().replace("&", "")
+                if action.menu() is not None:
+                    walk(action.menu(), f"{where} > {name}")
+                elif not action.shortcut().isEmpty():
+                    lines.append(f"  {action.shortcut().toString()}: {where} > {name}")
+
+        for top in self.menuBar().actions():
+            if top.menu() is not None:
+                walk(top.menu(), top.text().replace("&", ""))
+        return "\n".join(lines)
+
+    def _show_keys(self) -> None:
+        from PySide6.QtWidgets import QMessageBox
+
+        box = QMessageBox(QMessageBox.Icon.Information, "Keyboard and mouse", self.keys_text(),
+                          QMessageBox.StandardButton.Close, self)
+        box.setModal(False)
+        box.show()
+
+    def export_view(self, name: str, path: str | Path) -> Path:
+        """Saves a screenshot of one view (see ``EXPORTABLE_VIEWS``) as a PNG, written atomically.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import tempfile, pathlib
+        >>> w = MainWindow(preview_3d=False); d = tempfile.mkdtemp()
+        >>> w.export_view("axial", pathlib.Path(d, "axial.png")).name
+        'axial.png'
+        >>> w.export_view("sky", pathlib.Path(d, "x.png"))
+        Traceback (most recent call last):
+        ...
+        ValueError: no view 'sky'; views: axial, coronal, sagittal, 3D view, render, compare, window
+        """
+        import os
+
+        widgets = {**self.slice_views, "3D view": self.preview, "render": self.render_panel.view,
+                   "compare": self.compare, "window": self}
+        if name not in EXPORTABLE_VIEWS or widgets.get(name) is None:
+            raise ValueError(f"no view {name!r}; views: {', '.join(EXPORTABLE_VIEWS)}")
+        path = Path(path)
+        if path.suffix.lower() != ".png":
+            path = path.with_name(path.name + ".png")
+        partial = path.with_name(f".{path.name}.partial.png")
+        if not widgets[name].grab().toImage().save(str(partial), "PNG"):
+            partial.unlink(missing_ok=True)
+            raise OSError(f"{path}: could not write the screenshot")
+        os.replace(partial, path)
+        return path
+
+    def _ask_export_view(self, name: str) -> None:
+        default = name.replace(" ", "_") + ".png"
+        path, _ = QFileDialog.getSaveFileName(self, f"Export the {name}", default, "PNG images (*.png)")
+        if path:
+            try:
+                saved = self.export_view(name, path)
+            except (ValueError, OSError) as e:
+                self.report_error(str(e))
+                return
+            self.statusBar().showMessage(f"saved {saved}", 8000)
 
     def _window_preset_chosen(self, _=None) -> None:
         name = self.window_presets.currentText()
@@ -209,7 +341,56 @@ class MainWindow(QMainWindow):
         self.banner.setText(self.last_error)
         self.banner.show()
         self._banner_row.show()
+        self.offer(None)
         self.statusBar().showMessage(self.last_error, 10_000)
+
+    def offer(self, text: str | None, action=None) -> None:
+        """Puts a button beside the banner's error that does ``action`` (None removes it).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> w = MainWindow(preview_3d=False); w.report_error("x.dcm: truncated")
+        >>> w.offer("Load without x.dcm", lambda: None); w.banner_action.text()
+        'Load without x.dcm'
+        """
+        self._banner_offer = action
+        self.banner_action.setText(text or "")
+        self.banner_action.setVisible(action is not None)
+
+    def _banner_action_clicked(self) -> None:
+        action = self._banner_offer
+        self._dismiss_banner()
+        if action is not None:
+            action()
+
+    def _dismiss_banner(self) -> None:
+        self.offer(None)
+        self.banner.hide()
+        self._banner_row.hide()
+
+    def _offer_without_broken_file(self, task) -> None:
+        """After a DICOM folder failed on one broken file: offer to load the series without it."""
+        folder, bad = Path(task.path), task.error_path
+        if not folder.is_dir() or bad is None:
+            return
+        bad = Path(bad)
+        try:
+            name = bad.resolve().relative_to(folder.resolve()).as_posix()
+        except ValueError:
+            return  # the error names no file of this folder
+        if not bad.is_file() or bad.suffix.lower() == ".json":
+            return
+        from lvox.io.load import detect
+
+        try:
+            if detect(folder).reader != "dicom":
+                return
+        except LvoxError:
+            return
+        options = dict(task.options)
+        options["exclude"] = [*options.get("exclude", []), name]
+        self.offer(f"Load without {name}", lambda: self._open_with(folder, options, False))
 
     def open_path(self, path: str | Path, *, wait: bool = True) -> bool:
         """Opens a scene, DICOM folder, volume or mesh file; True on success (or, with ``wait=False``,
@@ -305,14 +486,15 @@ class MainWindow(QMainWindow):
         path = Path(task.path)
         if task.status != "done":
             self.report_error(task.error)
+            self._offer_without_broken_file(task)
             return False
         try:
             self.session.set_scene(task.scene, volume=task.volume)
         except (LvoxError, OSError, ValueError) as e:
             self.report_error(str(e))
             return False
-        self.banner.hide()
-        self._banner_row.hide()
+        self._dismiss_banner()
+        self._show_notice(path, task.volume)
         remembered = ""
         if getattr(task, "remember_raw", False):
             remembered = self._remember_raw(path, task.options)
@@ -321,6 +503,15 @@ class MainWindow(QMainWindow):
         self.setWindowTitle(f"lvox: {path.name}")
         self.statusBar().showMessage(f"opened {path} (read in {task.seconds:.1f} s){remembered}")
         return True
+
+    def _show_notice(self, path: Path, volume) -> None:
+        """Says which files an open skipped (not slices of the series, notes, other series)."""
+        meta = getattr(volume, "metadata", None) or {}
+        said = [m for m in [*meta.get("warnings", []), *meta.get("notes", [])]
+                if m.startswith(("skipped", "left out"))]
+        self.notice.setText(f"{path.name}: " + "; ".join(said) if said else "")
+        self.notice.setToolTip("\n".join(said))
+        self.notice.setVisible(bool(said))
 
     def _remember_raw(self, path: Path, options: dict) -> str:
         """Writes the sidecar of a raw volume that has just opened with the dialog's answers; returns

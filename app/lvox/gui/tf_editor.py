@@ -32,6 +32,15 @@ _BOTTOM = 2.0
 _ZOOM_STEP = 0.85  # view width factor per wheel notch
 _MIN_WIDTH, _MAX_WIDTH = 2.0, 200_000.0  # HU: the narrowest and widest views
 _HINT = "wheel: zoom · middle/shift-drag: pan · double-click: add · right-click: delete"
+#: What the mouse and the keys do in the editor (for a help menu).
+EDITOR_KEYS: tuple[tuple[str, str], ...] = (
+    ("Left drag on a point or colour stop", "move it (one undo step a drag)"),
+    ("Double click", "add an opacity point"),
+    ("Right click on a point", "delete it"),
+    ("Wheel", "zoom the HU axis about the mouse"),
+    ("Middle drag, Shift + left drag", "pan the HU axis"),
+    ("Home, F", "fit the axis to the scan's values"),
+)
 
 
 def histogram(hu: np.ndarray, bins: int = 256, max_samples: int = 2_000_000, value_range=None):

@@ -40,6 +40,8 @@ from lvox.volume import AIR_HU, MAX_VOXEL_MM, MAX_WORLD_MM, Volume
 #: CT values below this are not tissue or air but "no data" (outside the field of view).
 LOWEST_CT_HU = -1024
 
+# How many skipped files a note names.
+_NAMED_SKIPS = 10
 # Values longer than this are skipped when reading headers, so that no pixel data is ever read
 # while listing or sorting, and a corrupt length cannot make pydicom allocate gigabytes.
 _DEFER_BYTES = 1024
@@ -325,11 +327,20 @@ def _frames_problem(path: Path, ds, frames: int, rows: int, columns: int) -> str
     return ""
 
 
-def _scan(path_or_files, log: _Log):
-    """Headers of every DICOM file, grouped by SeriesInstanceUID (in first-seen order)."""
+def _scan(path_or_files, log: _Log, exclude=()):
+    """Headers of every DICOM file, grouped by SeriesInstanceUID (in first-seen order); files in
+    ``exclude`` (paths, relative ones to the folder read) are left out and noted."""
     paths, root, explicit = _input_paths(path_or_files)
+    if exclude:
+        left_out = {(p if Path(p).is_absolute() else root / p).resolve() for p in map(Path, exclude)}
+        kept = [(p, must) for p, must in zip(paths, explicit) if p.resolve() not in left_out]
+        if len(kept) < len(paths):
+            names = sorted(_label(p, root) for p in paths if p.resolve() in left_out)
+            log.notes.append(f"left out {len(names)} file{'s' if len(names) > 1 else ''} as asked: "
+                             f"{', '.join(names[:_NAMED_SKIPS])}{' ...' if len(names) > _NAMED_SKIPS else ''}")
+        paths, explicit = [p for p, _ in kept], [m for _, m in kept]
     groups: dict[str, list[_Header]] = {}
-    skipped = 0
+    skipped: list[str] = []
     for path, must in zip(paths, explicit):
         label = _label(path, root)
         kind = _special(path)
@@ -347,11 +358,14 @@ def _scan(path_or_files, log: _Log):
             elif dicom_like or path.suffix.lower() in (".dcm", ".dicom"):
                 log.warn(f"skipped {label}: {reason}")
             else:
-                skipped += 1
+                skipped.append(label)
             continue
         groups.setdefault(header.series_uid, []).append(header)
-    if skipped:
-        log.notes.append(f"skipped {skipped} non-DICOM file(s)")
+    if skipped:  # named, so that a user can see nothing of the scan was among them
+        shown = ", ".join(skipped[:_NAMED_SKIPS]) + (f" and {len(skipped) - _NAMED_SKIPS} more"
+                                                      if len(skipped) > _NAMED_SKIPS else "")
+        log.notes.append(f"skipped {len(skipped)} file{'s' if len(skipped) > 1 else ''} that "
+                         f"{'are' if len(skipped) > 1 else 'is'} not DICOM: {shown}")
     return groups, root
 
 
@@ -932,7 +946,7 @@ def _affine(x, y, z, origin) -> np.ndarray:
 
 
 def load_dicom(path_or_files, *, series=None, downsample: int = 1, storage: str | None = None,
-               memory_limit: int | None = None) -> Volume:
+               memory_limit: int | None = None, exclude=None) -> Volume:
     """Reads one DICOM series (CT by preference) as a Volume in HU placed in patient LPS millimetres.
 
     Parameters
@@ -948,6 +962,10 @@ def load_dicom(path_or_files, *, series=None, downsample: int = 1, storage: str 
         Voxel type. None gives int16 when every RescaleSlope is 1 and the values fit, else float32.
     memory_limit : int, optional
         Bytes the volume may take (see :func:`lvox.io.memory.check_memory`).
+    exclude : list of paths, optional
+        Files to leave out, e.g. a broken slice the user chose to do without (relative paths are
+        taken in the folder read). They are named in ``metadata["notes"]``; leaving out a slice
+        inside the series still stops the load at the gap it makes.
 
     Returns
     -------
@@ -978,8 +996,11 @@ def load_dicom(path_or_files, *, series=None, downsample: int = 1, storage: str 
     factor = int(downsample)
     if storage is not None and storage not in ("int16", "float32"):
         raise LoadError(f"storage {storage!r} must be one of int16, float32 (or None)")
+    if exclude is not None and (isinstance(exclude, (str, bytes, os.PathLike)) or not all(
+            isinstance(p, (str, os.PathLike)) for p in exclude)):
+        raise LoadError(f"exclude must be a list of file paths, got {exclude!r}")
     with _unexpected_errors(path_or_files):
-        return _load(path_or_files, series, factor, storage, memory_limit)
+        return _load(path_or_files, series, factor, storage, memory_limit, tuple(exclude or ()))
 
 
 @contextlib.contextmanager
@@ -994,9 +1015,9 @@ def _unexpected_errors(path_or_files):
         raise LoadError(f"unexpected failure while reading DICOM ({type(e).__name__}: {e})", path=where) from e
 
 
-def _load(path_or_files, series, factor: int, storage, memory_limit) -> Volume:
+def _load(path_or_files, series, factor: int, storage, memory_limit, exclude=()) -> Volume:
     log = _Log()
-    groups, root = _scan(path_or_files, log)
+    groups, root = _scan(path_or_files, log, exclude)
     try:
         return _load_series(path_or_files, groups, root, log, series, factor, storage, memory_limit)
     except LoadError as e:

@@ -26,6 +26,7 @@ class LoadTask:
         self.status = "running"
         self.scene = self.volume = None
         self.error: str | None = None
+        self.error_path = None  # the file the error is about (a broken slice), when it names one
         self.started = time.monotonic()
         self.seconds: float | None = None
         self._thread = threading.Thread(target=self._run, name="lvox-load", daemon=True)
@@ -39,6 +40,7 @@ class LoadTask:
             self.status = "done"
         except (LvoxError, OSError, ValueError) as e:
             self.error, self.status = str(e), "failed"
+            self.error_path = getattr(e, "path", None)
         except Exception as e:  # noqa: BLE001 - shown to the user; the app must survive it
             self.error, self.status = f"{type(e).__name__}: {e}", "failed"
         self.seconds = time.monotonic() - self.started
