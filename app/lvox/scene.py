@@ -629,8 +629,8 @@ class AppView(_Model):
     lvox.errors.SceneError: invalid AppView: cursor[1]: Input should be greater than or equal to 0 (got -2)
     """
 
-    window: Annotated[float, Field(gt=0, le=1e7, allow_inf_nan=False)] | None = None
-    level: Annotated[float, Field(ge=-1e7, le=1e7, allow_inf_nan=False)] | None = None
+    window: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None  # any scan's values: no bound
+    level: Finite | None = None
     cursor: tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]] | None = None
     quality: Annotated[str, Field(min_length=1, max_length=64)] | None = None  # the session checks the name
 

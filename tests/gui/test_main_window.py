@@ -211,9 +211,9 @@ def test_session_saves_and_reloads_identically(window, qtbot, phantom_scene, tmp
     window.session.set_camera((5.0, -300.0, 60.0), (0.0, 0.0, 10.0), (0.0, 0.0, 1.0), 35.0)
     window.render_panel.integrator.setCurrentText("mc")
     path = window.session.save(tmp_path / "session.json")
-    saved = window.session.to_scene()
+    saved = window.session.to_scene(with_view=True)
     assert window.open_path(path)
-    assert window.session.to_scene() == saved
+    assert window.session.to_scene(with_view=True) == saved
     assert window.session.transfer_function.opacity[1][1] == pytest.approx(0.42)
     assert window.render_panel.integrator.currentText() == "mc"
     assert window.preview.preview.camera()[0] == pytest.approx((5.0, -300.0, 60.0))

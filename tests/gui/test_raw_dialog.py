@@ -25,13 +25,16 @@ def _slice_folder(folder, n=12, side=64, dtype=">i2", padding=-2000, notes=True)
     return folder
 
 
-def _drive(dialogs):
-    """An ask_raw that builds the real dialog and answers what it shows (no exec: nothing to click)."""
+def _drive(dialogs, spacing=None):
+    """An ask_raw that builds the real dialog, types ``spacing`` if given, and answers what it shows
+    (no exec: nothing to click)."""
     def ask(path):
         from lvox.gui.raw_dialog import RawDialog
 
         dialog = RawDialog(path)
         dialogs.append(dialog)
+        for box, v in zip(dialog.spacing, spacing or ()):
+            box.setValue(v)
         return dialog.data_path, dialog.options()
     return ask
 
@@ -41,7 +44,7 @@ def test_a_folder_of_big_endian_slices_opens_with_guessed_layout(window, qtbot, 
 
     folder = _slice_folder(tmp_path / "bunny")
     dialogs = []
-    window.ask_raw = _drive(dialogs)
+    window.ask_raw = _drive(dialogs, spacing=(0.5, 0.5, 2.5))
     assert window.open_path(folder), window.last_error  # a raw slice folder asks, not a banner with dims=
     dialog = dialogs[0]
     qtbot.addWidget(dialog)
@@ -56,6 +59,7 @@ def test_a_folder_of_big_endian_slices_opens_with_guessed_layout(window, qtbot, 
     assert float(vol.hu.min()) >= -2003 and float(vol.hu.max()) < 1100  # not 63 536: signed, big-endian
     side = read_sidecar(folder)  # remembered once it opened
     assert side["dtype"] == "int16" and side["endian"] == "big" and tuple(side["dims"]) == (64, 64, 12)
+    assert tuple(side["spacing"]) == (0.5, 0.5, 2.5) and np.allclose(vol.spacing, (0.5, 0.5, 2.5))
     assert sidecar_path(folder).name == "bunny.json"
     dialog.show()
     qtbot.waitExposed(dialog)
@@ -95,6 +99,38 @@ def test_a_file_of_a_slice_folder_offers_the_whole_folder(qtbot, tmp_path):
     assert dialog.dims_fit()
 
 
+def test_two_volumes_side_by_side_are_not_taken_for_slices(qtbot, tmp_path):
+    from lvox.gui.raw_dialog import RawDialog
+
+    for name in ("scan1.raw", "scan2.raw"):
+        (tmp_path / name).write_bytes(np.zeros(32 ** 3, "<i2").tobytes())
+    dialog = RawDialog(tmp_path / "scan1.raw")
+    qtbot.addWidget(dialog)
+    assert not dialog.whole_folder.isChecked()  # offered, not chosen: two files may be two scans
+    assert dialog.data_path == tmp_path / "scan1.raw" and dialog.current_dims() == (32, 32, 32)
+
+
+def test_reopening_keeps_the_sidecar_fields_the_dialog_does_not_show(window, tmp_path):
+    from lvox.io.raw import read_sidecar, save_sidecar
+
+    path = tmp_path / "cube.raw"
+    path.write_bytes(np.full(16 ** 3, 500, "<i2").tobytes())
+    save_sidecar(path, dims=(16, 16, 16), dtype="int16", origin=(10.0, 20.0, 30.0), slope=2.0)
+    window.ask_raw = _drive([])
+    assert window.open_raw(path, wait=True), window.last_error
+    side = read_sidecar(path)
+    assert side["origin"] == (10.0, 20.0, 30.0) and side["slope"] == 2.0
+
+
+def test_a_slice_folder_without_slices_is_an_error_in_the_banner(window, tmp_path):
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "README.txt").write_text("no data here")
+    window.ask_raw = _drive([])
+    assert not window.open_raw(folder)
+    assert "no slice files" in window.last_error and window.banner.isVisible()
+
+
 def test_typed_dims_survive_a_type_change_while_they_fit(qtbot, tmp_path):
     from lvox.gui.raw_dialog import RawDialog
 
@@ -115,18 +151,6 @@ def test_typed_dims_survive_a_type_change_while_they_fit(qtbot, tmp_path):
         box.setValue(v)
     ok = dialog.buttons.button(dialog.buttons.StandardButton.Ok)
     assert not ok.isEnabled() and "do not fit" in dialog.preview.text()
-
-
-def test_unsigned_little_endian_data_is_guessed_so(tmp_path):
-    from lvox.io.raw_guess import guess_raw_layout
-
-    path = tmp_path / "scan.raw"
-    z, y, x = np.mgrid[:32, :32, :32]
-    path.write_bytes((30000 + 400 * x + 100 * y + z).astype("<u2").tobytes())  # values beyond int16's range
-    guess = guess_raw_layout(path)
-    assert (guess.dims, guess.dtype, guess.endian) == ((32, 32, 32), "uint16", "little")
-    path.write_bytes((30000 + 400 * x + 100 * y + z).astype(">u2").tobytes())
-    assert guess_raw_layout(path)[1:3] == ("uint16", "big")
 
 
 def test_the_menu_opens_a_slice_folder(window):

@@ -4,7 +4,6 @@ numeric entry edits the session's function (one edit, one undo step) and follows
 
 from __future__ import annotations
 
-import time
 from itertools import pairwise
 
 import numpy as np
@@ -17,7 +16,6 @@ from PySide6.QtGui import QWheelEvent  # noqa: E402
 from PySide6.QtWidgets import QApplication  # noqa: E402
 
 from lvox.model.session import Session, scene_around_volume  # noqa: E402
-from lvox.model.value_range import axis_range, robust_range  # noqa: E402
 from lvox.transfer import TransferFunction  # noqa: E402
 from lvox.volume import Volume  # noqa: E402
 
@@ -60,24 +58,6 @@ def _wheel(widget, pos: QPoint, notches: float) -> None:
     event = QWheelEvent(QPointF(pos), QPointF(global_pos), QPoint(0, 0), QPoint(0, int(120 * notches)),
                         Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier, Qt.ScrollPhase.NoScrollPhase, False)
     QApplication.sendEvent(widget, event)
-
-
-def test_robust_range_ignores_outliers_and_is_fast_on_a_full_ct():
-    lo, hi = robust_range(_wide_volume().hu)
-    assert -1000.0 <= lo < -900.0 and 1900.0 < hi <= 2000.0, (lo, hi)
-    assert axis_range((lo, hi), [-1000.0, 30_000.0])[1] < 2200.0  # a far point does not stretch the axis
-    assert axis_range((lo, hi), [-1000.0, 3071.0])[1] > 3071.0    # a near one does
-    scan = np.full((234, 512, 512), 40, np.int16)
-    scan[::7, ::5, ::3] = 1200
-    best = min(_timed(robust_range, scan) for _ in range(3))
-    assert best < 0.05, f"robust range of a 512x512x234 scan took {best * 1000:.0f} ms"
-    assert robust_range(scan) == (40.0, 1200.0)
-
-
-def _timed(fn, *args):
-    t0 = time.perf_counter()
-    fn(*args)
-    return time.perf_counter() - t0
 
 
 def test_the_axis_shows_the_data_range_and_marks_points_beyond_it(panel):

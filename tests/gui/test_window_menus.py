@@ -41,7 +41,9 @@ def test_the_auto_button_windows_by_the_histogram(window, phantom_scene):
     window.session.set_window(80.0, 40.0)
     window.auto_window_button.click()
     assert (window.session.window, window.session.level) == auto_window(window.session.volume.hu)
-    assert window.session.window != 80.0 and window.window_presets.currentText() == "custom"
+    # The phantom's tissue (skin, brain, skull) lies within -1000..2000 HU: the window spans part of it.
+    assert 100.0 < window.session.window < 3000.0 and -900.0 < window.session.level < 1500.0
+    assert window.window_presets.currentText() == "custom"
 
 
 def test_any_view_exports_as_a_png_of_what_it_shows(window, tmp_path, phantom_scene):
@@ -57,6 +59,8 @@ def test_any_view_exports_as_a_png_of_what_it_shows(window, tmp_path, phantom_sc
     view = window.slice_views["axial"]
     assert (axial.width(), axial.height()) == (view.width(), view.height())
     assert image_std(axial) > 10  # the slice, not a blank widget
+    shot = QImage(str(tmp_path / "3D view.png"))
+    assert image_std(shot) > 3  # the volume rendered by VTK, not a black OpenGL widget
     path = window.export_view("window", tmp_path / "no_suffix")
     assert path.name == "no_suffix.png" and path.is_file()
 
@@ -86,7 +90,7 @@ def test_a_series_with_a_broken_end_slice_loads_without_it_when_the_user_agrees(
     _truncate(folder / "slice_0011.dcm")
     assert not window.open_path(folder)
     assert "slice_0011.dcm" in window.last_error and "truncated" in window.last_error
-    assert window.banner_action.isVisible() and window.banner_action.text() == "Load without slice_0011.dcm"
+    assert window.banner_action.isVisible() and window.banner_action.text() == "Try without slice_0011.dcm"
     save_screenshot(window, "banner-load-without")
     window.banner_action.click()  # the user agrees
     qtbot.waitUntil(lambda: window.loading is None, timeout=30_000)

@@ -289,7 +289,13 @@ class MainWindow(QMainWindow):
         if path.suffix.lower() != ".png":
             path = path.with_name(path.name + ".png")
         partial = path.with_name(f".{path.name}.partial.png")
-        if not widgets[name].grab().toImage().save(str(partial), "PNG"):
+        if name == "3D view":  # an OpenGL widget: grab() would give a black or stale frame; VTK reads it back
+            from lvox.gui.qimage import to_qimage
+
+            image = to_qimage(self.preview.preview.screenshot())
+        else:
+            image = widgets[name].grab().toImage()
+        if not image.save(str(partial), "PNG"):
             partial.unlink(missing_ok=True)
             raise OSError(f"{path}: could not write the screenshot")
         os.replace(partial, path)
@@ -390,7 +396,8 @@ class MainWindow(QMainWindow):
             return
         options = dict(task.options)
         options["exclude"] = [*options.get("exclude", []), name]
-        self.offer(f"Load without {name}", lambda: self._open_with(folder, options, False))
+        # A slice inside the series leaves a gap that the loader refuses (and says so): hence "try".
+        self.offer(f"Try without {name}", lambda: self._open_with(folder, options, False))
 
     def open_path(self, path: str | Path, *, wait: bool = True) -> bool:
         """Opens a scene, DICOM folder, volume or mesh file; True on success (or, with ``wait=False``,
@@ -467,7 +474,11 @@ class MainWindow(QMainWindow):
 
     def _raw_answers(self, path: Path) -> dict | None:
         """Asks the raw dialog; its answers go with the load and reach the sidecar only if it succeeds."""
-        answer = self.ask_raw(path)
+        try:
+            answer = self.ask_raw(path)
+        except (LvoxError, OSError) as e:  # e.g. a "slice folder" that holds no slices
+            self.report_error(str(e))
+            return None
         if answer is None:
             return None
         data_path, options = answer if isinstance(answer, tuple) else (path, answer)
@@ -518,8 +529,11 @@ class MainWindow(QMainWindow):
         what the status bar says of it."""
         from lvox.io.raw import SPEC_FIELDS, save_sidecar
 
+        from lvox.io.raw import read_sidecar
+
         try:
-            side = save_sidecar(path, **{k: v for k, v in options.items() if k in SPEC_FIELDS})
+            kept = read_sidecar(path) or {}  # fields the dialog does not show (origin, slope, ...) stay
+            side = save_sidecar(path, **{**kept, **{k: v for k, v in options.items() if k in SPEC_FIELDS}})
         except (LvoxError, OSError) as e:
             self.report_error(f"opened, but the raw layout could not be remembered: {e}")
             return ""

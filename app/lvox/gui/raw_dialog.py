@@ -17,7 +17,7 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, 
 from lvox.errors import LvoxError
 from lvox.gui.qimage import to_qimage
 from lvox.io.raw import candidate_dims, find_slices, read_sidecar
-from lvox.io.raw_guess import guess_raw_layout, read_raw_slice
+from lvox.io.raw_guess import guess_raw_layout, read_raw_slice, slice_planes
 
 DTYPES = ("int16", "uint16", "uint8", "int8", "int32", "uint32", "float32", "float64")
 # The preview's longest side in pixels.
@@ -39,7 +39,7 @@ def proposed_dims(path: str | os.PathLike, dtype: str, offset: int = 0) -> list[
     ...     for z in range(5):
     ...         _ = pathlib.Path(d, f"{z + 1}").write_bytes(bytes(512 * 512 * 2))
     ...     proposed_dims(d, "int16")
-    [(512, 512, 5), (1024, 256, 5), (2048, 128, 5)]
+    [(512, 512, 5), (1024, 256, 5), (256, 1024, 5)]
     """
     path = Path(path)
     itemsize = np.dtype(dtype).itemsize
@@ -48,13 +48,14 @@ def proposed_dims(path: str | os.PathLike, dtype: str, offset: int = 0) -> list[
         values, rest = divmod(found.size - int(offset), itemsize)
         if rest or values < 1:
             return []
-        side = int(np.sqrt(values))
-        planes = [(side, side)] if side * side == values else []
-        planes += [(w, values // w) for w in (1024, 512, 256, 2048) if values % w == 0 and (w, values // w) not in
-                   planes and w > values // w]
-        return [(nx, ny, len(found.files)) for nx, ny in planes[:3]]
+        return [(nx, ny, len(found.files)) for nx, ny in slice_planes(values)]
     size = path.stat().st_size - int(offset)
     return candidate_dims(size, itemsize) if size > 0 else []
+
+
+# Slice files a folder must hold before "read all slices" starts ticked: two files of one pattern and
+# size may be two scans (scan1.raw, scan2.raw), a stack of slices has more.
+TICKED_SLICES = 3
 
 
 def _folder_of_slices(path: Path):
@@ -88,6 +89,7 @@ class RawDialog(QDialog):
         self.data_path = self.given_path
         self._setting = False  # True while the dialog itself writes the dims boxes
         self.dims_typed = False  # the user typed dims: a new data type keeps them while they fit
+        self._slices_of: dict[Path, object] = {}  # the folder's slice set, listed once (not per keystroke)
         self.setWindowTitle(f"Read raw volume: {self.given_path.name}")
         self.dims = [QSpinBox() for _ in range(3)]
         for box in self.dims:
@@ -149,7 +151,11 @@ class RawDialog(QDialog):
         if slices is not None:
             self.whole_folder.setText(f"read all {len(slices.files)} slices of this folder "
                                       f"({slices.files[0].name} .. {slices.files[-1].name})")
-            self.whole_folder.setChecked(read_sidecar(self.given_path) is None)
+            try:
+                own_sidecar = read_sidecar(self.given_path) is not None
+            except LvoxError:
+                own_sidecar = False
+            self.whole_folder.setChecked(not own_sidecar and len(slices.files) >= TICKED_SLICES)
             self.whole_folder.show()
             self.whole_folder.toggled.connect(self._source_changed)
         self.dtype.currentTextChanged.connect(self._type_changed)
@@ -197,7 +203,7 @@ class RawDialog(QDialog):
             self.note.setText(f"the sidecar is not used: {e}")
         self.dims[2].setEnabled(not self.is_folder)  # a folder's file count is nz
         if self.is_folder:
-            found = find_slices(self.data_path)
+            found = self.slices()
             skipped = f"; not slices: {', '.join(s.name for s in found.skipped[:6])}" if found.skipped else ""
             more = " …" if len(found.skipped) > 6 else ""
             self.source_label.setText(f"folder {self.data_path.name}: {len(found.files)} slice files of "
@@ -223,7 +229,7 @@ class RawDialog(QDialog):
         self._fill_proposals()
         if "dims" in side:
             dims = tuple(side["dims"])
-            self._set_dims(dims if len(dims) == 3 else dims + (len(find_slices(self.data_path).files),))
+            self._set_dims(dims if len(dims) == 3 else dims + (len(self.slices().files),))
         elif guess is not None and guess.dims is not None and self.dtype.currentText() == guess.dtype:
             self._set_dims(guess.dims)
         elif self.proposals.currentData():
@@ -253,6 +259,25 @@ class RawDialog(QDialog):
             self.proposals.addItem(" x ".join(map(str, d)), d)
         if not found:
             self.proposals.addItem("(no dims fit this size)", None)
+
+    def slices(self):
+        """The slice set of the folder read (listed once per folder), for a folder; else None.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> import tempfile
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     for name in ("1", "2", "notes.txt"):
+        ...         _ = open(f"{d}/{name}", "wb").write(bytes(8))
+        ...     [f.name for f in RawDialog(d).slices().files]
+        ['1', '2']
+        """
+        if not self.is_folder:
+            return None
+        if self.data_path not in self._slices_of:
+            self._slices_of[self.data_path] = find_slices(self.data_path)
+        return self._slices_of[self.data_path]
 
     def current_dims(self) -> tuple[int, int, int]:
         """The dims the boxes show.
@@ -285,7 +310,7 @@ class RawDialog(QDialog):
         itemsize = np.dtype(self.dtype.currentText()).itemsize
         try:
             if self.is_folder:
-                found = find_slices(self.data_path)
+                found = self.slices()
                 return found.size == self.offset.value() + nx * ny * itemsize and nz == len(found.files)
             return self.data_path.stat().st_size == self.offset.value() + nx * ny * nz * itemsize
         except (LvoxError, OSError):
@@ -353,8 +378,10 @@ class RawDialog(QDialog):
         plane = None
         if fits:
             try:
+                slices = self.slices()
                 plane = read_raw_slice(self.data_path, self.current_dims(), self.dtype.currentText(),
-                                       self.endian.currentText(), self.offset.value())
+                                       self.endian.currentText(), self.offset.value(),
+                                       files=slices.files if slices else None)
             except (LvoxError, OSError, ValueError):
                 plane = None
         if plane is None:

@@ -115,6 +115,7 @@ class SliceView(QWidget):
         self.geometry_ = geometry
         self.index = geometry.count(self.view) // 2 if geometry else 0
         self.ruler = None
+        self._measuring = False  # a ruler drag does not outlive its scan
         self.refresh()
 
     def set_cursor(self, ijk) -> None:

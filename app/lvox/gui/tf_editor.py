@@ -791,6 +791,8 @@ class TransferFunctionEditor(QWidget):
         return float(np.clip((r.bottom() - y) / r.height(), 0.0, 1.0))
 
     def mousePressEvent(self, event) -> None:  # noqa: N802
+        if self._drag is not None:
+            return  # a second button during a drag: the drag ends first (and is one undo step)
         pos = event.position()
         panning = event.button() == Qt.MouseButton.MiddleButton or (
             event.button() == Qt.MouseButton.LeftButton and event.modifiers() & Qt.KeyboardModifier.ShiftModifier)

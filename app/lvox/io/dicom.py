@@ -996,9 +996,13 @@ def load_dicom(path_or_files, *, series=None, downsample: int = 1, storage: str 
     factor = int(downsample)
     if storage is not None and storage not in ("int16", "float32"):
         raise LoadError(f"storage {storage!r} must be one of int16, float32 (or None)")
-    if exclude is not None and (isinstance(exclude, (str, bytes, os.PathLike)) or not all(
-            isinstance(p, (str, os.PathLike)) for p in exclude)):
-        raise LoadError(f"exclude must be a list of file paths, got {exclude!r}")
+    if exclude is not None:
+        where = path_or_files if isinstance(path_or_files, (str, os.PathLike)) else None
+        if isinstance(exclude, (str, bytes, os.PathLike)):
+            raise LoadError(f"exclude must be a list of file paths, got {exclude!r}", path=where)
+        exclude = tuple(exclude)  # a generator is read once
+        if not all(isinstance(p, (str, os.PathLike)) for p in exclude):
+            raise LoadError(f"exclude must be a list of file paths, got {exclude!r}", path=where)
     with _unexpected_errors(path_or_files):
         return _load(path_or_files, series, factor, storage, memory_limit, tuple(exclude or ()))
 

@@ -95,20 +95,33 @@ def guess_value_type(data: bytes, itemsize: int = 2) -> tuple[str, str]:
     return dtype, endian
 
 
-def _in_plane(values: int) -> tuple[int, int] | None:
-    """(nx, ny) of a slice of ``values`` voxels: a square, else a common width."""
+def slice_planes(values: int, limit: int = 3) -> list[tuple[int, int]]:
+    """(nx, ny) candidates for a slice of ``values`` voxels: a square first, then rows of a common width
+    (wide before tall).
+
+    Examples
+    --------
+    >>> slice_planes(512 * 512)
+    [(512, 512), (1024, 256), (256, 1024)]
+    >>> slice_planes(512 * 256)
+    [(512, 256), (256, 512), (1024, 128)]
+    """
     side = math.isqrt(values)
-    if side * side == values:
-        return side, side
+    found = [(side, side)] if side * side == values else []
     for width in _COMMON_WIDTHS:
-        if values % width == 0:
-            return width, values // width
-    return None
+        for plane in ((width, values // width), (values // width, width)):
+            if values % width == 0 and plane not in found and plane[0] * plane[1] == values and min(plane) >= 16:
+                found.append(plane)
+    # Common sizes on both axes first, then the squarer, then wide before tall.
+    wide_first = found[:1] + sorted(found[1:], key=lambda p: (p[0] not in _COMMON_WIDTHS or p[1] not in
+                                                            _COMMON_WIDTHS, max(p) / min(p), p[0] < p[1]))
+    return wide_first[:limit]
 
 
 def _sample(path: Path, offset: int, size: int) -> bytes:
     """Up to ``_SAMPLE_BYTES`` from the middle of a file's data (where the scan is, not the padding)."""
-    start = offset + max(0, (size - offset) // 2 - _SAMPLE_BYTES // 2)
+    start = max(0, (size - offset) // 2 - _SAMPLE_BYTES // 2)
+    start = offset + start - start % 8  # on a value's first byte whatever the item size (1, 2, 4 or 8)
     with open(path, "rb") as f:
         f.seek(start)
         return f.read(_SAMPLE_BYTES)
@@ -148,8 +161,8 @@ def guess_raw_layout(path: str | os.PathLike, offset: int = 0) -> RawGuess:
     dtype, endian = guess_value_type(_sample(middle, offset, offset + data_bytes), itemsize)
     values = data_bytes // itemsize
     if found is not None:
-        plane = _in_plane(values)
-        dims = (*plane, len(found.files)) if plane else None
+        planes = slice_planes(values, limit=1)
+        dims = (*planes[0], len(found.files)) if planes else None
     else:
         fits = candidate_dims(data_bytes, itemsize, limit=1)
         dims = fits[0] if fits else None
@@ -161,12 +174,12 @@ def guess_raw_layout(path: str | os.PathLike, offset: int = 0) -> RawGuess:
 
 
 def read_raw_slice(path: str | os.PathLike, dims, dtype: str, endian: str, offset: int = 0,
-                   z: int | None = None) -> np.ndarray | None:
+                   z: int | None = None, files: list[Path] | None = None) -> np.ndarray | None:
     """Slice ``z`` (default the middle one) as a (ny, nx) float array, or None when the dims do not
     fit the data: what a raw dialog previews while the user types.
 
     ``path`` is a raw file (``offset`` skipped once) or a slice folder (``offset`` skipped in
-    each file).
+    each file; ``files``, its slice files in order, when already listed).
 
     Examples
     --------
@@ -181,7 +194,7 @@ def read_raw_slice(path: str | os.PathLike, dims, dtype: str, endian: str, offse
     kind = np.dtype(("<" if endian == "little" else ">") + RAW_DTYPES[dtype])
     plane = nx * ny * kind.itemsize
     if path.is_dir():
-        files = find_slices(path).files
+        files = find_slices(path).files if files is None else files
         z = len(files) // 2 if z is None else z
         if not 0 <= z < len(files) or files[z].stat().st_size != offset + plane:
             return None

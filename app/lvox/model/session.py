@@ -358,9 +358,10 @@ class Session:
 
     # ----------------------------------------------------------------------------- saving
 
-    def to_scene(self) -> Scene:
+    def to_scene(self, *, with_view: bool = False) -> Scene:
         """The session as a scene: the edited transfer function inline, the camera, the film size and
-        the integrator with the panel's settings.
+        the integrator with the panel's settings; ``with_view`` adds the app's view (window/level,
+        crosshair, quality: what a saved session keeps, and what a render does not need).
 
         Examples
         --------
@@ -376,10 +377,11 @@ class Session:
             data["volumes"][0]["transfer_function"] = self.transfer_function.model_dump(mode="json")
         data["film"] = {"width": self.render.width, "height": self.render.height}
         data["integrator"] = {"name": self.render.integrator, "settings": self.render.settings()}
-        view = {"window": self.window, "level": self.level, "quality": self.render.quality}
-        if self.cursor is not None:
-            view["cursor"] = list(self.cursor)
-        data["app"] = view
+        if with_view:
+            view = {"window": self.window, "level": self.level, "quality": self.render.quality}
+            if self.cursor is not None:
+                view["cursor"] = list(self.cursor)
+            data["app"] = view
         scene = Scene.from_dict(data)
         scene._base_dir, scene._source_path = self.scene._base_dir, self.scene._source_path
         return scene
@@ -392,7 +394,7 @@ class Session:
         >>> Session.save  # doctest: +ELLIPSIS
         <function Session.save at ...>
         """
-        out = self.to_scene().save(path)
+        out = self.to_scene(with_view=True).save(path)
         self.dirty = False
         return out
 
@@ -410,7 +412,7 @@ class Session:
         if self.scene is None:
             return None
         try:
-            return self.to_scene().save(path or recovery_path())
+            return self.to_scene(with_view=True).save(path or recovery_path())
         except (LvoxError, OSError) as e:
             self.error.emit(f"autosave failed: {e}")
             return None

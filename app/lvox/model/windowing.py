@@ -64,11 +64,13 @@ def auto_window(hu: np.ndarray, air_hu: float = AUTO_AIR_HU, percentiles: tuple[
     >>> auto_window(np.full((2, 2, 2), 40))  # one value: the narrowest window at it
     (1.0, 40.0)
     """
-    values = np.asarray(hu).reshape(-1)
+    from lvox.model.value_range import subsample
+
+    if np.asarray(hu).size == 0:
+        return WINDOW_PRESETS["soft tissue"]
+    values = subsample(hu, int(max_samples))  # a stride coprime with the slice: no aliasing with columns
     if values.size == 0:
         return WINDOW_PRESETS["soft tissue"]
-    stride = max(1, values.size // max(1, int(max_samples)))
-    values = values[::stride]
     tissue = values[values > air_hu]
     if tissue.size:
         values = tissue
