@@ -162,7 +162,11 @@ def node_boxes(nodes: dict, depth: int) -> pv.PolyData:
     12
     """
     sel = np.asarray(nodes["depth"]).reshape(-1) == depth
-    lo, hi = np.asarray(nodes["lower"], float)[sel], np.asarray(nodes["upper"], float)[sel]
+    return _box_lines(np.asarray(nodes["lower"], float)[sel], np.asarray(nodes["upper"], float)[sel])
+
+
+def _box_lines(lo: np.ndarray, hi: np.ndarray) -> pv.PolyData:
+    """The 12 edges of each axis-aligned box (lo[i], hi[i]) as line cells, box i's edges 12i..12i+11."""
     corners = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float)
     edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
     pts = (lo[:, None, :] + corners[None] * (hi - lo)[:, None, :]).reshape(-1, 3)
@@ -262,3 +266,315 @@ def gather_lines(gather: dict) -> pv.PolyData:
     lines = pv.PolyData(pts, lines=cells)
     lines.cell_data["rgb"] = (np.array([RAY_COLORS[k] for k in gather["kinds"]]) * 255).astype(np.uint8)
     return lines
+
+
+# ----------------------------------------------------------------------------- camera rays in media
+# A CT scan is mostly a medium with no triangle and no surfel: what a pixel shows is the in-scattered
+# light gathered along its camera ray's march. These functions lay that march out for a debug view.
+
+#: The camera-ray march settings of pcb/pcbex (the renderer's own defaults; a scene's settings override them).
+MARCH_SETTINGS = ("step_size", "optical_step")
+
+
+def _ray_boxes(origin, direction, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """Slab test of one ray against boxes (lo[i], hi[i]): the entry and exit distances (entry > exit: missed)."""
+    o, d = np.asarray(origin, float), np.asarray(direction, float)
+    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - o) / d, (hi - o) / d
+    near, far = np.minimum(ta, tb), np.maximum(ta, tb)
+    # An axis the ray runs parallel to: all of t if the origin lies between the planes, none of it if not.
+    flat = d == 0
+    inside = (o >= lo) & (o <= hi)
+    near = np.where(flat, np.where(inside, -np.inf, np.inf), near)
+    far = np.where(flat, np.where(inside, np.inf, -np.inf), far)
+    return near.max(axis=1), far.min(axis=1)
+
+
+def medium_march(core, origin, direction, t_max: float = np.inf, voxel_size: float = 1.0, step_size: float = 0.5,
+                 optical_step: float = 2.0, max_steps: int = 4096) -> dict:
+    """The march of a ray through the media of core scene ``core`` up to ``t_max`` (its first
+    surface), laid out step by step.
+
+    The steps follow the renderer's camera-march rule: over each piece of the ray where a medium
+    may be non-empty (``core.active_segments``), equal steps no longer than ``step_size`` voxels of
+    ``voxel_size`` mm and no thicker than ``optical_step`` in optical depth (the renderer caps by
+    the majorant's depth; this caps by the piece's measured depth, which is never larger), each
+    sampled at its middle (the renderer jitters that point per ray). Each step's transmittance
+    ``f`` comes from ``core.transmittance`` over the step (the shadow-ray march), so
+    ``sigma_t = -ln(f) / dt`` is the step's mean extinction, ``transmittance`` is the camera's
+    transmittance to the step's middle and ``weight = T(step start) (1 - f)`` is the renderer's
+    per-step weight: the share of the pixel's light the step can scatter (times its albedo).
+
+    Returns ``{"origin", "direction", "segments", "t", "dt", "positions", "sigma_t", "transmittance",
+    "weight"}``; ``t`` (N,) are the steps' middles, ``sigma_t`` and ``transmittance`` (N, 3) RGB.
+
+    Examples
+    --------
+    >>> from lvox._assemble import assemble
+    >>> from lvox.scene import Scene
+    >>> box = {"kind": "generator", "name": "homogeneous_box", "params": {"size": [4, 4, 4], "hu": 100}}
+    >>> tf = {"opacity": [[-1000, 0], [0, 1]], "color": [[0, 1, 1, 1]], "density_scale": 0.5}
+    >>> a = assemble(Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 10], "look_at": [0, 0, 0]},
+    ...                               "volumes": [{"source": box, "transfer_function": tf}]}))
+    >>> m = medium_march(a.core, [0, 0, 10], [0, 0, -1])
+    >>> m["segments"], len(m["t"]), m["t"][:2].tolist()
+    ([(8.0, 12.0)], 8, [8.25, 8.75])
+    >>> bool(np.allclose(m["transmittance"][:, 0], np.exp(-0.5 * (m["t"] - 8.0)), rtol=1e-4))
+    True
+    """
+    o, d = np.asarray(origin, float), np.asarray(direction, float)
+    d = d / np.linalg.norm(d)
+    t_max = float(t_max)
+    segments = [(float(a), float(b)) for a, b in core.active_segments(o.tolist(), d.tolist(), t_max) if b > a]
+    empty = {"origin": o, "direction": d, "segments": segments, "t": np.zeros(0), "dt": np.zeros(0),
+             "positions": np.zeros((0, 3)), "sigma_t": np.zeros((0, 3)), "transmittance": np.zeros((0, 3)),
+             "weight": np.zeros(0)}
+    if not segments:
+        return empty
+    seg = np.array(segments)
+    whole = core.transmittance((o + d * seg[:, :1]).astype(np.float32), (o + d * seg[:, 1:]).astype(np.float32))
+    tau = -np.log(np.clip(whole.max(axis=1), 1e-30, 1.0))
+    lengths = seg[:, 1] - seg[:, 0]
+    by_length = lengths / (step_size * voxel_size)
+    by_depth = tau / optical_step if optical_step > 0 else np.zeros_like(tau)
+    counts = np.clip(np.ceil(np.maximum(1.0, np.maximum(by_length, by_depth))), 1, max_steps).astype(int)
+    starts, dts = [], []
+    for (t0, t1), n in zip(segments, counts):
+        dt = (t1 - t0) / n
+        starts.append(t0 + dt * np.arange(n))
+        dts.append(np.full(n, dt))
+    t_start, dt = np.concatenate(starts)[:max_steps], np.concatenate(dts)[:max_steps]
+    p0, p1 = o + d * t_start[:, None], o + d * (t_start + dt)[:, None]
+    f = np.clip(core.transmittance(p0.astype(np.float32), p1.astype(np.float32)).astype(float), 1e-30, 1.0)
+    sigma_t = -np.log(f) / dt[:, None]
+    # Empty gaps between the pieces stop nothing: the camera's transmittance is the running product.
+    t_end = np.cumprod(f, axis=0)
+    t_begin = np.vstack([np.ones((1, 3)), t_end[:-1]])
+    return {"origin": o, "direction": d, "segments": segments, "t": t_start + 0.5 * dt, "dt": dt,
+            "positions": o + d * (t_start + 0.5 * dt)[:, None], "sigma_t": sigma_t,
+            "transmittance": t_begin * np.sqrt(f),  # exact at the middle of a step of constant sigma_t
+            "weight": (t_begin * (1.0 - f)).mean(axis=1)}
+
+
+def march_settings(scene) -> dict:
+    """The camera-ray march settings (``step_size`` in voxels, ``optical_step``) that render ``scene``:
+    its integrator's when it names them, else the pcbex defaults.
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]},
+    ...                      "integrator": {"name": "pcbex", "settings": {"step_size": 1.0}}})
+    >>> march_settings(s)
+    {'step_size': 1.0, 'optical_step': 2.0}
+    """
+    from lvox.integrators import integrator_settings
+
+    specs = integrator_settings("pcbex")
+    own = dict(scene.integrator.settings) if scene.integrator.name in ("pcb", "pcbex", "direct") else {}
+    return {k: float(own.get(k, specs[k]["default"])) for k in MARCH_SETTINGS}
+
+
+def camera_medium_march(assembled, scene, x: int, y: int) -> dict:
+    """:func:`medium_march` of the camera ray through the centre of film pixel (x, y), up to its
+    first triangle, with the scene's march settings. Adds ``t_surface`` (inf: no triangle) and
+    ``sees_medium``: true when some step has extinction and the medium is what the pixel shows,
+    i.e. there is no triangle or the medium takes the transmittance to it under 1/2 (the rule of
+    the renderer's depth AOV).
+
+    Examples
+    --------
+    >>> from lvox._assemble import assemble
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "film": {"width": 5, "height": 5}, "camera":
+    ...     {"position": [0, 0, 5], "look_at": [0, 0, 0]}, "meshes": [{"source": {"kind": "generator", "name": "quad",
+    ...     "params": {"size": [2, 2]}}, "transform": {"rotate": [90, 0, 0]}}]})
+    >>> m = camera_medium_march(assemble(s), s, 2, 2)
+    >>> round(float(m["t_surface"]), 3), m["sees_medium"]
+    (5.0, False)
+    """
+    origin, d = camera_ray(scene.camera, x + 0.5, y + 0.5, scene.film.width, scene.film.height)
+    t_hit, _ = assembled.core.intersect(origin[None].astype(np.float32), d[None].astype(np.float32))
+    t_surface = float(t_hit[0])
+    voxel = min((float(np.min(v.spacing)) for v in assembled.volumes), default=1.0)
+    march = medium_march(assembled.core, origin, d, t_surface, voxel_size=voxel, **march_settings(scene))
+    extinct = len(march["t"]) > 0 and float(march["sigma_t"].max()) > 0.0
+    t_behind = 1.0  # the transmittance to the surface: that after the last step
+    if len(march["t"]):
+        f = np.exp(-march["sigma_t"][-1] * march["dt"][-1])
+        t_behind = float((march["transmittance"][-1] * np.sqrt(f)).mean())
+    march["t_surface"] = t_surface
+    march["sees_medium"] = bool(extinct and (not np.isfinite(t_surface) or t_behind < 0.5))
+    return march
+
+
+def brightest_step(march: dict) -> int:
+    """The index of the march step with the largest weight (where the pixel's light mostly comes from).
+
+    Examples
+    --------
+    >>> brightest_step({"weight": np.array([0.1, 0.3, 0.2])})
+    1
+    """
+    if len(march["weight"]) == 0:
+        raise ValueError("the march has no steps")
+    return int(np.argmax(march["weight"]))
+
+
+def phase_g_at(scene, assembled, point) -> float:
+    """The Henyey-Greenstein ``g`` of the first of the scene's volumes whose box holds ``point`` (0 if none).
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> from lvox._assemble import assemble
+    >>> s = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 50], "look_at": [0, 0, 0]}, "volumes":
+    ...     [{"source": {"kind": "generator", "name": "homogeneous_box"}, "phase_g": 0.3}]})
+    >>> phase_g_at(s, assemble(s), [0, 0, 0]), phase_g_at(s, assemble(s), [0, 0, 40])
+    (0.3, 0.0)
+    """
+    p = np.asarray(point, float)
+    for entry, vol in zip(scene.volumes, assembled.volumes):
+        lo, hi = vol.world_bounds()
+        if np.all(p >= lo) and np.all(p <= hi):
+            return float(entry.phase_g)
+    return 0.0
+
+
+def passed_lvoxels(lvoxels: dict, origin, direction, t0: float, t1: float) -> np.ndarray:
+    """Indices of the lvoxels whose boxes (``center`` +- ``half_size``) the ray ``origin + t direction``
+    crosses for some t in [t0, t1], in the order the ray enters them.
+
+    Examples
+    --------
+    >>> lv = {"center": np.array([[0.0, 0, 0], [3.0, 0, 0], [0, 5.0, 0]]), "half_size": np.ones(3)}
+    >>> passed_lvoxels(lv, [-5, 0, 0], [1, 0, 0], 0, 100).tolist()
+    [0, 1]
+    >>> passed_lvoxels(lv, [-5, 0, 0], [1, 0, 0], 0, 2).tolist()
+    []
+    """
+    center = np.asarray(lvoxels["center"], float).reshape(-1, 3)
+    if len(center) == 0:
+        return np.zeros(0, int)
+    half = np.asarray(lvoxels["half_size"], float).reshape(-1, 1)
+    near, far = _ray_boxes(origin, direction, center - half, center + half)
+    near, far = np.maximum(near, t0), np.minimum(far, t1)
+    hit = np.flatnonzero(near <= far)
+    return hit[np.argsort(near[hit], kind="stable")]
+
+
+def _sample_hg(forward: np.ndarray, g: float, u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
+    """Directions about ``forward`` drawn from the Henyey-Greenstein phase function (the core's sample_hg)."""
+    if abs(g) < 1e-3:
+        cos_theta = 1.0 - 2.0 * u1
+    else:
+        s = (1.0 - g * g) / (1.0 - g + 2.0 * g * u1)
+        cos_theta = (1.0 + g * g - s * s) / (2.0 * g)
+    cos_theta = np.clip(cos_theta, -1.0, 1.0)
+    sin_theta = np.sqrt(np.maximum(0.0, 1.0 - cos_theta ** 2))
+    phi = 2.0 * np.pi * u2
+    a = np.cross(forward, [1.0, 0, 0] if abs(forward[0]) < 0.9 else [0, 1.0, 0])
+    a /= np.linalg.norm(a)
+    b = np.cross(forward, a)
+    return ((sin_theta * np.cos(phi))[:, None] * a + (sin_theta * np.sin(phi))[:, None] * b
+            + cos_theta[:, None] * forward)
+
+
+def medium_gather_rays(cloud, march: dict, step: int | None = None, count: int = 64, phase_g: float = 0.0,
+                       cluster_cut: float = 0.5, seed: int = 0) -> dict:
+    """The in-scatter gather of one march step (``step``, default :func:`brightest_step`): ``count``
+    directions drawn from the phase function about the camera ray (isotropic for ``phase_g`` 0), cast
+    into the cloud from the step's point as the renderer's volume gather casts them (near field on),
+    and what each met first: ``surfel`` or ``cluster`` (a surface ended it), ``lvoxel`` (only media
+    dimmed it) or ``nothing``. Rays end at their surface or where they leave the cloud's box.
+
+    Returns ``{"hit", "step", "directions", "lengths", "kinds", "radiance" (count, 3),
+    "transmittance" (count, 3)}``, the radiance and transmittance being what the cast reports.
+
+    Examples
+    --------
+    >>> medium_gather_rays.__name__  # needs a point cloud: see tests/gui/test_medium_gather.py
+    'medium_gather_rays'
+    """
+    index = brightest_step(march) if step is None else int(step)
+    if not 0 <= index < len(march["t"]):
+        raise IndexError(f"step {index} is not one of the march's {len(march['t'])} steps")
+    point = np.asarray(march["positions"][index], float)
+    rng = np.random.default_rng(seed)
+    dirs = _sample_hg(np.asarray(march["direction"], float), phase_g, rng.random(count), rng.random(count))
+    nodes = cloud.nodes()
+    root = np.asarray(nodes["depth"]).reshape(-1) == 0
+    kinds, lengths, radiance, trans = [], [], [], []
+    for k in range(count):
+        # One ray a call: cluster_hits counts the whole call.
+        out = cloud.cast(point[None].astype(np.float32), dirs[k][None].astype(np.float32), cluster_cut, True, seed)
+        ts = float(out["t_surface"][0])
+        radiance.append(out["radiance"][0])
+        trans.append(out["transmittance"][0])
+        if np.isfinite(ts):
+            kinds.append("cluster" if out["cluster_hits"] > 0 else "surfel")
+            lengths.append(ts)
+            continue
+        kinds.append("lvoxel" if float(np.mean(out["transmittance"][0])) < 0.999 else "nothing")
+        exit_t = 0.0
+        if root.any():
+            _, far = _ray_boxes(point, dirs[k], nodes["lower"][root], nodes["upper"][root])
+            exit_t = float(far.max())
+        lengths.append(exit_t if np.isfinite(exit_t) and exit_t > 0 else 1.0)
+    return {"hit": point, "step": index, "directions": dirs, "lengths": np.array(lengths), "kinds": kinds,
+            "radiance": np.array(radiance, float).reshape(-1, 3), "transmittance": np.array(trans, float).reshape(-1, 3)}
+
+
+def march_colors(march: dict) -> np.ndarray:
+    """The colours (uint8 RGB) of the march steps: the share of the camera's light stopped before
+    each step, ``1 - T``, on the lvoxel density ramp (blue: nothing stopped yet, orange: all).
+
+    Examples
+    --------
+    >>> march_colors({"transmittance": np.array([[1.0] * 3, [0.0] * 3])}).tolist()
+    [[0, 76, 255], [255, 178, 0]]
+    """
+    stopped = 1.0 - np.asarray(march["transmittance"], float).reshape(-1, 3).mean(axis=1)
+    return _to_bytes(_density_rgb(stopped))
+
+
+def medium_overlay(march: dict, lvoxels: dict | None = None, passed=(), gather: dict | None = None) -> pv.PolyData:
+    """One mesh of a camera ray in a medium: the ray across the medium (a white line), its march
+    steps as vertices coloured by :func:`march_colors`, the passed lvoxels' boxes (indices
+    ``passed`` into ``lvoxels``) as wireframes coloured by their density, and the gather rays of
+    :func:`medium_gather_rays` coloured by kind (:data:`RAY_COLORS`). Colours are the cell array ``rgb``.
+
+    Examples
+    --------
+    >>> m = {"origin": np.zeros(3), "direction": np.array([0, 0, 1.0]), "segments": [(1.0, 3.0)],
+    ...      "positions": np.array([[0, 0, 1.5], [0, 0, 2.5]]), "transmittance": np.array([[0.8] * 3, [0.5] * 3])}
+    >>> lv = {"center": np.array([[0, 0, 2.0]]), "half_size": np.ones(1), "sigma_t": np.ones((1, 3))}
+    >>> mesh = medium_overlay(m, lv, [0])
+    >>> mesh.n_verts, mesh.n_lines, mesh.cell_data["rgb"].shape
+    (2, 13, (15, 3))
+    """
+    parts = []
+    o, d = np.asarray(march["origin"], float), np.asarray(march["direction"], float)
+    if march["segments"]:
+        t0, t1 = march["segments"][0][0], march["segments"][-1][1]
+        ray = pv.Line(o + d * t0, o + d * t1)
+        ray.cell_data["rgb"] = np.full((ray.n_cells, 3), 255, np.uint8)
+        parts.append(ray)
+    if len(march["positions"]):
+        steps = pv.PolyData(np.asarray(march["positions"], float))
+        steps.cell_data["rgb"] = march_colors(march)
+        parts.append(steps)
+    passed = np.asarray(passed, int)
+    if lvoxels is not None and len(passed):
+        center = np.asarray(lvoxels["center"], float)[passed]
+        half = np.asarray(lvoxels["half_size"], float).reshape(-1)[passed][:, None]
+        boxes = _box_lines(center - half, center + half)
+        share = lvoxel_values({k: np.asarray(v)[passed] for k, v in lvoxels.items() if k in ("half_size", "sigma_t")})
+        boxes.cell_data["rgb"] = np.repeat(_to_bytes(_density_rgb(share)), 12, axis=0)
+        parts.append(boxes)
+    if gather:
+        parts.append(gather_lines(gather))
+    if not parts:
+        return pv.PolyData()
+    return pv.merge(parts) if len(parts) > 1 else parts[0]
