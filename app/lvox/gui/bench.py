@@ -1,6 +1,7 @@
 """``lvox bench gui``: the app's responsiveness on a real scan (the 234-slice head CT by default),
 measured in a real window: folder chosen -> slices shown, a transfer-function edit -> the 3D preview
-rendered, window/level and slice scrolling -> redrawn, Render pressed -> the first coarse image.
+rendered, a rotation drag in the 3D preview -> each step's coarse frame (and, once it pauses, the medium
+and full-quality still), window/level and slice scrolling -> redrawn, Render pressed -> the first coarse image.
 Medians of several repeats; printed and written as JSON."""
 
 from __future__ import annotations
@@ -77,6 +78,34 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     tf_ms = _median_ms(edit, repeats)
     window.preview._still.stop()
     still_ms = _median_ms(lambda: window.preview.preview.render(interactive=False), max(1, repeats // 2))
+    medium_ms = _median_ms(lambda: window.preview.preview.render(quality="medium"), max(1, repeats // 2))
+
+    # A rotation drag in the 3D view: VTK draws each step's frame inside the mouse move, at coarse quality;
+    # the still waits for the pause after the release.
+    from PySide6.QtCore import QPoint, Qt
+    from PySide6.QtTest import QTest
+
+    from lvox.gui.preview_panel import PAUSE_MS
+
+    view, frames = window.preview.view, window.preview.preview.frames
+    centre, offset = view.rect().center(), [0]
+    frames.clear()
+    QTest.mousePress(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, centre)
+
+    def drag_step():
+        offset[0] += 6
+        QTest.mouseMove(view, centre + QPoint(offset[0], offset[0] // 3))
+        QApplication.processEvents()
+
+    drag_ms = _median_ms(drag_step, max(repeats, 5))
+    QTest.mouseRelease(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                       centre + QPoint(offset[0], offset[0] // 3))
+    drag_frames = dict(frames)
+    released = time.perf_counter()
+    while frames["full"] == 0 and time.perf_counter() - released < 120:
+        QApplication.processEvents()
+        time.sleep(0.005)
+    pause_to_still_ms = 1000.0 * (time.perf_counter() - released)
 
     # Window/level drag step and slice scroll -> the views repainted.
     levels = [40.0, 60.0]
@@ -112,9 +141,12 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     results = {"path": str(path), "dims": list(session.volume.dims), "preview_note": window.preview.preview.note,
                "open_to_slices_ms": open_ms, "open_to_preview_ms": preview_ms,
                "longest_ui_freeze_while_reading_ms": longest_freeze_ms, "tf_edit_to_preview_ms": tf_ms,
-               "full_quality_preview_frame_ms": still_ms, "window_level_redraw_ms": wl_ms,
+               "full_quality_preview_frame_ms": still_ms, "medium_preview_frame_ms": medium_ms,
+               "rotate_drag_frame_ms": drag_ms, "frames_during_drag": drag_frames, "pause_ms": PAUSE_MS,
+               "release_to_full_quality_frame_ms": pause_to_still_ms, "window_level_redraw_ms": wl_ms,
                "slice_scroll_redraw_ms": scroll_ms, "render_to_first_image_ms": first_ms, "repeats": repeats,
-               "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "window_level_redraw": 30,
+               "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "rotate_drag_frame": 100,
+                              "window_level_redraw": 30,
                               "slice_scroll_redraw": 30, "render_to_first_image": 2000}}
     window.preview.view.close()
     window.close()

@@ -5,11 +5,24 @@ from __future__ import annotations
 
 import threading
 
-from PySide6.QtCore import QTimer
+from PySide6.QtCore import QEvent, QTimer
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QPushButton, QSpinBox, QVBoxLayout,
                                QWidget)
 
 from lvox.gui.colormap import ColorBar
+
+#: This long without interaction with the 3D view (drag, wheel, key, resize) or an edit is a pause: only
+#: then is the still (the full-quality frame) drawn.
+PAUSE_MS = 500
+#: From a still's medium frame to its full one: input that came during the medium frame is handled in
+#: between, and cancels the full frame.
+STEP_MS = 40
+#: A full frame faster than this is drawn without a medium one first.
+MEDIUM_WORTH_S = 0.3
+_T = QEvent.Type
+#: Events of the 3D view that move its camera or need a new frame (mouse moves only with a button down).
+_INTERACTIONS = {_T.MouseButtonPress, _T.MouseButtonRelease, _T.MouseButtonDblClick, _T.Wheel, _T.KeyPress,
+                 _T.Resize}
 
 
 class PreviewPanel(QWidget):
@@ -47,6 +60,9 @@ class PreviewPanel(QWidget):
         self.lvoxel_color = QComboBox()
         self.lvoxel_color.addItems(["density", "light"])
         self.show_nodes = QCheckBox("octree depth")
+        self.show_volume = QCheckBox("volume")
+        self.show_volume.setChecked(True)
+        self.show_volume.setToolTip("hide the volume to see the overlays inside it (a ray's march, its lvoxels)")
         self.node_depth = QSpinBox()
         self.node_depth.setRange(0, 30)
         self.node_depth.setValue(3)
@@ -54,11 +70,15 @@ class PreviewPanel(QWidget):
         # What the lvoxels' colours mean, under the view while they are shown.
         self.lvoxel_legend = ColorBar()
         self.lvoxel_legend.setVisible(False)
-        row = QHBoxLayout()
-        for w in (self.build_button, self.show_surfels, self.show_lvoxels, self.lvoxel_color, self.show_nodes,
-                  self.node_depth):
-            row.addWidget(w)
-        row.addStretch(1)
+        # Two short rows rather than one long one: the 3D view's grid cell stays as narrow as the slices'.
+        row = QVBoxLayout()
+        for group in ((self.build_button, self.show_nodes, self.node_depth),
+                      (self.show_volume, self.show_surfels, self.show_lvoxels, self.lvoxel_color)):
+            line = QHBoxLayout()
+            for w in group:
+                line.addWidget(w)
+            line.addStretch(1)
+            row.addLayout(line)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.view, 1)
@@ -67,6 +87,7 @@ class PreviewPanel(QWidget):
         layout.addLayout(row)
         layout.addWidget(self.cloud_info)
         self.build_button.clicked.connect(self.build_cloud)
+        self.show_volume.toggled.connect(self._volume_shown)
         for w in (self.show_surfels, self.show_lvoxels, self.show_nodes):
             w.toggled.connect(self.refresh_overlays)
         self.lvoxel_color.currentTextChanged.connect(self.refresh_overlays)
@@ -79,38 +100,102 @@ class PreviewPanel(QWidget):
         session.tf_changed.connect(self._tf_changed)
         on_interaction_end(self.view, self._camera_moved)
         self._scene_key = None
-        # Edits draw a coarse frame at once and a full-quality one once they pause.
+        # Interaction and edits draw coarse frames; a pause draws the still: a medium frame, then, after
+        # STEP_MS and unless interaction came meanwhile, the full-quality one.
         self._still = QTimer(self)
         self._still.setSingleShot(True)
-        self._still.setInterval(300)
+        self._still.setInterval(PAUSE_MS)
         self._still.timeout.connect(self._draw_still)
+        self._full = QTimer(self)
+        self._full.setSingleShot(True)
+        self._full.setInterval(STEP_MS)
+        self._full.timeout.connect(self._draw_full)
+        self._dragging = False
+        self.preview.set_quality("coarse")
+        self.view.installEventFilter(self)
         self._pending_volume = False
 
+    def _volume_shown(self, visible: bool) -> None:
+        self.preview.set_volume_visible(visible)
+        self.request_render(False)
+
     def request_render(self, interactive: bool) -> None:
-        """A coarse frame now (``interactive``) and a full-quality one 300 ms after the last request,
-        or a full-quality one soon.
+        """Asks for frames. ``interactive`` (an edit): a coarse frame now and the still (the full-quality
+        frame) once edits and interaction pause for PAUSE_MS. Otherwise (something changed): the still
+        soon, unless the user is interacting, when a coarse frame shows the change now and the still
+        waits for the pause.
 
         Examples
         --------
         >>> from lvox.gui import qapp; app = qapp()
         >>> from lvox.model.session import Session
-        >>> panel = PreviewPanel(Session(), print); panel.request_render(True); panel._still.isActive()
+        >>> panel = PreviewPanel(Session(), print); panel.request_render(True)
+        >>> panel._still.isActive(), panel._still.interval() == PAUSE_MS, panel.preview.quality
+        (True, True, 'coarse')
+        >>> panel.view.close()
+        """
+        if interactive or self._interacting():
+            self._full.stop()
+            self.preview.render(interactive=True)
+            self._still.start(PAUSE_MS)
+        elif not self._full.isActive():  # a full frame due within STEP_MS shows the change anyway
+            self._still.start(0)  # start(msec) sets the interval too: each call names its own
+
+    def eventFilter(self, watched, event) -> bool:
+        """Notes the user's interaction with the 3D view before the view handles it: the frame VTK
+        draws for it is coarse, a pending full-quality frame is cancelled and the still waits for the
+        next pause. Filters nothing out (returns False for the view's events).
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from PySide6.QtCore import QEvent
+        >>> from lvox.model.session import Session
+        >>> panel = PreviewPanel(Session(), print); panel.preview.set_quality("full")
+        >>> panel.eventFilter(panel.view, QEvent(QEvent.Type.Wheel)), panel.preview.quality
+        (False, 'coarse')
+        >>> panel._still.isActive()
         True
         >>> panel.view.close()
         """
-        if interactive:
-            self.preview.render(interactive=True)
-            self._still.start(300)
-        else:
-            self._still.start(0)  # start(msec) sets the interval too: each call names its own
+        if watched is self.view:
+            kind = event.type()
+            if kind == _T.MouseButtonPress:
+                self._dragging = True
+            elif kind == _T.MouseButtonRelease or (kind == _T.MouseMove and not event.buttons()):
+                self._dragging = False  # (a move without buttons: a release that went elsewhere)
+            if kind in _INTERACTIONS or (kind == _T.MouseMove and self._dragging):
+                self._full.stop()
+                self.preview.set_quality("coarse")
+                self._still.start(PAUSE_MS)
+        return super().eventFilter(watched, event)
+
+    def _interacting(self) -> bool:
+        # Dragging, or a pause being waited for (start(0), a still asked for, is no interaction).
+        return self._dragging or (self._still.isActive() and self._still.interval() > 0)
 
     def _draw_still(self) -> None:
-        # A full-quality frame of VTK's volume mapper holds the UI thread: 0.15-0.3 s of CPU on
-        # software OpenGL, and several times that in wall time while a render keeps every core busy
-        # (measured under Xvfb). During a render, draw the coarse frame and owe the full one until it stops.
+        # A full-quality frame of VTK's volume mapper holds the UI thread (seconds for a real scan on
+        # software OpenGL, and several times that in wall time while a render keeps every core busy),
+        # and no VTK frame can be stopped midway: the GPU ray caster never asks the render window's
+        # AbortCheck. So during a render, draw the coarse frame and owe the full one until it stops;
+        # otherwise draw a medium frame first where full ones are slow, and the full one only if no
+        # input came between the two.
+        if self._dragging:
+            return  # a button held still: the drag goes on, and its release restarts the pause
         if self.busy():
             self._still_owed = True
             self.preview.render(interactive=True)
+        elif self.preview.frame_seconds.get("full", float("inf")) > MEDIUM_WORTH_S:
+            self.preview.render(quality="medium")
+            self._full.start(STEP_MS)
+        else:
+            self._draw_full()
+
+    def _draw_full(self) -> None:
+        if self.busy():  # a render started since the medium frame
+            self._still_owed = True
+            self.preview.set_quality("coarse")
         else:
             self._still_owed = False
             self.preview.render(interactive=False)
@@ -144,6 +229,7 @@ class PreviewPanel(QWidget):
     def _load_volume(self) -> None:
         self._pending_volume = False
         self.preview.set_volume(self.session.volume, self.session.transfer_function)
+        self.preview.set_volume_visible(self.show_volume.isChecked())
         self.note.setText(self.preview.note)
         self.request_render(False)
 
@@ -156,7 +242,8 @@ class PreviewPanel(QWidget):
         if scene is None:
             return
         structure = [m.model_dump() for m in scene.meshes], [l.model_dump() for l in scene.lights]
-        if structure != self._scene_key:
+        changed = structure != self._scene_key
+        if changed:
             self._scene_key = structure
             from lvox._assemble import load_meshes
             import numpy as np
@@ -178,7 +265,10 @@ class PreviewPanel(QWidget):
             self.preview.set_lights(scene.lights, 0.5 * extent)
         if self.preview.camera()[:2] != (tuple(map(float, scene.camera.position)), tuple(map(float, scene.camera.look_at))):
             self.preview.set_camera(scene.camera)
-        self.request_render(False)
+            changed = True
+        # Most scene edits (film, integrator, the camera echoed back from a drag here) show nothing new.
+        if changed:
+            self.request_render(False)
 
     def _camera_moved(self) -> None:
         position, look_at, up, fov = self.preview.camera()
@@ -300,8 +390,12 @@ class PreviewPanel(QWidget):
                                                                           reset_camera=False)
         self.request_render(False)
 
-    def show_gather(self, x: int, y: int) -> dict:
-        """Draws the gather rays of film pixel (x, y) of the render (coloured by what they hit).
+    def show_gather(self, x: int, y: int, step: int | None = None) -> dict:
+        """Draws what film pixel (x, y) of the render gathers. On a surface: its gather rays, coloured
+        by what they hit. In a medium (a CT scan): the camera ray's march steps coloured by the light
+        stopped so far, the lvoxels it passes and the in-scatter gather rays of march step ``step``
+        (default: the one the pixel's light mostly comes from). Returns the gather ({} if the pixel
+        sees nothing), with ``what`` ("surface" or "medium") and, in a medium, ``march`` and ``passed``.
 
         Examples
         --------
@@ -314,6 +408,8 @@ class PreviewPanel(QWidget):
         RuntimeError: no point cloud yet: build it first (the button above), then click a pixel
         >>> panel.view.close()
         """
+        import math
+
         from lvox.viz import overlays
 
         if self.cloud is None:
@@ -321,17 +417,43 @@ class PreviewPanel(QWidget):
             self.cloud_info.setText(message)
             raise RuntimeError(message)
         scene = self.cloud_scene
-        g = overlays.gather_rays(self.cloud, self.assembled, scene.camera, x, y, scene.film.width, scene.film.height)
         if "gather" in self.preview.overlay_actors:
             self.view.remove_actor(self.preview.overlay_actors.pop("gather"))
-        if g:
-            lines = overlays.gather_lines(g)
-            self.preview.overlay_actors["gather"] = self.view.add_mesh(lines, scalars="rgb", rgb=True, line_width=2,
-                                                                       lighting=False, reset_camera=False)
+        march = overlays.camera_medium_march(self.assembled, scene, x, y)
+        legend = " (rays: yellow surfel, magenta cluster, cyan lvoxel, gray nothing)"
+        g: dict = {}
+        if march["sees_medium"]:
+            index = overlays.brightest_step(march) if step is None else step
+            lv = self.cloud.lvoxels()
+            passed = overlays.passed_lvoxels(lv, march["origin"], march["direction"], march["segments"][0][0],
+                                             march["segments"][-1][1])
+            g = overlays.medium_gather_rays(self.cloud, march, index,
+                                            phase_g=overlays.phase_g_at(scene, self.assembled, march["positions"][index]))
+            g.update(what="medium", march=march, passed=passed)
+            mesh = overlays.medium_overlay(march, lv, passed, g)
+            self.preview.overlay_actors["gather"] = self.view.add_mesh(
+                mesh, scalars="rgb", rgb=True, line_width=2, point_size=7, render_points_as_spheres=True,
+                lighting=False, reset_camera=False)
             counts = {k: g["kinds"].count(k) for k in overlays.RAY_COLORS}
-            self.cloud_info.setText(f"pixel ({x}, {y}): " + ", ".join(f"{v} {k}" for k, v in counts.items()) +
-                                    " (yellow surfel, magenta cluster, cyan lvoxel, gray nothing)")
+            t_cam = float(march["transmittance"][index].mean())
+            self.cloud_info.setText(
+                f"pixel ({x}, {y}): medium from t={march['segments'][0][0]:.1f} to {march['segments'][-1][1]:.1f} mm, "
+                f"{len(march['t'])} steps, {len(passed)} lvoxels passed, gather at step {index} (T={t_cam:.2f}, "
+                f"mean L={float(g['radiance'].mean()):.3g}): " + ", ".join(f"{v} {k}" for k, v in counts.items()) +
+                legend + "; steps blue to orange as the light is stopped")
         else:
-            self.cloud_info.setText(f"pixel ({x}, {y}) sees no surface")
+            g = overlays.gather_rays(self.cloud, self.assembled, scene.camera, x, y, scene.film.width, scene.film.height)
+            if g:
+                g["what"] = "surface"
+                lines = overlays.gather_lines(g)
+                self.preview.overlay_actors["gather"] = self.view.add_mesh(lines, scalars="rgb", rgb=True, line_width=2,
+                                                                           lighting=False, reset_camera=False)
+                counts = {k: g["kinds"].count(k) for k in overlays.RAY_COLORS}
+                self.cloud_info.setText(f"pixel ({x}, {y}): " + ", ".join(f"{v} {k}" for k, v in counts.items()) +
+                                        legend)
+            elif math.isfinite(march["t_surface"]):
+                self.cloud_info.setText(f"pixel ({x}, {y}) sees a surface, but the point cloud has no surfels")
+            else:
+                self.cloud_info.setText(f"pixel ({x}, {y}) sees neither a surface nor a medium")
         self.request_render(False)
         return g

@@ -9,14 +9,41 @@ Scans above ``max_voxels`` are previewed downsampled (every k-th voxel), and the
 
 from __future__ import annotations
 
+import math
+import time
+from collections import Counter
+
 import numpy as np
 import pyvista as pv
 from vtkmodules.vtkCommonDataModel import vtkPiecewiseFunction
 from vtkmodules.vtkRenderingCore import vtkColorTransferFunction, vtkVolume, vtkVolumeProperty
-from vtkmodules.vtkRenderingVolumeOpenGL2 import vtkSmartVolumeMapper
+from vtkmodules.vtkRenderingVolumeOpenGL2 import vtkOpenGLGPUVolumeRayCastMapper
 
 #: Scans with more voxels than this are previewed downsampled (the app stays responsive).
 MAX_PREVIEW_VOXELS = 256**3
+
+#: The frame qualities of the preview: (most rays a frame casts, None for one per pixel; the step along a
+#: ray in preview voxels). A ray's cost is its samples (software OpenGL shades every one), so coarse
+#: frames, drawn during drags and edits, cast few rays with long steps; medium frames are a cheap first
+#: still; full frames are the final picture.
+#: Measured on the head CT (256x256x117 previewed) in a 493x400 view on two cores of llvmpipe: coarse
+#: 0.1 s (0.04 s of it the frame without the volume), medium 0.55 s, full 2.2 s.
+QUALITIES = {"coarse": (12_000, 4.0), "medium": (60_000, 1.5), "full": (None, 1.0)}
+
+
+def image_sample_distance(quality: str, width: int, height: int) -> float:
+    """Screen pixels per ray (VTK's image sample distance) for a ``width`` x ``height`` view at
+    ``quality``: at least 1, larger where the view has more pixels than the quality's rays.
+
+    Examples
+    --------
+    >>> image_sample_distance("full", 800, 600), round(image_sample_distance("coarse", 800, 600), 2)
+    (1.0, 6.32)
+    """
+    rays = QUALITIES[quality][0]
+    if rays is None:
+        return 1.0
+    return max(1.0, math.sqrt(max(1, width * height) / rays))
 
 
 def preview_stride(dims, max_voxels: int = MAX_PREVIEW_VOXELS) -> int:
@@ -79,6 +106,17 @@ class ScenePreview:
         self._mesh_actors: list = []
         self._light_actors: list = []
         self.overlay_actors: dict[str, object] = {}
+        #: What the next frame is drawn at (see :data:`QUALITIES`); every frame, whoever asks for it
+        #: (VTK's interactor during a drag, Qt's repaints, :meth:`render`), is drawn at this.
+        self.quality = "full"
+        #: Frames drawn, by quality, and the seconds the last one of each took.
+        self.frames: Counter = Counter()
+        self.frame_seconds: dict[str, float] = {}
+        self._frame_start = None
+        window = self._window()
+        if window is not None:
+            window.AddObserver("StartEvent", self._frame_started)
+            window.AddObserver("EndEvent", self._frame_ended)
 
     # ----------------------------------------------------------------------------- the volume
 
@@ -108,9 +146,13 @@ class ScenePreview:
         grid.direction_matrix = m[:3, :3] / np.linalg.norm(m[:3, :3], axis=0)
         grid.origin = m[:3, 3].tolist()
         self.unit_distance = float(spacing.mean())
-        mapper = vtkSmartVolumeMapper()
+        # The GPU ray caster itself, not the smart mapper: only it takes an image sample distance, the
+        # coarse frames' biggest saving on software OpenGL. Sample distances are set per frame.
+        mapper = vtkOpenGLGPUVolumeRayCastMapper()
         mapper.SetInputData(grid)
         mapper.SetBlendModeToComposite()
+        mapper.SetAutoAdjustSampleDistances(False)
+        mapper.SetUseJittering(True)  # ray starts jittered: noise, not wood-grain rings, at a voxel's step
         prop = vtkVolumeProperty()
         prop.SetScalarOpacity(self.opacity_function)
         prop.SetColor(self.color_function)
@@ -226,24 +268,73 @@ class ScenePreview:
         cam = self.plotter.camera
         return tuple(cam.position), tuple(cam.focal_point), tuple(cam.up), float(cam.view_angle)
 
-    def render(self, interactive: bool = False) -> None:
-        """Draws a frame. ``interactive`` asks VTK for 20 frames a second, which its volume mapper meets
-        with coarser rays and pixels (for drags); otherwise it draws at full quality.
+    def set_quality(self, quality: str) -> None:
+        """Draws every frame from now on at ``quality`` ("coarse", "medium" or "full", see
+        :data:`QUALITIES`), until told otherwise; draws nothing itself.
 
         Examples
         --------
-        >>> ScenePreview.render.__name__
-        'render'
+        >>> import pyvista as pv
+        >>> p = ScenePreview(pv.Plotter(off_screen=True, window_size=(64, 48)))
+        >>> p.plotter.show(auto_close=False); p.frames.clear()  # an off-screen plotter renders once shown
+        >>> p.set_quality("coarse"); p.render(quality=None); p.frames["coarse"], p.frames["full"]
+        (1, 0)
+        >>> p.plotter.close()
         """
-        rate = 20.0 if interactive else 0.0001
-        window = getattr(self.plotter, "render_window", None) or getattr(self.plotter, "ren_win", None)
-        if window is not None:
-            window.SetDesiredUpdateRate(rate)
-        # Qt's repaints render through the interactor at its "still" rate: keep that coarse during a drag.
-        interactor = window.GetInteractor() if window is not None else None
-        if interactor is not None:
-            interactor.SetStillUpdateRate(rate)
+        if quality not in QUALITIES:
+            raise ValueError(f"unknown preview quality {quality!r}: one of {', '.join(QUALITIES)}")
+        self.quality = quality
+
+    def render(self, interactive: bool = False, quality: str | None = "") -> None:
+        """Draws a frame now: a coarse one (``interactive``, for drags and edits) or a full-quality one,
+        or one at the ``quality`` named (None: at the current one). The quality stays for the frames
+        that follow (Qt's repaints, VTK's interactor) until changed.
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> p = ScenePreview(pv.Plotter(off_screen=True, window_size=(64, 48)))
+        >>> p.plotter.show(auto_close=False); p.frames.clear()  # an off-screen plotter renders once shown
+        >>> p.render(interactive=True); p.render(quality="medium"); p.render()
+        >>> p.frames["coarse"], p.frames["medium"], p.frames["full"], p.quality
+        (1, 1, 1, 'full')
+        >>> p.plotter.close()
+        """
+        if quality == "":
+            quality = "coarse" if interactive else "full"
+        if quality is not None:
+            self.set_quality(quality)
         self.plotter.render()
+
+    def _window(self):
+        return getattr(self.plotter, "render_window", None) or getattr(self.plotter, "ren_win", None)
+
+    def _frame_started(self, window, _event) -> None:
+        # Set here, at the start of each frame, so that the view's current size counts.
+        mapper = self.volume_actor.GetMapper() if self.volume_actor is not None else None
+        if mapper is not None:
+            width, height = window.GetSize()
+            mapper.SetImageSampleDistance(image_sample_distance(self.quality, width, height))
+            mapper.SetSampleDistance(QUALITIES[self.quality][1] * self.unit_distance)
+        self.frames[self.quality] += 1
+        self._frame_start = (self.quality, time.perf_counter())
+
+    def _frame_ended(self, *_) -> None:
+        if self._frame_start is not None:
+            quality, start = self._frame_start
+            self.frame_seconds[quality] = time.perf_counter() - start
+            self._frame_start = None
+
+    def set_volume_visible(self, visible: bool) -> None:
+        """Shows or hides the volume (overlays inside an opaque skin are seen with it hidden).
+
+        Examples
+        --------
+        >>> ScenePreview.set_volume_visible.__name__
+        'set_volume_visible'
+        """
+        if self.volume_actor is not None:
+            self.volume_actor.SetVisibility(bool(visible))
 
     def screenshot(self) -> np.ndarray:
         """The preview as an (H, W, 3) uint8 image.
