@@ -87,6 +87,7 @@ def test_a_saved_session_comes_back_as_it_was(window, qtbot, phantom_scene, tmp_
     assert str(path) in recent  # File > Recent lists it at once
     saved = Scene.load(path)
     assert saved.app.quality == "final" and saved.app.cursor == (5, 7, 9)
+    assert window.session.to_scene().app is None  # a render's scene carries no view state
     # Something else is shown, then the saved scene is opened again.
     window.session.set_window(400.0, 40.0)
     window.render_panel.quality.setCurrentText("preview")
@@ -98,6 +99,13 @@ def test_a_saved_session_comes_back_as_it_was(window, qtbot, phantom_scene, tmp_
     assert r.quality == "final" and r.overrides == {}  # not "preview" plus a JSON override
     assert window.render_panel.quality.currentText() == "final"
     assert window.window_presets.currentText() == "custom"
+
+
+def test_a_window_beyond_hu_values_still_saves_and_renders(window, phantom_scene, tmp_path):
+    window.open_path(phantom_scene)
+    window.session.set_window(1.6e8, 8e7)  # auto window on a float or uint32 scan that is not in HU
+    assert window.render_panel.save_scene(str(tmp_path / "s.json")), window.last_error
+    assert window.session.to_scene().app is None
 
 
 def test_a_cursor_outside_the_scan_falls_back_to_its_middle(window, phantom_scene, tmp_path):

@@ -265,7 +265,7 @@ def test_autosave_and_recovery_restore_the_session(window, qtbot, phantom_scene)
     qtbot.addWidget(fresh)
     assert fresh.open_recovery(), fresh.last_error
     assert fresh.session.transfer_function.density_scale == 0.25
-    assert fresh.session.to_scene() == window.session.to_scene()
+    assert fresh.session.to_scene(with_view=True) == window.session.to_scene(with_view=True)
 
 
 def test_a_dropped_file_opens(window, qtbot, phantom_scene):

@@ -110,7 +110,9 @@ class MainWindow(QMainWindow):
         if self.preview is not None:
             for label in (self.preview.cloud_info, self.preview.note):
                 label.setWordWrap(True)
-                label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+                label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Fixed)
+                # Three lines kept for it, never more: the rows do not jump either.
+                label.setFixedHeight(3 * label.fontMetrics().lineSpacing() + 2)
         self.compare = CompareView()
         compare_box = QWidget()
         cb = QVBoxLayout(compare_box)

@@ -377,6 +377,7 @@ class Session:
             data["volumes"][0]["transfer_function"] = self.transfer_function.model_dump(mode="json")
         data["film"] = {"width": self.render.width, "height": self.render.height}
         data["integrator"] = {"name": self.render.integrator, "settings": self.render.settings()}
+        data.pop("app", None)  # the view as it was when the scene was opened is not today's
         if with_view:
             view = {"window": self.window, "level": self.level, "quality": self.render.quality}
             if self.cursor is not None:
