@@ -31,6 +31,10 @@ RULES = {
     "datasets_synthetic": ("demo.py", "bench/"),
     "mitsuba": ("bench/",),
     "pyoidn": ("denoise.py",),  # one door to Open Image Denoise
+    "distributed": ("batch/",),  # Dask runs batches, nothing else
+    "dask": ("batch/",),
+    "av": ("batch/video.py",),  # one door to PyAV
+    "tqdm": ("progress.py",),  # every progress bar goes through lvox.progress
 }
 
 
@@ -101,7 +105,7 @@ LAYERS = [
     {"io", "generators", "volume_cache"},  # loaders and synthetic sources
     {"integrators", "transfer", "scene"},  # the domain model
     {"_assemble", "render", "settings_docs"},  # scene -> core, and the render call
-    {"model", "viz", "demo", "bench"},  # the app's model (no Qt), VTK views, demo and benchmarks
+    {"model", "viz", "demo", "bench", "batch"},  # the app's model (no Qt), VTK views, demo, benchmarks, batches
     {"gui", "cli", "__main__", ""},  # the front ends; "" is lvox/__init__.py, the public API
 ]
 

@@ -79,6 +79,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", metavar="PATH", help="scene file (.json), or a data file or folder")
     p.add_argument("--series", metavar="UID", help="DICOM: the series to describe (default: the one lvox loads)")
 
+    p = sub.add_parser("batch", help="render many scans (or a turntable of each) with one scene template, on Dask "
+                                     "workers; reruns skip what is complete, failures go to failures.json")
+    p.add_argument("inputs", nargs="+", metavar="SCAN",
+                   help="scans: DICOM folders, volume files, raw slice folders, glob patterns, or a CSV/JSON "
+                        "manifest (a scan column, and optional name, transfer_function, integrator, width, height, "
+                        "seed, settings)")
+    p.add_argument("--template", metavar="SCENE",
+                   help="a scene file whose volume source path is {scan} (default: the app's scene around a scan, "
+                        "framed the app's way, pcbex at final quality); without a camera each scan is framed")
+    p.add_argument("--out", default="lvox-batch", help="output folder (default: lvox-batch)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of a local Dask cluster (default 2 where Dask is installed; 0: render "
+                        "here, one scan after another); their render threads share the cores")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask cluster's scheduler (tcp://host:8786)")
+    p.add_argument("--turntable", type=int, metavar="N", help="N frames around each scan, one point cloud for all, "
+                                                                "and an MP4 of them")
+    p.add_argument("--fps", type=int, default=24, help="turntable video frames per second")
+    p.add_argument("--no-video", action="store_true", help="turntable: frames only, no MP4")
+    p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
+    p.add_argument("--memory-limit", help="per-worker memory limit for the local cluster (e.g. 4GB; default: auto)")
+
     p = sub.add_parser("gui", help="the desktop app: slices, transfer-function editor, 3D preview, GI renders")
     p.add_argument("path", metavar="PATH", nargs="?", help="a DICOM folder, a volume or mesh file, or a scene file")
 
@@ -406,6 +427,16 @@ def _main(args) -> int:
         return gui_main([args.path] if args.path else [])
     if args.command == "info":
         return _info(args.path, args.series)
+    if args.command == "batch":
+        from lvox.batch import batch
+
+        for name, v, low in (("--workers", args.workers, 0), ("--turntable", args.turntable, 1), ("--fps", args.fps, 1)):
+            if v is not None and v < low:
+                raise SettingsError(f"{name} must be >= {low}, got {v}")
+        report = batch(args.inputs, args.template, args.out, workers=args.workers, scheduler=args.scheduler,
+                       turntable=args.turntable, fps=args.fps, video=not args.no_video, exposure=args.exposure,
+                       memory_limit=args.memory_limit)
+        return 0 if report.ok else 1
     if args.command == "bench":
         if args.repeats < 1:
             raise SettingsError(f"--repeats must be >= 1, got {args.repeats}")

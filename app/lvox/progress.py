@@ -1,14 +1,24 @@
-"""A text progress bar with ETA for long renders, drawn on stderr only when it is a terminal."""
+"""Progress bars, all through one library (tqdm): a render's fraction with its ETA, and a count of
+items (a batch's scans); drawn on stderr only when it is a terminal."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
-import time
-from typing import TextIO
+from typing import Iterator, TextIO
+
+from tqdm import tqdm
+
+# Steps of a render's bar (its fraction is shown in thousandths).
+_STEPS = 1000
+# A terminal whose size is unknown (a pty that was never sized reports 0 x 0) would hide every bar:
+# tqdm keeps only bars above the screen's last row. One bar needs one row; 80 columns are enough.
+_ROWS, _COLUMNS = 50, 80
 
 
 class ProgressBar:
-    """Callable progress sink: ``bar(fraction)``; draws after ``delay`` seconds, then at most 10x/s.
+    """Callable progress sink for a render: ``bar(fraction)``; appears after ``delay`` seconds, with
+    the elapsed time and the ETA, at most 10 times a second.
 
     Examples
     --------
@@ -24,27 +34,18 @@ class ProgressBar:
 
     def __init__(self, label: str = "render", *, stream: TextIO | None = None, delay: float = 0.5,
                  width: int = 30, force: bool = False):
-        self.label = label
-        self.stream = stream if stream is not None else sys.stderr
-        self.delay = delay
-        self.width = width
-        self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
-        self.start = time.monotonic()
-        self._last_draw = 0.0
-        self._drawn = False
+        stream = stream if stream is not None else sys.stderr
+        enabled = force or (hasattr(stream, "isatty") and stream.isatty())
+        self._bar = tqdm(total=_STEPS, desc=label, file=stream, delay=delay, mininterval=0.1, disable=not enabled,
+                         ncols=width + 50, nrows=_ROWS, bar_format="{desc} [{bar}] {percentage:3.0f}% {elapsed} ETA {remaining}",
+                         leave=True)
+        self._done = 0
 
     def __call__(self, fraction: float) -> bool:
-        now = time.monotonic()
-        elapsed = now - self.start
-        if self.enabled and elapsed >= self.delay and (now - self._last_draw >= 0.1 or fraction >= 1.0):
-            self._last_draw = now
-            filled = int(round(self.width * fraction))
-            eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else float("nan")
-            eta_text = f"ETA {eta:5.1f} s" if fraction > 0 else "ETA   ?  "
-            self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {fraction:4.0%} "
-                              f"{elapsed:6.1f} s {eta_text}")
-            self.stream.flush()
-            self._drawn = True
+        step = min(_STEPS, max(0, int(round(_STEPS * float(fraction)))))
+        if step > self._done:
+            self._bar.update(step - self._done)
+            self._done = step
         return True
 
     def close(self) -> None:
@@ -54,7 +55,23 @@ class ProgressBar:
         --------
         >>> ProgressBar(force=False).close()
         """
-        if self._drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
+        self._bar.close()
+
+
+@contextlib.contextmanager
+def progress_bar(total: int, label: str = "batch", unit: str = "item", enabled: bool = True,
+                 stream: TextIO | None = None) -> Iterator[tqdm]:
+    """A bar counting ``total`` items (``bar.update(1)`` per item), on a terminal only.
+
+    Examples
+    --------
+    >>> with progress_bar(3, enabled=False) as bar:
+    ...     bar.update(3)
+    """
+    stream = stream if stream is not None else sys.stderr
+    show = enabled and hasattr(stream, "isatty") and stream.isatty()
+    bar = tqdm(total=total, desc=label, unit=unit, file=stream, disable=not show, ncols=_COLUMNS, nrows=_ROWS)
+    try:
+        yield bar
+    finally:
+        bar.close()

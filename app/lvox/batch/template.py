@@ -1,0 +1,114 @@
+"""The scene a batch renders each scan with: a scene file whose volume's source path is the
+placeholder ``{scan}`` (its transfer function, lights, integrator and settings are the batch's), or,
+without one, the scene the app builds around a scan; the camera frames each scan as the app does
+unless the template fixes it."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from pathlib import Path
+
+from lvox.errors import SceneError
+
+#: The placeholder a template's volume source path holds.
+SCAN_PLACEHOLDER = "{scan}"
+
+
+def default_template() -> dict:
+    """The app's scene around a scan (its framing, sun and background) at the app's final pcbex quality.
+
+    Examples
+    --------
+    >>> t = default_template(); t["volumes"][0]["source"]["path"], t["integrator"]["name"]
+    ('{scan}', 'pcbex')
+    """
+    from lvox.model.render_settings import RenderSettings
+    from lvox.model.session import _SUN
+
+    return {"lvox_scene": 1, "film": {"width": 320, "height": 240}, "background": [0.02, 0.02, 0.025],
+            "lights": [dict(_SUN)],
+            "volumes": [{"name": "scan", "source": {"kind": "file", "path": SCAN_PLACEHOLDER},
+                         "transfer_function": "skin_and_bone"}],
+            "integrator": {"name": "pcbex", "settings": RenderSettings("pcbex", "final").settings()}}
+
+
+def read_template(path: str | os.PathLike | None) -> dict:
+    """The template as scene data (``None``: :func:`default_template`), checked: one volume's source
+    path is ``{scan}``; the camera may be left out (then each scan is framed).
+
+    Examples
+    --------
+    >>> read_template(None)["film"]
+    {'width': 320, 'height': 240}
+    """
+    if path is None:
+        return default_template()
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read the template: {e.strerror}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise SceneError(f"{path}: the template is not JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise SceneError(f"{path}: the template must be a JSON object (an lvox scene)")
+    slots = [i for i, v in enumerate(data.get("volumes") or []) if isinstance(v, dict) and
+             isinstance(v.get("source"), dict) and v["source"].get("path") == SCAN_PLACEHOLDER]
+    if len(slots) != 1:
+        raise SceneError(f"{path}: a batch template needs exactly one volume whose source path is "
+                         f"{SCAN_PLACEHOLDER!r} (found {len(slots)})")
+    data["_template_dir"] = str(path.resolve().parent)
+    return data
+
+
+def scene_for(template: dict, scan: str | os.PathLike, overrides: dict | None = None) -> tuple[dict, bool]:
+    """The scene data for one scan, with the manifest's overrides; and whether the camera is still to
+    be framed (the template gave none).
+
+    Examples
+    --------
+    >>> data, frame = scene_for(default_template(), "/data/head", {"width": 64, "transfer_function": "bone"})
+    >>> data["volumes"][0]["source"]["path"], data["film"]["width"], data["volumes"][0]["transfer_function"], frame
+    ('/data/head', 64, 'bone', True)
+    """
+    data = copy.deepcopy({k: v for k, v in template.items() if k != "_template_dir"})
+    overrides = overrides or {}
+    entry = next(v for v in data["volumes"] if v["source"].get("path") == SCAN_PLACEHOLDER)
+    entry["source"] = {**entry["source"], "path": str(Path(scan).resolve())}
+    if "transfer_function" in overrides:
+        entry["transfer_function"] = overrides["transfer_function"]
+    film = dict(data.get("film") or {})
+    for key in ("width", "height"):
+        if key in overrides:
+            film[key] = overrides[key]
+    data["film"] = film
+    if "seed" in overrides:
+        data["seed"] = overrides["seed"]
+    integrator = dict(data.get("integrator") or {})
+    if "integrator" in overrides and overrides["integrator"] != integrator.get("name"):
+        integrator = {"name": overrides["integrator"], "settings": {}}
+    if "settings" in overrides:
+        integrator["settings"] = {**integrator.get("settings", {}), **overrides["settings"]}
+    data["integrator"] = integrator
+    frame = "camera" not in data
+    if frame:  # a stand-in until the scan's bounds are known (the scene format needs a camera)
+        data["camera"] = {"position": [0.0, -1.0, 0.0], "look_at": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0]}
+    return data, frame
+
+
+def framed_camera(volume, fov_y: float = 40.0) -> dict:
+    """The app's camera for a scan: in front of the patient (LPS -y), superior up, framing it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lvox.volume import Volume
+    >>> framed_camera(Volume.from_spacing(np.zeros((4, 4, 4), np.int16)))["up"]
+    [0.0, 0.0, 1.0]
+    """
+    from lvox.model.session import _camera_in_front
+
+    lo, hi = volume.world_bounds()
+    return {**_camera_in_front(lo, hi, distance=2.2, height=0.3), "fov_y": fov_y}
