@@ -25,10 +25,10 @@ def default_template() -> dict:
     ('{scan}', 'pcbex')
     """
     from lvox.model.render_settings import RenderSettings
-    from lvox.model.session import _SUN
+    from lvox.model.session import SUN_LIGHT
 
     return {"lvox_scene": 1, "film": {"width": 320, "height": 240}, "background": [0.02, 0.02, 0.025],
-            "lights": [dict(_SUN)],
+            "lights": [dict(SUN_LIGHT)],
             "volumes": [{"name": "scan", "source": {"kind": "file", "path": SCAN_PLACEHOLDER},
                          "transfer_function": "skin_and_bone"}],
             "integrator": {"name": "pcbex", "settings": RenderSettings("pcbex", "final").settings()}}
@@ -108,7 +108,6 @@ def framed_camera(volume, fov_y: float = 40.0) -> dict:
     >>> framed_camera(Volume.from_spacing(np.zeros((4, 4, 4), np.int16)))["up"]
     [0.0, 0.0, 1.0]
     """
-    from lvox.model.session import _camera_in_front
+    from lvox.model.session import scan_camera
 
-    lo, hi = volume.world_bounds()
-    return {**_camera_in_front(lo, hi, distance=2.2, height=0.3), "fov_y": fov_y}
+    return scan_camera(volume, fov_y)

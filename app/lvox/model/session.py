@@ -30,7 +30,7 @@ def _looks_like_scene(path: Path) -> bool:
 
 
 #: The light of a scene built around one scan or mesh: a sun from the front (-y) and above.
-_SUN = {"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}
+SUN_LIGHT = {"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}
 
 
 def _camera_in_front(lo, hi, *, distance: float, height: float) -> dict:
@@ -41,6 +41,21 @@ def _camera_in_front(lo, hi, *, distance: float, height: float) -> dict:
     radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
     eye = centre + np.array([0.0, -distance * radius, height * radius])
     return {"position": eye.tolist(), "look_at": centre.tolist(), "up": [0.0, 0.0, 1.0]}
+
+
+def scan_camera(volume, fov_y: float = 40.0) -> dict:
+    """The app's camera for a scan: in front of the patient (anterior, LPS -y), superior up, at a
+    distance that frames the scan's world bounds (the batch renders frame scans the same way).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lvox.volume import Volume
+    >>> scan_camera(Volume.from_spacing(np.zeros((4, 4, 4), np.int16)))["up"]
+    [0.0, 0.0, 1.0]
+    """
+    lo, hi = volume.world_bounds()
+    return {**_camera_in_front(lo, hi, distance=2.2, height=0.3), "fov_y": float(fov_y)}
 
 
 def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "skin_and_bone") -> Scene:
@@ -55,12 +70,11 @@ def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "s
     >>> scene_around_volume({"kind": "generator", "name": "box"}, v).camera.up
     (0.0, 0.0, 1.0)
     """
-    lo, hi = volume.world_bounds()
     return Scene.from_dict({
         "lvox_scene": 1, "film": {"width": 320, "height": 240},
-        "camera": {**_camera_in_front(lo, hi, distance=2.2, height=0.3), "fov_y": 40.0},
+        "camera": scan_camera(volume),
         "background": [0.02, 0.02, 0.025],
-        "lights": [_SUN],
+        "lights": [dict(SUN_LIGHT)],
         "volumes": [{"name": name, "source": source, "transfer_function": tf}],
         "integrator": {"name": "pcbex"}})
 
@@ -79,7 +93,7 @@ def scene_around_mesh(path: str, mesh) -> Scene:
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     return Scene.from_dict({
         "lvox_scene": 1, "camera": _camera_in_front(lo, hi, distance=2.8, height=0.35),
-        "lights": [_SUN],
+        "lights": [dict(SUN_LIGHT)],
         "meshes": [{"name": Path(path).stem, "source": {"kind": "file", "path": str(path)}}],
         "integrator": {"name": "pcbex"}})
 
