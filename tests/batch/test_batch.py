@@ -149,11 +149,12 @@ def test_a_worker_killed_mid_task_is_survived(tmp_path):
 
 
 def test_a_killed_client_resumes_and_redoes_only_what_is_missing(tmp_path):
-    scans = _scans(tmp_path / "scans", n=4)
-    template = _template(tmp_path / "t.json", {"name": "mc", "settings": {"spp": 128, "max_depth": 2}}, size=(64, 48))
+    scans = _scans(tmp_path / "scans", n=6)
+    template = _template(tmp_path / "t.json", {"name": "mc", "settings": {"spp": 256, "max_depth": 2}}, size=(64, 48))
     out = tmp_path / "out"
+    # The client of a 2-worker LocalCluster: its workers die with it, mid-render.
     cmd = [sys.executable, "-m", "lvox", "batch", str(tmp_path / "scans" / "*"), "--template", str(template),
-           "--out", str(out), "--workers", "0"]
+           "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while not list(out.glob("*.json")) and time.monotonic() < deadline and proc.poll() is None:
@@ -161,7 +162,7 @@ def test_a_killed_client_resumes_and_redoes_only_what_is_missing(tmp_path):
     proc.send_signal(signal.SIGKILL)  # kill -9 after the first item is complete
     proc.wait()
     done_before = sorted(p.stem for p in out.glob("*.json"))
-    assert 1 <= len(done_before) < 4, done_before
+    assert 1 <= len(done_before) < 6, done_before
     mtimes = {n: (out / f"{n}.exr").stat().st_mtime_ns for n in done_before}
     report = batch([str(tmp_path / "scans" / "*")], template, out, workers=2, progress=False, log=lambda *_: None)
     statuses = {r["name"]: r["status"] for r in report["results"]}
