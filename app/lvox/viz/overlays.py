@@ -372,7 +372,9 @@ def march_settings(scene) -> dict:
     from lvox.integrators import integrator_settings
 
     specs = integrator_settings("pcbex")
-    own = dict(scene.integrator.settings) if scene.integrator.name in ("pcb", "pcbex", "direct") else {}
+    # The scene's own values where its integrator marches the same way (has these settings); else pcbex's.
+    marches = all(k in integrator_settings(scene.integrator.name) for k in MARCH_SETTINGS)
+    own = dict(scene.integrator.settings) if marches else {}
     return {k: float(own.get(k, specs[k]["default"])) for k in MARCH_SETTINGS}
 
 
