@@ -94,10 +94,14 @@ def test_a_manifest_gives_per_scan_overrides(tmp_path):
     manifest = tmp_path / "study.csv"
     manifest.write_text("scan,name,transfer_function,width,height\n"
                         f"{scans[0]},first,skin_and_bone,20,10\n"
-                        f"{scans[1].relative_to(tmp_path)},,,,\n")
+                        f"{scans[1].relative_to(tmp_path)},,,,\n"
+                        "moved-away/scan9,,,,\n")
     report = batch([manifest], _template(tmp_path / "t.json", FAST), tmp_path / "out", workers=0, progress=False,
                    log=lambda *_: None)
-    assert report.ok and [r["name"] for r in report["results"]] == ["first", "scan1"]
+    assert [r["name"] for r in report["results"]] == ["first", "scan1", "scan9"]
+    statuses = [r["status"] for r in report["results"]]
+    assert statuses == ["done", "done", "failed"]  # a listed scan that is gone fails alone
+    assert "no such scan" in report["results"][2]["error"]
     side = json.loads((tmp_path / "out" / "first.json").read_text())
     assert side["film"] == {"width": 20, "height": 10}
     from lvox.io.image import read_image

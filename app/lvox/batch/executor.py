@@ -76,7 +76,9 @@ def run_on_dask(specs: list[dict], *, workers: int | None = None, scheduler: str
 
         futures = []
         for spec in specs:
-            spec = {**spec, "threads": spec.get("threads") or threads_per_render(n)}
+            # A local cluster shares this machine's cores; a cluster's workers render with their own.
+            threads = None if scheduler else threads_per_render(n)
+            spec = {**spec, "threads": spec.get("threads") or threads}
             futures.append(client.submit(render_item, spec, key=f"lvox-{spec['name']}-{uuid.uuid4().hex[:8]}",
                                          pure=False, retries=2))
         by_key = {f.key: spec for f, spec in zip(futures, specs)}

@@ -121,8 +121,7 @@ def expand_inputs(inputs) -> list[BatchItem]:
         stems[_safe_stem(path)] = stems.get(_safe_stem(path), 0) + 1
     items = []
     for path, row in seen.items():
-        if not path.exists():
-            raise LoadError("no such scan (listed in a manifest)", path=path)
+        # A manifest's missing scan is that item's failure (failures.json), not the batch's.
         stem = row.get("name") or _safe_stem(path)
         if stems.get(_safe_stem(path), 0) > 1 and "name" not in row:
             stem = f"{stem}-{hashlib.sha1(str(path).encode()).hexdigest()[:6]}"
