@@ -115,12 +115,32 @@ class TransferFunction(ValidatedModel):
         >>> s.tolist(), a[0].tolist()
         ([0.25, 0.5], [0.2, 0.4, 0.6])
         """
-        hu = np.asarray(hu, dtype=np.float64)
+        return self.opacity_at(hu) * self.density_scale, self.albedo_at(hu)
+
+    def opacity_at(self, hu) -> np.ndarray:
+        """The opacity curve at each HU value (piecewise linear, constant beyond its end points).
+
+        Examples
+        --------
+        >>> tf = TransferFunction(opacity=[(0, 0), (100, 0.5)], color=[(0, 1, 1, 1)], density_scale=1)
+        >>> tf.opacity_at([50.0, -9.0]).tolist()
+        [0.25, 0.0]
+        """
         op = np.asarray(self.opacity, dtype=np.float64)
+        return np.interp(np.asarray(hu, dtype=np.float64), op[:, 0], op[:, 1])
+
+    def albedo_at(self, hu) -> np.ndarray:
+        """The colour (albedo RGB) curve at each HU value, (..., 3).
+
+        Examples
+        --------
+        >>> tf = TransferFunction(opacity=[(0, 0)], color=[(0, 0, 0, 0), (100, 1, 0.5, 0)], density_scale=1)
+        >>> tf.albedo_at(50.0).tolist()
+        [0.5, 0.25, 0.0]
+        """
+        hu = np.asarray(hu, dtype=np.float64)
         col = np.asarray(self.color, dtype=np.float64)
-        sigma_t = np.interp(hu, op[:, 0], op[:, 1]) * self.density_scale
-        albedo = np.stack([np.interp(hu, col[:, 0], col[:, c]) for c in (1, 2, 3)], axis=-1)
-        return sigma_t, albedo
+        return np.stack([np.interp(hu, col[:, 0], col[:, c]) for c in (1, 2, 3)], axis=-1)
 
     def to_core(self, lut_size: int = 4096):
         """The C++ transfer function (a lookup table baked from these curves).

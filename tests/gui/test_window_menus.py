@@ -54,7 +54,7 @@ def test_any_view_exports_as_a_png_of_what_it_shows(window, tmp_path, phantom_sc
         path = window.export_view(name, tmp_path / f"{name}.png")
         image = QImage(str(path))
         assert not image.isNull(), name
-        assert not list(tmp_path.glob(".*partial*")), "a partial file was left behind"
+        assert not list(tmp_path.glob(".*")), "a partial (hidden temporary) file was left behind"
     axial = QImage(str(tmp_path / "axial.png"))
     view = window.slice_views["axial"]
     assert (axial.width(), axial.height()) == (view.width(), view.height())

@@ -12,7 +12,7 @@ import socket
 import subprocess
 from pathlib import Path
 
-from lvox.atomic import atomic_destination, write_text
+from lvox.atomic import write_text
 
 #: Version of the sidecar format.
 SIDECAR_VERSION = 1
@@ -110,7 +110,7 @@ def finished(out_dir: str | os.PathLike, name: str, print_: str) -> dict | None:
 
 
 def save_image(result, path: Path, exposure: float = 0.0) -> dict:
-    """Writes one image atomically; returns its sidecar record (path relative to the batch folder later).
+    """Writes one image (atomically, as every lvox image is written); returns its sidecar record (path relative to the batch folder later).
 
     Examples
     --------
@@ -122,8 +122,7 @@ def save_image(result, path: Path, exposure: float = 0.0) -> dict:
     True
     """
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_destination(path) as tmp:
-        result.save(tmp, exposure=exposure)
+    result.save(path, exposure=exposure)  # lvox.io.image.write_image: atomic already
     return {"path": str(path), "bytes": path.stat().st_size}
 
 

@@ -281,8 +281,6 @@ class MainWindow(QMainWindow):
         ...
         ValueError: no view 'sky'; views: axial, coronal, sagittal, 3D view, render, compare, window
         """
-        import os
-
         widgets = {**self.slice_views, "3D view": self.preview, "render": self.render_panel.view,
                    "compare": self.compare, "window": self}
         if name not in EXPORTABLE_VIEWS or widgets.get(name) is None:
@@ -290,17 +288,17 @@ class MainWindow(QMainWindow):
         path = Path(path)
         if path.suffix.lower() != ".png":
             path = path.with_name(path.name + ".png")
-        partial = path.with_name(f".{path.name}.partial.png")
         if name == "3D view":  # an OpenGL widget: grab() would give a black or stale frame; VTK reads it back
             from lvox.gui.qimage import to_qimage
 
             image = to_qimage(self.preview.preview.screenshot())
         else:
             image = widgets[name].grab().toImage()
-        if not image.save(str(partial), "PNG"):
-            partial.unlink(missing_ok=True)
-            raise OSError(f"{path}: could not write the screenshot")
-        os.replace(partial, path)
+        from lvox.atomic import atomic_destination
+
+        with atomic_destination(path) as tmp:
+            if not image.save(str(tmp), "PNG"):
+                raise OSError(f"{path}: could not write the screenshot")
         return path
 
     def _ask_export_view(self, name: str) -> None:

@@ -395,8 +395,7 @@ class TransferFunctionEditor(QWidget):
         >>> ed.opacity_at(-5000.0) == s.transfer_function.opacity[0][1]
         True
         """
-        pts = self.session.transfer_function.opacity
-        return float(np.interp(hu, [p[0] for p in pts], [p[1] for p in pts]))
+        return float(self.session.transfer_function.opacity_at(hu))
 
     def color_at(self, hu: float) -> tuple[float, float, float]:
         """The function's colour (linear RGB) at ``hu``.
@@ -410,8 +409,7 @@ class TransferFunctionEditor(QWidget):
         >>> ed.color_at(s.transfer_function.color[1][0]) == s.transfer_function.color[1][1:]
         True
         """
-        stops = self.session.transfer_function.color
-        return tuple(float(np.interp(hu, [s[0] for s in stops], [s[c] for s in stops])) for c in (1, 2, 3))
+        return tuple(float(c) for c in self.session.transfer_function.albedo_at(hu))
 
     def describe(self, kind: str, index: int) -> str:
         """The readout of opacity point or colour stop ``index``: its HU, opacity and colour.
