@@ -43,6 +43,7 @@ find_package(Threads REQUIRED)
 add_library(lvox_core STATIC
   src/bvh.cpp
   src/camera.cpp
+  src/environment_light.cpp
   src/lights.cpp
   src/majorant_grid.cpp
   src/medium.cpp
@@ -93,6 +94,7 @@ if(LVOX_BUILD_TESTS)
   add_executable(lvox_core_tests
     tests/clip_test.cpp
     tests/dda_test.cpp
+    tests/environment_light_test.cpp
     tests/geometry_test.cpp
     tests/octree_test.cpp
     tests/rng_test.cpp

@@ -100,12 +100,14 @@ def test_importing_lvox_loads_no_gui_vtk_or_synthetic_data():
 #: inside functions count too). Names are modules or packages, relative to ``lvox``.
 LAYERS = [
     # base: errors, the core extension, file primitives, the data types
-    {"errors", "_core", "atomic", "io.files", "io.memory", "volume", "mesh", "denoise", "progress"},
+    {"errors", "_core", "atomic", "io.files", "io.memory", "volume", "mesh", "denoise", "progress",
+     "sky"},
     {"_validation"},  # reading and checking JSON documents
     {"io", "generators", "volume_cache"},  # loaders and synthetic sources
     {"integrators", "transfer", "scene"},  # the domain model
-    {"_assemble", "render", "settings_docs"},  # scene -> core, and the render call
-    {"model", "viz", "demo", "bench", "batch"},  # the app's model (no Qt), VTK views, demo, benchmarks, batches
+    {"environment", "_assemble", "render", "settings_docs"},  # scene -> core, and the render call
+    {"model", "viz", "demo", "bench", "batch", "contact_sheet"},  # the app's model (no Qt), VTK views, demo,
+    # benchmarks, batches, the presets' contact sheet
     {"gui", "cli", "__main__", ""},  # the front ends; "" is lvox/__init__.py, the public API
 ]
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lvox import _core
+from lvox.environment import environment_texels
 from lvox.errors import SceneError, TransferFunctionError
 from lvox.generators import generate
 from lvox.io.load import load
@@ -165,6 +166,9 @@ def assemble(scene: Scene) -> Assembled:
                                     light.falloff_start)
             elif light.type == "directional":
                 core.add_directional_light(_unit(light.direction), rgb)
+            elif light.type == "environment":
+                texels = environment_texels(scene, light)
+                core.set_environment(_core.EnvironmentLight(texels, light.world_from_local(), rgb))
             else:
                 core.add_quad_light(list(light.corner), list(light.edge_u), list(light.edge_v), rgb)
     cam = scene.camera

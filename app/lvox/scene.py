@@ -227,7 +227,73 @@ class QuadLight(_Light):
         return tuple(float(x) + 0.0 for x in n / np.linalg.norm(n))
 
 
-Light = Annotated[Union[PointLight, SpotLight, DirectionalLight, QuadLight], Field(discriminator="type")]
+#: The map name of the sky lvox ships (generated: :func:`lvox.sky.sky_texels`).
+BUILTIN_SKY = "builtin:sky"
+
+
+class EnvironmentLight(_Light):
+    """Light arriving from every direction at infinity: a constant radiance color x intensity, or an
+    HDR latitude-longitude ``map`` (an EXR or Radiance HDR file of linear radiance, relative to the
+    scene file, or ``"builtin:sky"``) times color x intensity, turned by ``rotate`` (degrees about x,
+    then y, then z). The map follows Mitsuba 3's ``envmap``: its top row is the +Y pole, its middle row
+    the horizon, and u = 0.5 looks along -Z; texels are interpolated bilinearly. Rays that leave the
+    scene see it, and every integrator samples it as a light. A scene holds at most one, and then no
+    ``background``.
+
+    Examples
+    --------
+    >>> EnvironmentLight(color=(0.5, 0.6, 0.8)).constant
+    True
+    >>> EnvironmentLight(map="builtin:sky", rotate=(0, 90, 0)).world_from_local().round(6)[0].tolist()
+    [0.0, 0.0, 1.0]
+    """
+
+    type: Literal["environment"] = "environment"
+    map: Annotated[str, Field(min_length=1)] | None = None
+    rotate: Vec3 = (0.0, 0.0, 0.0)
+
+    @property
+    def constant(self) -> bool:
+        """True when the light has no map: the same radiance from every direction.
+
+        Examples
+        --------
+        >>> EnvironmentLight(map="sky.exr").constant
+        False
+        """
+        return self.map is None
+
+    @property
+    def builtin(self) -> bool:
+        """True when the map is lvox's own sky rather than a file.
+
+        Examples
+        --------
+        >>> EnvironmentLight(map="builtin:sky").builtin
+        True
+        """
+        return self.map == BUILTIN_SKY
+
+    @field_validator("map")
+    @classmethod
+    def _map_name(cls, v):
+        if v is not None and v.startswith("builtin:") and v != BUILTIN_SKY:
+            raise ValueError(f"unknown built-in map {v!r}; the built-in maps are {BUILTIN_SKY!r}")
+        return v
+
+    def world_from_local(self) -> np.ndarray:
+        """The 3x3 rotation from the map's frame (+Y up) to the world.
+
+        Examples
+        --------
+        >>> EnvironmentLight().world_from_local().tolist()
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        """
+        return Transform(rotate=self.rotate).to_matrix()[:3, :3]
+
+
+Light = Annotated[Union[PointLight, SpotLight, DirectionalLight, QuadLight, EnvironmentLight],
+                  Field(discriminator="type")]
 
 
 class Transform(_Model):
@@ -666,6 +732,28 @@ class Scene(_Model):
             raise ValueError(f"expected the format version {FORMAT_VERSION}, an integer")
         return v
 
+    @model_validator(mode="after")
+    def _one_environment(self):
+        found = [i for i, light in enumerate(self.lights) if light.type == "environment"]
+        if len(found) > 1:
+            raise ValueError(f"lights {found} are all environment lights; a scene takes at most one")
+        if found and max(self.background) > 0:
+            raise ValueError(f"lights[{found[0]}] is an environment light and background is {list(self.background)}: "
+                             "rays that leave the scene see the environment, so give its radiance there and "
+                             "leave background at 0")
+        return self
+
+    def environment(self) -> EnvironmentLight | None:
+        """The scene's environment light, if it has one.
+
+        Examples
+        --------
+        >>> Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)),
+        ...       lights=[{"type": "environment", "intensity": 2}]).environment().power_rgb
+        (2.0, 2.0, 2.0)
+        """
+        return next((light for light in self.lights if light.type == "environment"), None)
+
     def __eq__(self, other: object) -> bool:
         # Same content is the same scene, wherever it was loaded from: file paths compare as the
         # files they name.
@@ -685,6 +773,9 @@ class Scene(_Model):
                 v["source"]["path"] = rewrite(v["source"]["path"])
             if isinstance(v["transfer_function"], dict) and "file" in v["transfer_function"]:
                 v["transfer_function"]["file"] = rewrite(v["transfer_function"]["file"])
+        for light in data["lights"]:
+            if light["type"] == "environment" and light.get("map") not in (None, BUILTIN_SKY):
+                light["map"] = rewrite(light["map"])
         return data
 
     __hash__ = None  # mutable model
@@ -726,6 +817,9 @@ class Scene(_Model):
                 paths.append(self.resolve(v.source.path))
             if isinstance(v.transfer_function, TransferFunctionFile):
                 paths.append(self.resolve(v.transfer_function.file))
+        env = self.environment()
+        if env is not None and not env.constant and not env.builtin:
+            paths.append(self.resolve(env.map))
         return paths
 
     def transfer_function(self, volume: VolumeEntry) -> TransferFunction:

@@ -1,10 +1,12 @@
-// Bindings for scene construction: materials, meshes, lights, media, camera.
-#include <stdexcept>
-
+// Bindings for scene construction: materials, meshes, lights (the environment light too), media, camera.
 #include <array>
+#include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "common.h"
 #include "released_gil.h"
+#include "lvox/environment_light.h"
 #include "lvox/rng.h"
 #include "lvox/scene.h"
 #include "lvox/volume_tracking.h"
@@ -69,9 +71,125 @@ auto invalid_as_value_error(F &&f) -> decltype(f()) {
     }
 }
 
+// ---- The environment light: numpy in, numpy out; every bad input a ValueError naming it.
+std::shared_ptr<EnvironmentLight> make_environment_light(const FloatArray &texels,
+                                                         const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_local,
+                                                         const std::vector<float> &scale) {
+    if (texels.ndim() != 3 || texels.shape(2) != 3)
+        throw py::value_error("environment texels must be an (H, W, 3) array of linear RGB radiance");
+    if (texels.shape(0) < 1 || texels.shape(1) < 1)
+        throw py::value_error("environment texels must have height and width >= 1, got height " +
+                              std::to_string(texels.shape(0)) + ", width " + std::to_string(texels.shape(1)));
+    if (texels.shape(0) > (1 << 20) || texels.shape(1) > (1 << 20))
+        throw py::value_error("environment texels are larger than 2^20 texels on a side");
+    if (world_from_local.ndim() != 2 || world_from_local.shape(0) != 3 || world_from_local.shape(1) != 3)
+        throw py::value_error("environment world_from_local must be a 3x3 rotation matrix");
+    const int height = int(texels.shape(0)), width = int(texels.shape(1));
+    std::vector<RGB> t(size_t(width) * height);
+    const float *src = texels.data();
+    for (size_t i = 0; i < t.size(); ++i) t[i] = RGB(src[3 * i], src[3 * i + 1], src[3 * i + 2]);
+    std::array<float, 9> R;
+    auto r = world_from_local.unchecked<2>();
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) R[3 * i + j] = float(r(i, j));
+    const RGB sc = to_vec3(scale, "environment scale");
+    return invalid_as_value_error([&] {
+        ReleasedGil release;  // building the distribution of a large map takes a moment
+        return std::make_shared<EnvironmentLight>(width, height, std::move(t), R, sc);
+    });
+}
+
+// Directions from an (N, 3) array, any length but zero. Not normalised here: the light's lookups do
+// not depend on the length, so a direction sample() returned evaluates to exactly its L and pdf.
+std::vector<Vec3f> directions(const Points &dirs) {
+    check_points(dirs, "dirs");
+    const size_t n = size_t(dirs.shape(0));
+    std::vector<Vec3f> out(n);
+    const float *d = dirs.data();
+    for (size_t i = 0; i < n; ++i) {
+        Vec3f v(d[3 * i], d[3 * i + 1], d[3 * i + 2]);
+        float len = length(v);
+        if (!is_finite(v) || !(len > 0.0f) || !std::isfinite(len))
+            throw py::value_error("dirs row " + std::to_string(i) + " must be a finite non-zero direction");
+        out[i] = v;
+    }
+    return out;
+}
+
+void bind_environment_light(py::module_ &m) {
+    py::class_<EnvironmentLight, std::shared_ptr<EnvironmentLight>>(
+        m, "EnvironmentLight",
+        "Radiance from every direction, from a lat-long map of linear RGB radiance (H, W, 3; top row first) "
+        "times `scale`, rotated by `world_from_local` (3x3). Mitsuba 3's `envmap` convention: in the local "
+        "frame d = (sin phi sin theta, cos theta, -cos phi sin theta), u = phi / 2pi, v = theta / pi; bilinear, "
+        "texel-centred and periodic in phi, align-corners in theta (row 0 is +Y). Importance sampled.")
+        .def(py::init(&make_environment_light), py::arg("texels"), py::arg("world_from_local"), py::arg("scale"))
+        .def(
+            "eval",
+            [](const EnvironmentLight &env, const Points &dirs) {
+                std::vector<Vec3f> d = directions(dirs);
+                std::vector<float> out(3 * d.size());
+                {
+                    ReleasedGil release;
+                    for (size_t i = 0; i < d.size(); ++i) {
+                        RGB L = env.Le(d[i]);
+                        out[3 * i] = L.x;
+                        out[3 * i + 1] = L.y;
+                        out[3 * i + 2] = L.z;
+                    }
+                }
+                return vector_to_array(std::move(out), {py::ssize_t(d.size()), 3});
+            },
+            py::arg("dirs"), "Le (N, 3) float32 arriving from each world direction in dirs (N, 3) (toward the sky).")
+        .def(
+            "sample",
+            [](const EnvironmentLight &env, const py::array_t<float, py::array::c_style | py::array::forcecast> &u) {
+                if (u.ndim() != 2 || u.shape(1) != 2) throw py::value_error("u must be an (N, 2) array");
+                const size_t n = size_t(u.shape(0));
+                const float *uv = u.data();
+                for (size_t i = 0; i < 2 * n; ++i)
+                    if (!(uv[i] >= 0.0f && uv[i] <= 1.0f))
+                        throw py::value_error("u row " + std::to_string(i / 2) + " must be in [0, 1]");
+                std::vector<float> dirs(3 * n), L(3 * n), pdf(n);
+                {
+                    ReleasedGil release;
+                    for (size_t i = 0; i < n; ++i) {
+                        LightSample ls = env.sample(uv[2 * i], uv[2 * i + 1], 1.0f);
+                        for (int c = 0; c < 3; ++c) {
+                            dirs[3 * i + c] = ls.wi[c];
+                            L[3 * i + c] = ls.L[c];
+                        }
+                        pdf[i] = ls.pdf;
+                    }
+                }
+                return py::make_tuple(vector_to_array(std::move(dirs), {py::ssize_t(n), 3}),
+                                      vector_to_array(std::move(L), {py::ssize_t(n), 3}),
+                                      vector_to_array(std::move(pdf), {py::ssize_t(n)}));
+            },
+            py::arg("u"),
+            "Importance-sampled directions for u (N, 2) in [0, 1): (dirs (N, 3), L (N, 3), solid-angle pdf (N,)); "
+            "pdf 0 (a black map) marks no sample.")
+        .def(
+            "pdf",
+            [](const EnvironmentLight &env, const Points &dirs) {
+                std::vector<Vec3f> d = directions(dirs);
+                std::vector<float> out(d.size());
+                {
+                    ReleasedGil release;
+                    for (size_t i = 0; i < d.size(); ++i) out[i] = env.pdf(d[i]);
+                }
+                return vector_to_array(std::move(out), {py::ssize_t(d.size())});
+            },
+            py::arg("dirs"), "The solid-angle density (N,) of sample() at each world direction in dirs (N, 3).")
+        .def_property_readonly("width", &EnvironmentLight::width)
+        .def_property_readonly("height", &EnvironmentLight::height)
+        .def_property_readonly("black", &EnvironmentLight::black, "True when the map (times scale) is black everywhere.");
+}
+
 }  // namespace
 
 void bind_scene(py::module_ &m) {
+    bind_environment_light(m);
     py::class_<TransferFunction, std::shared_ptr<TransferFunction>>(
         m, "TransferFunction", "HU -> (sigma_t [1/mm], RGB albedo), piecewise linear, baked into a lookup table.")
         .def(py::init(&make_transfer_function), py::arg("opacity"), py::arg("color"), py::arg("density_scale"),
@@ -222,6 +340,11 @@ void bind_scene(py::module_ &m) {
             "set_background",
             [](Scene &s, const std::vector<float> &rgb) { s.set_background(to_vec3(rgb, "background")); },
             py::arg("radiance"))
+        .def(
+            "set_environment",
+            [](Scene &s, std::shared_ptr<EnvironmentLight> env) { s.set_environment(std::move(env)); },
+            py::arg("env").none(false),
+            "Lights the scene with an environment light; rays that leave the scene see it instead of the background.")
         .def(
             "build", [](Scene &s) { ReleasedGil release; s.build(); },
             "Builds the BVH and the emitter distribution.")

@@ -135,6 +135,15 @@ void Scene::compute_hashes() const {
             h.value(l.cos_falloff);
         }
         h.value(background_);
+        // The environment lights surfels and lvoxels like the other lights: in both hashes.
+        h.value(environment_ != nullptr);
+        if (environment_) {
+            h.value(environment_->width());
+            h.value(environment_->height());
+            h.vector(environment_->texels());
+            h.value(environment_->scale());
+            h.value(environment_->world_from_local());
+        }
         h.value(media_.size());
         for (bool with_albedo : {true, false}) {
             ContentHasher hm = h;

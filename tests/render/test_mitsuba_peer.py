@@ -55,3 +55,32 @@ def test_mc_agrees_with_mitsuba_volpath():
     # Same picture, not just the same mean: the colour channels agree too.
     for c in range(3):
         assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)
+
+
+def sky_scene(width=32, height=24):
+    """The shared phantom on a floor under the built-in sky (turned about the vertical), no walls:
+    an environment-lit scene both renderers describe the same way."""
+    d = shared_scene(width, height).to_dict()
+    d["meshes"] = [{"name": "floor", "source": {"kind": "generator", "name": "quad", "params": {"size": [4000, 4000]}},
+                    "albedo": [0.6, 0.55, 0.5]}]
+    d["lights"] = [{"type": "environment", "map": "builtin:sky", "rotate": [0, 30, 0], "intensity": 0.5}]
+    return lvox.Scene.from_dict(d)
+
+
+def test_mc_agrees_with_mitsuba_under_an_environment_map():
+    scene = sky_scene()
+    seeds = range(4)
+    ours = [lvox.render(scene, "mc", spp=256, max_depth=2, seed=k).image for k in seeds]
+    theirs = [render_mitsuba(scene, spp=256, max_depth=2, seed=k, variant="scalar_rgb") for k in seeds]
+    ma, va = _mean_and_variance(ours)
+    mb, vb = _mean_and_variance(theirs)
+    assert ma.shape == mb.shape
+    rel = ma.mean() / mb.mean() - 1
+    sigma_rel = np.sqrt(va.sum() + vb.sum()) / ma.size / mb.mean()
+    assert abs(rel) < 0.01, (rel, sigma_rel)
+    assert abs(rel) < 5 * sigma_rel + 1e-3, (rel, sigma_rel)
+    z = (ma - mb) / np.sqrt(va + vb + 1e-12)
+    assert np.abs(z).mean() < 1.0
+    assert (np.abs(z) > 5).mean() < 0.01
+    for c in range(3):
+        assert ma[..., c].mean() == pytest.approx(mb[..., c].mean(), rel=0.02)

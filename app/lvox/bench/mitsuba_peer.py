@@ -1,7 +1,8 @@
 """Mitsuba 3 as an external Monte Carlo peer: translates an lvox scene into Mitsuba's dict API.
 
 What is translated: the pinhole camera (box pixel filter, like lvox's jittered pixels), Lambertian
-meshes (two-sided, flat normals), quad lights (one-sided ``rectangle`` area emitters), and media as
+meshes (two-sided, flat normals), quad lights (one-sided ``rectangle`` area emitters), environment
+lights (``constant``, or ``envmap``, whose layout lvox's follows), and media as
 ``heterogeneous`` volumes whose ``sigma_t`` and ``albedo`` grids are the transfer function applied
 to each voxel. Mitsuba interpolates those classified grids while lvox classifies interpolated HU;
 the two agree exactly when the transfer function is linear over the data's HU range (the shared
@@ -70,6 +71,29 @@ def _look_at(origin, target, up):
     return t.look_at(origin=list(origin), target=list(target), up=list(up))
 
 
+def _environment_emitter(scene, light) -> dict:
+    """Mitsuba's ``constant`` or ``envmap`` for an environment light: the same layout (lvox follows
+    ``envmap``'s), the colour folded into the texels (``envmap`` scales by one number only), the
+    rotation as ``to_world``."""
+    import mitsuba as mi
+
+    from lvox.environment import environment_texels
+
+    rgb = np.asarray(light.power_rgb, np.float32)
+    if light.constant:
+        return {"type": "constant", "radiance": {"type": "rgb", "value": rgb.tolist()}}
+    texels = environment_texels(scene, light) * rgb
+    # lvox reads a one-row map as the same in every row and a one-column one as the same in every
+    # column; Mitsuba pads small maps its own way, so give it two identical rows or columns.
+    if texels.shape[0] == 1:
+        texels = np.repeat(texels, 2, axis=0)
+    if texels.shape[1] == 1:
+        texels = np.repeat(texels, 2, axis=1)
+    m = np.eye(4)
+    m[:3, :3] = light.world_from_local()
+    return {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(texels, np.float32)), "to_world": _transform(m)}
+
+
 def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | None = None) -> dict:
     """The Mitsuba scene dict for an lvox Scene (call ``mitsuba.load_dict`` on it).
 
@@ -121,8 +145,12 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
         if entry.clip is not None:  # Mitsuba's grid volumes cannot be cut: refuse rather than render another scene
             raise SettingsError(f"volumes[{i}].clip: the Mitsuba translation cannot clip volumes")
     for j, light in enumerate(scene.lights):
+        if light.type == "environment":
+            out[f"light_{j}"] = _environment_emitter(scene, light)
+            continue
         if light.type != "quad":
-            raise SettingsError(f"lights[{j}]: the Mitsuba translation handles quad lights only, got {light.type!r}")
+            raise SettingsError(f"lights[{j}]: the Mitsuba translation handles quad and environment lights only, "
+                                f"got {light.type!r}")
         u, v = np.asarray(light.edge_u, float), np.asarray(light.edge_v, float)
         n = np.cross(u, v)
         n /= np.linalg.norm(n)

@@ -569,3 +569,46 @@ def read_image(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarra
     else:  # pragma: no cover - OpenImageIO never returns zero channels
         raise LoadError(f"image has {data.shape[2]} channels", path=src)
     return np.ascontiguousarray(image, dtype=np.float32), {}
+
+
+#: OpenImageIO's names of the formats that hold linear HDR radiance, with what users call them.
+_HDR_FORMATS = {"openexr": "EXR", "hdr": "Radiance HDR"}
+
+
+def read_environment_map(path: str | os.PathLike) -> np.ndarray:
+    """Read a latitude-longitude environment map: linear RGB radiance, H x W x 3 float32.
+
+    Only formats that hold linear HDR values are taken (EXR, Radiance ``.hdr``): an 8-bit PNG or
+    JPEG is display-encoded and clipped at 1, so it would light the scene with the wrong radiance.
+
+    Raises
+    ------
+    lvox.errors.LoadError
+        If the file cannot be read, is not EXR or HDR, or holds negative, NaN or infinite values
+        (the message names the file and how many texels are bad).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_image(pathlib.Path(d) / "env.exr", np.full((4, 8, 3), 2.0, dtype=np.float32))
+    ...     read_environment_map(p).shape
+    (4, 8, 3)
+    """
+    src = pathlib.Path(path)
+    if src.exists() and src.is_file():
+        inp = oiio.ImageInput.open(str(src))
+        fmt = inp.format_name() if inp is not None else None
+        if inp is not None:
+            inp.close()
+        if fmt is not None and fmt not in _HDR_FORMATS:
+            raise LoadError(f"an environment map must hold linear HDR radiance (EXR or Radiance HDR); this is a "
+                            f"{fmt} file, whose values are display-encoded and clipped at 1", path=src)
+    image, _ = read_image(src)
+    bad = ~np.isfinite(image) | (image < 0)
+    if bad.any():
+        count = int(bad.any(axis=2).sum())
+        raise LoadError(f"{count} of {image.shape[0] * image.shape[1]} texels hold negative, NaN or infinite "
+                        f"radiance; an environment map's values must be finite and >= 0", path=src)
+    return image

@@ -31,6 +31,34 @@ def _looks_like_scene(path: Path) -> bool:
 
 #: The light of a scene built around one scan or mesh: a sun from the front (-y) and above.
 SUN_LIGHT = {"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}
+#: The built-in sky turned to the patient's frame (LPS: +z superior is its zenith), its sun in front
+#: (-y) and above like SUN_LIGHT's; it gives the same irradiance to a surface facing up.
+SKY_LIGHT = {"type": "environment", "map": "builtin:sky", "rotate": [90.0, 0.0, -155.5]}
+#: A white overcast sky of the same irradiance (E = pi L): light without direction, no hard shadow.
+OVERCAST_LIGHT = {"type": "environment", "intensity": 3.0 / 3.141592653589793}
+#: The app's lighting choices, by name: the scene's lights (and background) for each.
+LIGHTINGS = {"sun": ([SUN_LIGHT], [0.02, 0.02, 0.025]), "sky": ([SKY_LIGHT], [0.0, 0.0, 0.0]),
+             "overcast": ([OVERCAST_LIGHT], [0.0, 0.0, 0.0])}
+
+
+def lighting_of(scene: Scene) -> str:
+    """Which of :data:`LIGHTINGS` a scene is lit by, or ``"custom"`` (a scene file's own lights).
+
+    Examples
+    --------
+    >>> from lvox.scene import Camera
+    >>> lighting_of(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)), lights=[SKY_LIGHT]))
+    'sky'
+    """
+    from pydantic import TypeAdapter
+
+    from lvox.scene import Light
+
+    as_lights = TypeAdapter(list[Light])
+    for name, (wanted, _) in LIGHTINGS.items():
+        if scene.lights == as_lights.validate_python(wanted):
+            return name
+    return "custom"
 
 
 def _camera_in_front(lo, hi, *, distance: float, height: float) -> dict:
@@ -325,6 +353,26 @@ class Session:
                "up": [float(v) for v in up], "fov_y": float(fov_y if fov_y is not None else self.scene.camera.fov_y)}
         data = self.scene.to_dict()
         data["camera"] = cam
+        self._replace_scene(data)
+        self.scene_changed.emit()
+
+    def set_lighting(self, name: str) -> None:
+        """Lights the scene by one of :data:`LIGHTINGS` (``sun``, ``sky``, ``overcast``), replacing its lights.
+
+        Examples
+        --------
+        >>> from lvox.scene import Camera
+        >>> s = Session(); s.set_scene(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))))
+        >>> s.set_lighting("sky"); lighting_of(s.scene), s.scene.lights[0].map
+        ('sky', 'builtin:sky')
+        """
+        if name not in LIGHTINGS:
+            raise SceneError(f"lighting {name!r} is not one of {', '.join(LIGHTINGS)}")
+        if self.scene is None:
+            return
+        lights, background = LIGHTINGS[name]
+        data = self.scene.to_dict()
+        data["lights"], data["background"] = [dict(light) for light in lights], list(background)
         self._replace_scene(data)
         self.scene_changed.emit()
 

@@ -10,6 +10,7 @@
 
 #include "lvox/bvh.h"
 #include "lvox/camera.h"
+#include "lvox/environment_light.h"
 #include "lvox/lights.h"
 #include "lvox/medium.h"
 
@@ -69,6 +70,12 @@ class Scene {
     void add_medium(std::shared_ptr<const GridMedium> medium);
     void set_camera(const PinholeCamera &camera) { check_mutable(); camera_ = camera; }
     void set_background(const RGB &radiance) { check_mutable(); background_ = radiance; }
+    // An environment light replaces the constant background for rays that leave the scene and is
+    // sampled as a light (nullptr: none).
+    void set_environment(std::shared_ptr<const EnvironmentLight> environment) {
+        check_mutable();
+        environment_ = std::move(environment);
+    }
 
     // Builds the BVH and the emitter distribution. Must be called before rendering.
     void build();
@@ -114,6 +121,10 @@ class Scene {
 
     const PinholeCamera &camera() const { return camera_; }
     const RGB &background() const { return background_; }
+    const EnvironmentLight *environment() const { return environment_.get(); }
+    // What a ray leaving the scene in unit direction dir sees: the environment's radiance when there
+    // is one, else the constant background.
+    RGB escaped(const Vec3f &dir) const { return environment_ ? environment_->Le(dir) : background_; }
     const std::vector<Material> &materials() const { return materials_; }
     const std::vector<DeltaLight> &delta_lights() const { return delta_lights_; }
     const AreaLights &area_lights() const { return area_lights_; }
@@ -130,7 +141,7 @@ class Scene {
     Bounds3f bounds() const { return bounds_; }
     const SceneStats &stats() const { return stats_; }
     // A hash of everything but the camera: triangles, materials, media (voxels, transfer functions,
-    // placement), lights and background. Computed on first use after build(), then kept.
+    // placement), lights, background and environment. Computed on first use after build(), then kept.
     uint64_t content_hash() const;
     // The same but for the media's albedo: what shapes the point cloud's lvoxels, its surfels and all
     // their direct light (a colour-only transfer-function edit keeps it).
@@ -146,6 +157,7 @@ class Scene {
     std::vector<const GridMedium *> active_media_;
     PinholeCamera camera_;
     RGB background_{0.0f};
+    std::shared_ptr<const EnvironmentLight> environment_;
     Bounds3f bounds_;
     float scene_radius_ = 1.0f;
     float min_voxel_size_ = 1.0f;

@@ -84,6 +84,25 @@ RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec
         }
         L += acc * (1.0f / float(n_samples));
     }
+
+    // The environment: `light_samples` directions importance sampled from its map, each with a
+    // shadow ray that leaves the scene. No MIS: `direct` never samples the BSDF, so the light
+    // sample is the only estimator (this also lights pcb/pcbex's surfels and lvoxels).
+    const EnvironmentLight *env = scene.environment();
+    if (env && !env->black()) {
+        RGB acc(0.0f);
+        const int n_samples = settings_.light_samples;
+        for (int s = 0; s < n_samples; ++s) {
+            float u1 = rng.next_float(), u2 = rng.next_float();
+            LightSample ls = env->sample(u1, u2, scene.scene_radius());
+            if (!(ls.pdf > 0.0f) || !(max_component(ls.L) > 0.0f)) continue;
+            float f = scattering(ls.wi);
+            if (f <= 0.0f) continue;
+            RGB tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+            acc += ls.L * tr * (f / ls.pdf);
+        }
+        L += acc * (1.0f / float(n_samples));
+    }
     return L;
 }
 

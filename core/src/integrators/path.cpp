@@ -90,6 +90,23 @@ RGB PathIntegrator::next_event(const Scene &scene, const Vec3f &p, const Vec3f &
         }
         L += acc * (1.0f / float(settings_.light_samples));
     }
+    // The environment: `light_samples` directions from its map, MIS-combined (power heuristic) with
+    // the scattering sample that may escape toward it, as the area lights are.
+    const EnvironmentLight *env = scene.environment();
+    if (env && !env->black()) {
+        RGB acc(0.0f);
+        for (int s = 0; s < settings_.light_samples; ++s) {
+            float u1 = rng.next_float(), u2 = rng.next_float();
+            LightSample ls = env->sample(u1, u2, scene.scene_radius());
+            if (!(ls.pdf > 0.0f) || !(max_component(ls.L) > 0.0f)) continue;
+            float pdf_scatter;
+            float f = f_and_pdf(ls.wi, pdf_scatter);
+            if (f <= 0.0f) continue;
+            float w = power_heuristic(ls.pdf * float(settings_.light_samples), pdf_scatter);
+            acc += ls.L * visibility(scene, p, ls.wi, ls.dist, rng, counters) * (f * w / ls.pdf);
+        }
+        L += acc * (1.0f / float(settings_.light_samples));
+    }
     return L;
 }
 
@@ -138,8 +155,15 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
         } else {
             // ---- Surface hit or escape
             if (!si.valid()) {
-                L += beta * scene.background();
-                if (depth == 0 && !after_scatter) out.emission = beta * scene.background();
+                // Escaped: the environment, MIS-weighted against its light sampling once the path
+                // has scattered; the constant background (never light-sampled) with weight 1.
+                const RGB Le = scene.escaped(ray.d);
+                const EnvironmentLight *env = scene.environment();
+                float w = 1.0f;
+                if (after_scatter && env && !env->black())
+                    w = power_heuristic(prev_pdf, env->pdf(ray.d) * float(settings_.light_samples));
+                L += beta * Le * w;
+                if (depth == 0 && !after_scatter) out.emission = beta * Le;
                 break;
             }
             const Material &m = scene.materials()[si.material];

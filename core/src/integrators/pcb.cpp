@@ -506,6 +506,7 @@ RGB PcbIntegrator::gather_surface(const Scene &scene, const Vec3f &p, const Vec3
         Vec3f wi = sample_cosine_hemisphere(n, std::min(u1, 0.99999994f), u2);
         CloudResult r = cast(scene, p, wi, cut, t_near, rng, counters);
         if (!settings_.thesis_eq41) {
+            // A ray that leaves the cloud adds no environment: direct_light's shadow rays count it already.
             sum += r.L();
         } else {
             // The thesis: K_vol + Tr K_amb / (atten t^2), weighted by N.w once more.

@@ -67,7 +67,8 @@ void march_camera_ray(const Scene &scene, const std::vector<MediumRay> &mrays,
 
 // What a camera ray sees behind the media (transmittance march.T): the first surface's emission
 // (one-sided), its direct light `direct(p, n, wo)` and, for point-based integrators, its indirect
-// light `indirect(p, n)` (both times the albedo, at p offset off the surface), or the background;
+// light `indirect(p, n)` (both times the albedo, at p offset off the surface), or what it escapes to
+// (Scene::escaped: the environment or the background);
 // then the AOVs: normal, alpha, albedo guide, depth, and the media's normal where they hold the depth.
 template <class Direct, class Indirect>
 void shade_camera_hit(const Scene &scene, const Ray &ray, const SurfaceInteraction &si, const CameraMarch &march,
@@ -94,8 +95,10 @@ void shade_camera_hit(const Scene &scene, const Ray &ray, const SurfaceInteracti
             out.albedo += T * guide_albedo(m, dot(si.ng, wo) > 0.0f);
         }
     } else {
-        out.L += T * scene.background();
-        out.emission = T * scene.background();
+        // Escaped: the environment (or the constant background) along the ray, through the media.
+        const RGB Le = scene.escaped(ray.d);
+        out.L += T * Le;
+        out.emission = T * Le;
         out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
     }
     out.depth = (si.valid() || march.depth_set) ? march.depth : 0.0f;

@@ -1,6 +1,7 @@
-// `direct`: direct light only. Surfaces get light from every emitter with shadow rays; volumes are
-// ray marched with single scattering of direct light. Shadow rays through the media use ratio
-// tracking (unbiased, skipping empty space by the majorant grid) or, as an option, a jittered march.
+// `direct`: direct light only. Surfaces get light from every emitter (delta, area and environment
+// lights) with shadow rays; volumes are ray marched with single scattering of direct light. Shadow
+// rays through the media use ratio tracking (unbiased, skipping empty space by the majorant grid)
+// or, as an option, a jittered march.
 #pragma once
 
 #include <string>

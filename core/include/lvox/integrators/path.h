@@ -1,7 +1,8 @@
 // `mc`: the reference. Unbiased volumetric path tracing of surfaces and heterogeneous media:
 // delta tracking against the majorant grid for free flights, ratio tracking on shadow rays,
-// next-event estimation to every light with MIS (power heuristic) for area emitters, Lambertian
-// surfaces, Henyey-Greenstein phase functions, Russian roulette after a few bounces.
+// next-event estimation to every light with MIS (power heuristic) for area emitters and the
+// environment light, Lambertian surfaces, Henyey-Greenstein phase functions, Russian roulette after
+// a few bounces.
 //
 // max_depth counts scattering events (surface or medium) on a path: 1 is direct light only (what
 // `direct` computes), 2 is direct light plus one indirect bounce (what point-based color bleeding
@@ -40,7 +41,7 @@ class PathIntegrator : public Integrator {
 
   private:
     // Next-event estimation at a scattering vertex: direct radiance toward -wo, with MIS weights
-    // for area emitters. `is_surface` selects the Lambertian lobe (normal n) or the HG phase (g).
+    // for area emitters and the environment. `is_surface` selects the Lambertian lobe (normal n) or the HG phase (g).
     RGB next_event(const Scene &scene, const Vec3f &p, const Vec3f &n, const Vec3f &wo, bool is_surface, float g,
                    PCG32 &rng, RayCounters &counters) const;
     RGB visibility(const Scene &scene, const Vec3f &p, const Vec3f &wi, float dist, PCG32 &rng,
