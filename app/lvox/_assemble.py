@@ -152,7 +152,7 @@ def assemble(scene: Scene) -> Assembled:
         # Classification (the transfer function's table and the majorant grid) is build work.
         classify_start = time.perf_counter()
         with _core_call(scene, f"volumes[{i}] ({entry.name!r})"):
-            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(entry.phase_g),
+            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, scene.phase_g(entry),
                             clip=entry.clip.half_spaces() if entry.clip else [])
         out.build_seconds += time.perf_counter() - classify_start
         out.volumes.append(vol)

@@ -130,6 +130,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "instead of stopping; its scenes and result rows are named as stand-ins")
     p.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     p.add_argument("--repeats", type=int, default=3, help="runs per measurement (the median is reported)")
+
+    p = sub.add_parser("presets", help="the transfer-function presets: a contact sheet of them on one scan")
+    psub = p.add_subparsers(dest="presets_command", required=True, metavar="ACTION")
+    q = psub.add_parser("sheet", help="render every preset once on one scan and tile them, each named under its "
+                                      "tile, into one image")
+    q.add_argument("output", metavar="OUT.png", help="the contact sheet (.png, .tif or .exr)")
+    q.add_argument("--scan", metavar="PATH", help="a DICOM folder, volume file or scene file (default: the demo's "
+                                                  "synthetic head phantom)")
+    q.add_argument("--size", default="192x144", metavar="WxH", help="size of each tile (default 192x144)")
+    q.add_argument("--integrator", default="pcbex", help="the integrator of every tile (default pcbex)")
+    q.add_argument("--spp", type=int, default=4, help="samples per pixel (default 4)")
+    q.add_argument("--columns", type=int, help="tiles per row (default: the square root of their number)")
+    q.add_argument("--exposure", type=float, default=0.0, help="exposure in stops")
+    q.add_argument("--threads", type=int, default=0, help="worker threads (0: all cores)")
+    q.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -486,4 +501,32 @@ def _main(args) -> int:
 
             mc.run(out, quick=args.quick, repeats=args.repeats, stand_in=args.stand_in)
         return 0
+    if args.command == "presets":
+        return _presets_sheet(args)
     return 2
+
+
+def _presets_sheet(args) -> int:
+    """``lvox presets sheet OUT.png [--scan PATH] [--size WxH]``: checks everything before rendering."""
+    from lvox.contact_sheet import contact_sheet
+
+    width, sep, height = args.size.lower().partition("x")
+    if not (sep and width.isdigit() and height.isdigit() and int(width) >= 1 and int(height) >= 1):
+        raise SettingsError(f"--size expects WxH with positive integers (e.g. 192x144), got {args.size!r}")
+    if args.spp < 1 or (args.columns is not None and args.columns < 1):
+        raise SettingsError("--spp and --columns must be >= 1")
+    out = Path(args.output)
+    scan = Path(args.scan) if args.scan else None
+    _check_output(out, [scan] if scan else [])
+    if scan is not None and not scan.exists():
+        raise LoadError("no such file or folder", path=scan)
+
+    def report(name, seconds):
+        if not args.quiet:
+            print(f"{name}: {seconds:.1f} s", flush=True)
+
+    contact_sheet(scan, out, width=int(width), height=int(height), integrator=args.integrator, spp=args.spp,
+                  columns=args.columns, exposure=args.exposure, threads=args.threads or None, progress=report)
+    if not args.quiet:
+        print(f"wrote {out}")
+    return 0

@@ -640,7 +640,8 @@ class VolumeEntry(_Model):
               Annotated[TransferFunction, Tag("inline")]],
         Discriminator(_transfer_function_kind),
     ] = "skin_and_bone"
-    phase_g: Annotated[float, Field(gt=-1.0, lt=1.0)] = 0.0
+    # None: the transfer function's own phase_g (a preset's tissue anisotropy), else 0 (isotropic).
+    phase_g: Annotated[float, Field(gt=-1.0, lt=1.0)] | None = None
     clip: Clip | None = None  # a crop box and clip planes, in world mm (after ``transform``)
 
     @field_validator("world_from_voxel")
@@ -837,6 +838,21 @@ class Scene(_Model):
         if isinstance(tf, TransferFunctionFile):
             return TransferFunction.load(self.resolve(tf.file))
         return tf
+
+    def phase_g(self, volume: VolumeEntry) -> float:
+        """The Henyey-Greenstein g a volume entry scatters with: its own, else its transfer function's,
+        else 0 (isotropic).
+
+        Examples
+        --------
+        >>> s = Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)))
+        >>> s.phase_g(VolumeEntry(source={"kind": "generator", "name": "box"}, phase_g=0.3))
+        0.3
+        """
+        if volume.phase_g is not None:
+            return float(volume.phase_g)
+        g = self.transfer_function(volume).phase_g
+        return float(g) if g is not None else 0.0
 
     # ----------------------------------------------------------------------------- files
 

@@ -34,7 +34,7 @@ def map_directions(width: int, height: int) -> np.ndarray:
     Examples
     --------
     >>> d = map_directions(8, 5)
-    >>> d[0, 0].round(6).tolist(), d[2, 4].round(6).tolist()  # the zenith row; the horizon, looking along +Z-ish
+    >>> (d[0, 0] + 0.0).round(6).tolist(), (d[2, 4] + 0.0).round(6).tolist()  # the zenith row; the horizon
     ([0.0, 1.0, 0.0], [-0.382683, 0.0, 0.92388])
     """
     theta = np.linspace(0.0, np.pi, height) if height > 1 else np.array([np.pi / 2])

@@ -4,7 +4,9 @@ A transfer function is two piecewise-linear curves over HU, constant beyond thei
 ``opacity`` (0..1) and ``color`` (the RGB albedo, 0..1). The extinction is
 ``sigma_t = opacity * density_scale * extinction_color`` (the colour, white by default, makes it vary
 per RGB channel), so ``density_scale`` is the extinction [1/mm] of fully opaque material;
-``sigma_s = albedo * sigma_t`` and ``sigma_a = sigma_t - sigma_s``.
+``sigma_s = albedo * sigma_t`` and ``sigma_a = sigma_t - sigma_s``. ``phase_g``, optional, is the
+tissue's recommended Henyey-Greenstein anisotropy (a scene uses it for a volume that sets none of its
+own), and ``physics`` says in words why the preset's albedo, extinction and g are what they are.
 
 Presets are lvox's own, defined in HU for a global-illumination renderer (Phong-era presets of
 other tools are too dark once shadows are real). They are JSON files shipped with lvox.
@@ -69,6 +71,14 @@ class TransferFunction(ValidatedModel):
     extinction_color : (r, g, b), optional
         Per-channel factor on the extinction (spectrally varying sigma_t), each in [0, 1]; white by
         default. ``evaluate`` returns the gray extinction, before this factor.
+    phase_g : float in (-1, 1), optional
+        The recommended Henyey-Greenstein anisotropy of the tissue (mean cosine of the scattering
+        angle: 0 isotropic, > 0 forward). None (the default) leaves it to the scene, whose volume
+        entry may set its own. Note that ``pcbex`` caches indirect light in lvoxels only for
+        isotropic media (|g| < 1e-3), so a non-zero g makes it gather at every march step.
+    physics : str, optional
+        One or two sentences on the physics behind the albedo, extinction and g (for people; no
+        effect on rendering).
 
     Examples
     --------
@@ -85,6 +95,8 @@ class TransferFunction(ValidatedModel):
     color: list[tuple[HU, Unit, Unit, Unit]]
     density_scale: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
     extinction_color: tuple[Unit, Unit, Unit] = (1.0, 1.0, 1.0)
+    phase_g: Annotated[float, Field(gt=-1.0, lt=1.0, allow_inf_nan=False)] | None = None
+    physics: str = ""
 
     @field_validator("extinction_color")
     @classmethod
@@ -167,14 +179,22 @@ class TransferFunction(ValidatedModel):
     # ----------------------------------------------------------------------------- files
 
     def to_json_dict(self) -> dict:
-        """The file form: the format tag and version, then the fields.
+        """The file form: the format tag and version, then the fields (``phase_g`` and ``physics``
+        only where set, so a file that uses neither reads as it did before they existed).
 
         Examples
         --------
         >>> preset("bone").to_json_dict()["lvox_transfer_function"]
         1
+        >>> "phase_g" in TransferFunction(opacity=[(0, 1)], color=[(0, 1, 1, 1)], density_scale=1).to_json_dict()
+        False
         """
-        return {FORMAT_KEY: FORMAT_VERSION, **self.model_dump(mode="json")}
+        data = self.model_dump(mode="json")
+        if data.get("phase_g") is None:
+            data.pop("phase_g", None)
+        if not data.get("physics"):
+            data.pop("physics", None)
+        return {FORMAT_KEY: FORMAT_VERSION, **data}
 
     def save(self, path: str | os.PathLike) -> Path:
         """Writes the transfer function as JSON (atomically) and returns the path.

@@ -273,3 +273,74 @@ def test_load_without_format_tag_is_accepted(tmp_path):
     path.write_text(json.dumps({"opacity": [[0, 0.5]], "color": [[0, 1, 1, 1]], "density_scale": 4}))
     tf = TransferFunction.load(path)
     assert tf.density_scale == 4.0 and float(tf.evaluate([123.0])[0][0]) == 2.0
+
+
+# ----------------------------------------------------------------------------- GI presets: physics and phase_g
+
+GI_PRESETS = {"skin", "soft_tissue", "bone", "vessels_contrast", "lung", "skin_and_bone"}
+
+
+def test_the_gi_presets_are_there():
+    assert GI_PRESETS <= set(PRESETS)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_preset_carries_its_physics(name):
+    tf = lvox.preset(name)
+    assert tf.description and len(tf.physics) > 80
+    # albedo, extinction and anisotropy are each explained
+    text = tf.physics.lower()
+    assert "albedo" in text and "/mm" in text and "g = " in text
+    assert tf.phase_g is not None and -1.0 < tf.phase_g < 1.0
+    assert tf.density_scale > 0
+    tf.to_core()  # and the core accepts it
+
+
+@pytest.mark.parametrize("name", ["skin", "soft_tissue", "vessels_contrast"])
+def test_blood_and_skin_let_red_travel_furthest(name):
+    ext = lvox.preset(name).extinction_color
+    assert ext[0] < ext[1] <= ext[2] == 1.0
+
+
+def test_vessels_preset_shows_iodinated_blood_and_fades_cortical_bone():
+    tf = lvox.preset("vessels_contrast")
+    sigma_t = tf.evaluate([0.0, 250.0, 450.0, 1200.0])[0]
+    assert sigma_t[0] == 0 and sigma_t[1] >= 1.0 and sigma_t[2] >= 1.0 and sigma_t[3] == 0  # 1/mm: opaque at CT voxels
+    r, g, b = tf.albedo_at(350.0)
+    assert r > 2 * g and r > 2 * b  # reddish
+
+
+def test_phase_g_round_trips_through_json(tmp_path):
+    tf = _tf(phase_g=0.85, physics="forward scattering")
+    path = tf.save(tmp_path / "g.json")
+    data = json.loads(path.read_text(encoding="utf-8"))
+    assert data["phase_g"] == 0.85 and data["physics"] == "forward scattering"
+    again = TransferFunction.load(path)
+    assert again.phase_g == 0.85 and again.physics == "forward scattering" and again == tf
+
+
+def test_without_the_new_fields_a_file_is_written_and_read_as_before(tmp_path):
+    tf = _tf()
+    assert tf.phase_g is None and tf.physics == ""
+    data = json.loads(tf.save(tmp_path / "old.json").read_text(encoding="utf-8"))
+    assert "phase_g" not in data and "physics" not in data
+    old_style = {"lvox_transfer_function": 1, "name": "old", "description": "from before phase_g",
+                 "opacity": [[0, 0.5]], "color": [[0, 1, 1, 1]], "density_scale": 2, "extinction_color": [1, 1, 1]}
+    (tmp_path / "older.json").write_text(json.dumps(old_style))
+    loaded = TransferFunction.load(tmp_path / "older.json")
+    assert loaded.phase_g is None and loaded.physics == "" and loaded.density_scale == 2.0
+
+
+@pytest.mark.parametrize("g, expected", [(1.0, "less than 1"), (-1.0, "greater than -1"), (float("nan"), "phase_g")])
+def test_phase_g_out_of_range_is_refused(g, expected):
+    with pytest.raises(TransferFunctionError) as info:
+        _tf(phase_g=g)
+    assert "phase_g" in str(info.value) and expected in str(info.value)
+
+
+def test_phase_g_out_of_range_in_a_file_names_the_file_and_field(tmp_path):
+    path = tmp_path / "bad_g.json"
+    path.write_text(json.dumps({"opacity": [[0, 1]], "color": [[0, 1, 1, 1]], "density_scale": 1, "phase_g": 1.5}))
+    with pytest.raises(TransferFunctionError) as info:
+        TransferFunction.load(path)
+    assert str(path) in str(info.value) and "phase_g" in str(info.value)

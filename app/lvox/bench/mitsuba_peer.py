@@ -181,7 +181,7 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
             "albedo": {"type": "gridvolume", "grid": mi.VolumeGrid(np.ascontiguousarray(albedo.astype(np.float32))),
                        "to_world": grid_to_world},
             "scale": 1.0,
-            "phase": {"type": "hg", "g": float(entry.phase_g)} if entry.phase_g else {"type": "isotropic"},
+            "phase": {"type": "hg", "g": scene.phase_g(entry)} if scene.phase_g(entry) else {"type": "isotropic"},
         }
         out[f"volume_{i}"] = {"type": "cube", "to_world": _transform(world_from_unit @ cube_to_unit),
                               "bsdf": {"type": "null"}, "interior": medium}
