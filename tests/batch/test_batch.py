@@ -227,3 +227,273 @@ def test_a_scan_beyond_the_workers_memory_limit_fails_by_the_loaders_guard(tmp_p
                                    "out": str(tmp_path / "out")})
     assert result["status"] == "failed" and "above the limit" in result["error"], result
     assert not (tmp_path / "out" / "scan0.json").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# Names, manifests, templates and fingerprints (serial: workers=0; tiny films)
+
+TINY = {"name": "pcbex", "settings": {"spp": 1, "gather_samples": 8}}
+
+
+def _quiet(**kw):
+    return {"progress": False, "log": lambda *_: None, **kw}
+
+
+def test_dotted_names_keep_their_ends(tmp_path):
+    # DICOM folders named by series UID: the last dotted part is what tells them apart.
+    scans = _scans(tmp_path / "scans", n=2)
+    uids = ["1.2.840.113619.2.55.1", "1.2.840.113619.2.55.2"]
+    for scan, uid in zip(scans, uids):
+        scan.rename(tmp_path / "scans" / uid)
+    out = tmp_path / "out"
+    report = batch([str(tmp_path / "scans" / "1.2.*")], _template(tmp_path / "t.json", TINY, (16, 12)), out,
+                   workers=0, **_quiet())
+    assert [r["name"] for r in report["results"]] == uids and report.ok
+    for uid in uids:
+        side = json.loads((out / f"{uid}.json").read_text())
+        assert {o["path"] for o in side["outputs"]} == {f"{uid}.exr", f"{uid}.png"}
+        assert (out / f"{uid}.exr").is_file() and (out / f"{uid}.png").is_file()
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{u}{e}" for u in uids for e in (".exr", ".json", ".png"))
+    from lvox.batch.inputs import expand_inputs  # a dotted file keeps its dotted stem, less its extension
+
+    for name in ("1.2.840.5.nrrd", "1.2.840.6.nii.gz"):
+        (tmp_path / name).write_bytes(b"x")
+    assert [i.name for i in expand_inputs([tmp_path / "1.2.840.5.nrrd", tmp_path / "1.2.840.6.nii.gz"])] == [
+        "1.2.840.5", "1.2.840.6"]
+
+
+def test_one_scan_listed_twice_with_other_overrides_is_two_items(tmp_path):
+    from lvox.batch.inputs import expand_inputs
+    from lvox.errors import LoadError
+
+    (tmp_path / "head").mkdir()
+    manifest = tmp_path / "m.json"
+    manifest.write_text(json.dumps([{"scan": "head", "name": "bone", "transfer_function": "bone"},
+                                    {"scan": "head", "name": "skin", "transfer_function": "skin"},
+                                    {"scan": "head", "name": "skin", "transfer_function": "skin"},  # identical
+                                    "head"]))  # bare: adds nothing to the rows that name it
+    items = expand_inputs([manifest, tmp_path / "head"])
+    assert [(i.name, i.overrides) for i in items] == [("bone", {"transfer_function": "bone"}),
+                                                       ("skin", {"transfer_function": "skin"})]
+    assert [i.name for i in expand_inputs([tmp_path / "head", tmp_path / "head"])] == ["head"]
+    manifest.write_text(json.dumps([{"scan": "head", "width": 20}, {"scan": "head", "width": 30}]))
+    with pytest.raises(LoadError, match="same outputs"):  # same name, other settings: not silently one
+        expand_inputs([manifest])
+    manifest.write_text(json.dumps([{"scan": "head", "name": "a", "width": 20},
+                                    {"scan": "head", "name": "a", "width": 30}]))
+    with pytest.raises(LoadError, match="same outputs"):
+        expand_inputs([manifest])
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", ".hidden", "failures", "FAILURES", "a b", "", "x" * 300])
+def test_a_manifest_name_must_be_a_plain_file_stem(tmp_path, name):
+    from lvox.batch.inputs import expand_inputs
+    from lvox.errors import LoadError
+
+    (tmp_path / "head").mkdir()
+    manifest = tmp_path / "m.json"
+    manifest.write_text(json.dumps([{"scan": "head", "name": "ok"}, {"scan": "head", "name": name, "width": 8}]))
+    if name == "":  # an empty name is no name: the scan's own
+        assert [i.name for i in expand_inputs([manifest])] == ["ok", "head"]
+        return
+    with pytest.raises(LoadError) as e:
+        expand_inputs([manifest])
+    assert str(manifest) in str(e.value) and "row 2" in str(e.value) and "name" in str(e.value)
+
+
+def test_a_folder_named_failures_does_not_take_the_failures_file(tmp_path):
+    from lvox.batch.inputs import expand_inputs
+
+    (tmp_path / "failures").mkdir()
+    (name,) = [i.name for i in expand_inputs([tmp_path / "failures"])]
+    assert name.lower() != "failures" and name.startswith("failures-")
+
+
+def test_a_rerun_with_another_exposure_fps_or_video_is_redone(tmp_path):
+    pytest.importorskip("av", reason="the turntable's video needs PyAV (pip install av)")
+    scans = _scans(tmp_path / "scans", n=1)
+    template = _template(tmp_path / "t.json", TINY, (16, 12))
+    out = tmp_path / "out"
+
+    def status(**kw):
+        return batch([scans[0]], template, out, workers=0, **_quiet(**kw))["results"][0]["status"]
+
+    assert status() == "done" and status() == "skipped"
+    png = (out / "scan0.png").read_bytes()
+    assert status(exposure=1.0) == "done" and (out / "scan0.png").read_bytes() != png
+    assert status(exposure=1.0) == "skipped"
+    assert status(turntable=2, video=False) == "done" and not (out / "scan0.mp4").exists()
+    assert status(turntable=2, video=False, fps=12) == "skipped"  # no video: the fps changes nothing
+    assert status(turntable=2) == "done" and (out / "scan0.mp4").is_file()
+    assert status(turntable=2, fps=12) == "done"
+    assert status(turntable=2, fps=12) == "skipped"
+
+
+def test_the_inputs_are_every_file_the_scene_reads(tmp_path):
+    from lvox.batch.outputs import input_files
+    from lvox.io.raw import save_sidecar
+    from lvox.scene import Scene
+    from lvox.transfer import preset
+
+    d = tmp_path
+    (d / "a.mhd").write_text("NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = a.raw\n")
+    (d / "a.raw").write_bytes(bytes(8))
+    (d / "b.nhdr").write_text("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
+                              "data file: data/b.bin\n\n")
+    (d / "data").mkdir()
+    (d / "data" / "b.bin").write_bytes(bytes(8))
+    (d / "c.hdr").write_bytes(bytes(348))
+    (d / "c.img").write_bytes(bytes(8))
+    (d / "v.raw").write_bytes(bytes(8))
+    save_sidecar(d / "v.raw", dims=(2, 2, 2), dtype="uint8")
+    (d / "slices").mkdir()
+    for k in range(2):
+        (d / "slices" / f"s{k}.raw").write_bytes(bytes(4))
+    save_sidecar(d / "slices", dims=(2, 2, 2), dtype="uint8")
+    preset("bone").save(d / "tf.json")
+    (d / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    vol = [{"source": {"kind": "file", "path": "a.mhd"}, "transfer_function": {"file": "tf.json"}},
+           {"source": {"kind": "file", "path": "b.nhdr"}}, {"source": {"kind": "file", "path": "c.hdr"}},
+           {"source": {"kind": "raw", "path": "v.raw"}}, {"source": {"kind": "raw", "path": "slices"}}]
+    scene = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 1], "look_at": [0, 0, 0]},
+                             "volumes": vol, "meshes": [{"source": {"kind": "file", "path": "m.obj"}}]},
+                            path=d / "scene.json")
+    got = {p.relative_to(d).as_posix() for p in input_files(scene)}
+    assert got == {"a.mhd", "a.raw", "tf.json", "b.nhdr", "data/b.bin", "c.hdr", "c.img", "v.raw", "v.raw.json",
+                   "slices/s0.raw", "slices/s1.raw", "slices.json", "m.obj"}, got
+
+
+def test_relative_paths_resolve_against_the_template_and_the_manifest(tmp_path, monkeypatch):
+    from lvox.transfer import preset
+
+    scans = _scans(tmp_path / "scans", n=2)
+    tdir, mdir, elsewhere = tmp_path / "templates", tmp_path / "manifests", tmp_path / "elsewhere"
+    for folder in (tdir, mdir, elsewhere):
+        folder.mkdir()
+    preset("bone").save(tdir / "tf.json")
+    preset("skin").save(mdir / "tf2.json")
+    template = _template(tdir / "t.json", TINY, (16, 12))
+    data = json.loads(template.read_text())
+    data["volumes"][0]["transfer_function"] = {"file": "tf.json"}
+    template.write_text(json.dumps(data))
+    manifest = mdir / "m.json"
+    manifest.write_text(json.dumps([{"scan": str(scans[0])},
+                                    {"scan": str(scans[1]), "transfer_function": {"file": "tf2.json"}}]))
+    monkeypatch.chdir(elsewhere)
+    out = tmp_path / "out"
+    report = batch([manifest], template, out, workers=0, **_quiet())
+    assert [r["status"] for r in report["results"]] == ["done", "done"], report["results"]
+    inputs = {Path(i["path"]).name for i in json.loads((out / "scan0.json").read_text())["inputs"]}
+    assert "tf.json" in inputs
+    inputs = {Path(i["path"]).name for i in json.loads((out / "scan1.json").read_text())["inputs"]}
+    assert "tf2.json" in inputs and "tf.json" not in inputs
+    # The template's own inputs are in the fingerprint: a changed transfer function is redone.
+    preset("lung").save(tdir / "tf.json")
+    again = batch([manifest], template, out, workers=0, **_quiet())
+    assert [r["status"] for r in again["results"]] == ["done", "skipped"]
+
+
+def test_a_bad_template_fails_before_any_render_naming_it(tmp_path):
+    from lvox.batch.template import read_template
+    from lvox.errors import SceneError
+
+    scans = _scans(tmp_path / "scans", n=1)
+    template = _template(tmp_path / "t.json", TINY, (16, 12))
+    data = json.loads(template.read_text())
+    data["lights"][0]["intensty"] = data["lights"][0].pop("intensity")
+    template.write_text(json.dumps(data))
+    with pytest.raises(SceneError) as e:
+        read_template(template)
+    assert str(template) in str(e.value) and "intensty" in str(e.value)
+    with pytest.raises(SceneError):
+        batch([scans[0]], template, tmp_path / "out", workers=0, **_quiet())
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("row, what", [
+    ({"settings": [1, 2]}, "settings"), ({"settings": 5}, "settings"), ({"name": 5}, "name"),
+    ({"transfer_function": 5}, "transfer_function"), ({"width": 3.7}, "width"), ({"width": True}, "width"),
+    ({"seed": "x"}, "seed")])
+def test_manifest_values_are_type_checked(tmp_path, row, what):
+    from lvox.batch.inputs import expand_inputs
+    from lvox.errors import LoadError
+
+    (tmp_path / "head").mkdir()
+    manifest = tmp_path / "m.json"
+    manifest.write_text(json.dumps([{"scan": "head", "name": "x"}, {"scan": "head", **row}]))
+    with pytest.raises(LoadError) as e:
+        expand_inputs([manifest])
+    assert str(manifest) in str(e.value) and "row 2" in str(e.value) and what in str(e.value)
+
+
+def test_a_csv_manifest_is_read_as_excel_writes_it(tmp_path):
+    from lvox.batch.inputs import expand_inputs
+    from lvox.errors import LoadError
+
+    (tmp_path / "head").mkdir()
+    manifest = tmp_path / "m.csv"
+    # A byte-order mark, CRLF line ends and a quoted field over two lines.
+    manifest.write_bytes("\ufeffscan,name,settings\r\nhead,first,\"{\"\"spp\"\": 2,\n \"\"max_depth\"\": 3}\"\r\n"
+                         .encode("utf-8"))
+    (item,) = expand_inputs([manifest])
+    assert (item.name, item.overrides) == ("first", {"settings": {"spp": 2, "max_depth": 3}})
+    manifest.write_text('scan,settings\nhead,"[1, 2]"\n')
+    with pytest.raises(LoadError, match=r"row 1: settings"):
+        expand_inputs([manifest])
+
+
+def test_the_camera_frames_the_scan_not_the_first_volume(tmp_path):
+    from datasets_synthetic.dicom_series import write_ct_series
+
+    scans = _scans(tmp_path / "scans", n=1)
+    other = tmp_path / "other"
+    other.mkdir()
+    write_ct_series(other, np.full((6, 8, 8), 300, np.int16), spacing=(6.0, 6.0, 9.0), origin=(100.0, 50.0, 0.0))
+    one = _template(tmp_path / "one.json", TINY, (16, 12))
+    data = json.loads(one.read_text())
+    data["volumes"].insert(0, {"source": {"kind": "file", "path": str(other)}, "transfer_function": "bone"})
+    two = tmp_path / "two.json"
+    two.write_text(json.dumps(data))
+    batch([scans[0]], one, tmp_path / "a", workers=0, **_quiet())
+    report = batch([scans[0]], two, tmp_path / "b", workers=0, **_quiet())
+    assert report.ok, report["results"]
+    cam_a = json.loads((tmp_path / "a" / "scan0.json").read_text())["camera"]
+    cam_b = json.loads((tmp_path / "b" / "scan0.json").read_text())["camera"]
+    assert cam_a == cam_b
+
+
+def test_an_item_leaves_no_scan_or_point_cloud_cached(tmp_path):
+    from lvox import _core
+    from lvox.batch import run_item
+    from lvox.batch.template import read_template, scene_for
+    from lvox.volume_cache import VOLUMES
+
+    scans = _scans(tmp_path / "scans", n=1)
+    scene, frame = scene_for(read_template(_template(tmp_path / "t.json", TINY, (16, 12))), scans[0])
+    result = run_item.render_item({"name": "scan0", "scan": str(scans[0]), "scene": scene, "frame": frame,
+                                   "out": str(tmp_path / "out")})
+    assert result["status"] == "done", result
+    assert len(VOLUMES._items) == 0 and _core.point_cloud_cache_bytes() == 0
+
+
+def test_a_glob_does_not_take_raw_sidecars_for_scans(tmp_path):
+    from lvox.batch.inputs import expand_inputs
+    from lvox.io.raw import save_sidecar
+
+    (tmp_path / "v.raw").write_bytes(bytes(8))
+    save_sidecar(tmp_path / "v.raw", dims=(2, 2, 2), dtype="uint8")
+    (tmp_path / "slices").mkdir()
+    (tmp_path / "slices" / "s0.raw").write_bytes(bytes(8))
+    save_sidecar(tmp_path / "slices", dims=(2, 2, 2), dtype="uint8")
+    assert [(i.scan.name, i.name) for i in expand_inputs([str(tmp_path / "*")])] == [("slices", "slices"),
+                                                                                    ("v.raw", "v")]
+
+
+@pytest.mark.parametrize("sidecar", ['{"fingerprint": "%s", "outputs": [{"path": 3}]}',
+                                     '{"fingerprint": "%s", "outputs": 7}', '{"fingerprint": "%s", "outputs": [5]}',
+                                     '[1, 2]', '{"fingerprint": "%s", "outputs": [{"path": "../../x", "bytes": "a"}]}'])
+def test_a_malformed_sidecar_means_redo(tmp_path, sidecar):
+    from lvox.batch.outputs import finished
+
+    (tmp_path / "x.json").write_text(sidecar.replace("%s", "abc"))
+    assert finished(tmp_path, "x", "abc") is None

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from lvox.batch.executor import run_on_dask, run_serial
 from lvox.batch.inputs import expand_inputs
-from lvox.batch.template import read_template, scene_for
+from lvox.batch.template import read_template, scan_slot, scene_for, template_path
 
 __all__ = ["batch", "BatchReport"]
 
@@ -100,8 +100,9 @@ def batch(inputs, template: str | os.PathLike | None = None, out: str | os.PathL
     specs = []
     for item in items:
         scene, frame = scene_for(tmpl, item.scan, item.overrides)
-        specs.append({"name": item.name, "scan": str(item.scan), "scene": scene, "frame": frame, "out": str(out),
-                      "frames": turntable, "fps": fps, "video": video, "exposure": exposure})
+        specs.append({"name": item.name, "scan": str(item.scan), "scene": scene, "template": template_path(tmpl),
+                      "slot": scan_slot(tmpl), "frame": frame, "out": str(out), "frames": turntable, "fps": fps,
+                      "video": video, "exposure": exposure})
     if workers is None and scheduler is None:
         workers = 2 if (os.cpu_count() or 1) > 1 and _have_dask() else 0
     if scheduler or workers:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import glob
 import hashlib
+import io
 import json
 import os
 import re
@@ -36,13 +37,70 @@ class BatchItem(NamedTuple):
 
 
 def _safe_stem(path: Path) -> str:
-    stem = path.name[:-len("".join(path.suffixes))] if path.suffixes and path.is_file() else path.name
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", stem).strip("._") or "scan"
+    # A file loses its extension only (a series UID 1.2.840.5.nrrd keeps its dotted stem).
+    name = path.name
+    if path.is_file():
+        from lvox.io.load import extension
+
+        ext = extension(path)
+        if ext and len(ext) < len(name) and not ext[1:].isdigit():  # "1.2.840.5" (a DICOM file) is all stem
+            name = name[:-len(ext)]
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "scan"
+
+
+#: What a manifest's ``name`` may be: a plain file stem (it names files in the output folder).
+_NAME = re.compile(r"[A-Za-z0-9._-]{1,200}")
+#: Names an item may not take: ``failures.json`` is the batch's own file in the output folder.
+RESERVED_NAMES = ("failures",)
+
+
+def _reserved(name: str) -> bool:
+    return name.lower() in RESERVED_NAMES
+
+
+def _check_name(value, i: int, path: Path) -> str:
+    if not isinstance(value, str):
+        raise LoadError(f"row {i}: name must be a string, got {type(value).__name__} {value!r}", path=path)
+    if not _NAME.fullmatch(value) or value.startswith("."):
+        raise LoadError(f"row {i}: name {value[:80]!r} must be 1 to 200 of the characters A-Z a-z 0-9 . _ - and "
+                        "not start with '.' (it names the item's files in the output folder)", path=path)
+    if _reserved(value):
+        raise LoadError(f"row {i}: name {value!r} is reserved (the batch writes {value}.json itself)", path=path)
+    return value
+
+
+def _check_int(value, key: str, i: int, path: Path) -> int:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if isinstance(value, str) and re.fullmatch(r"\s*[+-]?\d{1,19}\s*", value):
+        return int(value)
+    raise LoadError(f"row {i}: {key} {value!r} is not an integer", path=path)
+
+
+def _check_transfer_function(value, i: int, path: Path):
+    """A preset name stays a name; a file (``{"file": ...}``, or a string naming a .json file) is made
+    absolute against the manifest's folder; inline curves (an object) are the scene's to check."""
+    if isinstance(value, str):
+        from lvox.transfer import preset_names
+
+        if value in preset_names() or not (value.lower().endswith(".json") or "/" in value or os.sep in value):
+            return value  # a preset (an unknown one is the item's error, listing the presets)
+        value = {"file": value}
+    if not isinstance(value, dict):
+        raise LoadError(f"row {i}: transfer_function must be a preset name, a file or an object, got "
+                        f"{type(value).__name__} {value!r}", path=path)
+    if "file" in value:
+        file = value["file"]
+        if not isinstance(file, str) or not file:
+            raise LoadError(f"row {i}: transfer_function file must be a path, got {file!r}", path=path)
+        file = Path(file).expanduser()
+        value = {**value, "file": str(file if file.is_absolute() else path.parent.resolve() / file)}
+    return value
 
 
 def _manifest_rows(path: Path) -> list[dict]:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # Excel starts its UTF-8 CSVs with a byte-order mark
     except (OSError, UnicodeDecodeError) as e:
         raise LoadError(f"cannot read the manifest: {e}", path=path) from None
     if path.suffix.lower() == ".json":
@@ -55,7 +113,12 @@ def _manifest_rows(path: Path) -> list[dict]:
             raise LoadError('expected a list of scans (paths or objects with "scan"), or {"scans": [...]}', path=path)
         rows = [{"scan": r} if isinstance(r, str) else r for r in rows]
     else:
-        rows = [{k.strip(): (v or "").strip() for k, v in row.items() if k} for row in csv.DictReader(text.splitlines())]
+        try:  # newline="": a quoted field may hold line breaks
+            reader = csv.DictReader(io.StringIO(text, newline=""))
+            rows = [{k.strip(): (v or "").strip() for k, v in row.items() if isinstance(k, str) and k.strip()}
+                    for row in reader]
+        except csv.Error as e:
+            raise LoadError(f"invalid CSV: {e}", path=path) from None
     out = []
     for i, row in enumerate(rows, start=1):
         unknown = sorted(set(row) - set(MANIFEST_FIELDS))
@@ -64,18 +127,27 @@ def _manifest_rows(path: Path) -> list[dict]:
                             f"{', '.join(MANIFEST_FIELDS)}", path=path)
         if not row.get("scan"):
             raise LoadError(f"row {i}: no scan path", path=path)
+        if not isinstance(row["scan"], str):
+            raise LoadError(f"row {i}: scan must be a path, got {type(row['scan']).__name__} {row['scan']!r}",
+                            path=path)
         clean = {k: v for k, v in row.items() if v not in ("", None)}
+        if "name" in clean:
+            clean["name"] = _check_name(clean["name"], i, path)
         for key in ("width", "height", "seed"):
             if key in clean:
-                try:
-                    clean[key] = int(clean[key])
-                except (TypeError, ValueError):
-                    raise LoadError(f"row {i}: {key} {clean[key]!r} is not an integer", path=path) from None
+                clean[key] = _check_int(clean[key], key, i, path)
+        if "integrator" in clean and not isinstance(clean["integrator"], str):
+            raise LoadError(f"row {i}: integrator must be a name, got {clean['integrator']!r}", path=path)
         if isinstance(clean.get("settings"), str):
             try:
                 clean["settings"] = json.loads(clean["settings"])
             except json.JSONDecodeError:
                 raise LoadError(f"row {i}: settings must be a JSON object, got {clean['settings']!r}", path=path) from None
+        if "settings" in clean and not isinstance(clean["settings"], dict):
+            raise LoadError(f"row {i}: settings must be a JSON object (setting: value), got "
+                            f"{type(clean['settings']).__name__} {clean['settings']!r}", path=path)
+        if "transfer_function" in clean:
+            clean["transfer_function"] = _check_transfer_function(clean["transfer_function"], i, path)
         scan = Path(clean.pop("scan")).expanduser()
         out.append({"scan": scan if scan.is_absolute() else path.parent / scan, **clean})
     return out
@@ -84,8 +156,10 @@ def _manifest_rows(path: Path) -> list[dict]:
 def expand_inputs(inputs) -> list[BatchItem]:
     """The batch's items for ``inputs``: paths of scans (folders or files), glob patterns, and
     manifests (``.csv``/``.json`` with a ``scan`` column and optional overrides). Names are the scans'
-    stems, made unique with a short hash of the path where two scans share one; a path given twice is
-    one item. Nothing matching, or a missing path, is an error naming it.
+    stems (or the manifest's ``name``), made unique with a short hash of the path where two scans share
+    one; a path given twice is one item unless its rows differ (other names or overrides: one item
+    each, and two that would take one name are an error). A glob skips raw sidecars. Nothing matching,
+    or a missing path, is an error naming it.
 
     Examples
     --------
@@ -110,22 +184,33 @@ def expand_inputs(inputs) -> list[BatchItem]:
             matches = sorted(glob.glob(os.path.expanduser(text)))
             if not matches:
                 raise LoadError(f"the pattern {text!r} matches no file or folder")
-            rows += [{"scan": Path(m)} for m in matches if not Path(m).name.startswith(".")]
+            rows += [{"scan": Path(m)} for m in matches if not Path(m).name.startswith(".") and not _is_sidecar(m)]
         else:
             raise LoadError("no such scan, folder or manifest", path=path)
-    seen: dict[Path, dict] = {}
+    # One scan listed twice is one item when the rows are the same, or when a row says nothing (no
+    # name, no overrides) about a scan another row lists; rows that differ are items of their own.
+    by_path: dict[Path, list[dict]] = {}
     for row in rows:
-        seen.setdefault(Path(os.path.abspath(row["scan"])), row)
+        by_path.setdefault(Path(os.path.abspath(row["scan"])), []).append(row)
+    kept: list[tuple[Path, dict]] = []
+    for path, listed in by_path.items():
+        full = [r for r in listed if set(r) - {"scan"}]
+        distinct: list[dict] = []
+        for r in (full or listed[:1]):
+            r = {k: v for k, v in r.items() if k != "scan"}
+            if r not in distinct:
+                distinct.append(r)
+        kept += [(path, r) for r in distinct]
     stems: dict[str, int] = {}
-    for path in seen:
+    for path in by_path:
         stems[_safe_stem(path)] = stems.get(_safe_stem(path), 0) + 1
     items = []
-    for path, row in seen.items():
+    for path, row in kept:
         # A manifest's missing scan is that item's failure (failures.json), not the batch's.
         stem = row.get("name") or _safe_stem(path)
-        if stems.get(_safe_stem(path), 0) > 1 and "name" not in row:
+        if "name" not in row and (stems.get(_safe_stem(path), 0) > 1 or _reserved(stem)):
             stem = f"{stem}-{hashlib.sha1(str(path).encode()).hexdigest()[:6]}"
-        overrides = {k: v for k, v in row.items() if k not in ("scan", "name")}
+        overrides = {k: v for k, v in row.items() if k != "name"}
         items.append(BatchItem(path, stem, overrides))
     names = [i.name for i in items]
     dupes = sorted({n for n in names if names.count(n) > 1})
@@ -133,6 +218,17 @@ def expand_inputs(inputs) -> list[BatchItem]:
         raise LoadError(f"two scans would write the same outputs ({', '.join(dupes)}); give them distinct names "
                         "in the manifest")
     return items
+
+
+def _is_sidecar(match: str) -> bool:
+    """Whether a glob's match is the sidecar of a raw file or slice folder beside it (not a scan)."""
+    from lvox.io.raw import sidecar_path
+
+    path = Path(match)
+    if not path.name.lower().endswith(".json") or len(path.name) <= len(".json"):
+        return False
+    described = path.with_name(path.name[:-len(".json")])
+    return described.exists() and sidecar_path(described) == path
 
 
 def _is_manifest(path: Path) -> bool:

@@ -45,9 +45,11 @@ def _memory_limit_of_worker() -> int | None:
 
 
 def render_item(spec: dict) -> dict:
-    """Renders one item described by ``spec`` (``name``, ``scan``, ``scene`` data, ``frame`` (frame the
-    camera), ``out`` folder, ``frames`` (None, or a turntable's count), ``threads``, ``exposure``,
-    ``video``); returns ``{"name", "status": done|skipped|failed, ...}``.
+    """Renders one item described by ``spec`` (``name``, ``scan``, ``scene`` data, ``template`` (the
+    template file: relative paths in the scene are its), ``slot`` (the index of the scan's volume),
+    ``frame`` (frame the camera on that volume), ``out`` folder, ``frames`` (None, or a turntable's
+    count), ``threads``, ``exposure``, ``fps``, ``video``); returns ``{"name", "status":
+    done|skipped|failed, ...}``. Afterwards the process holds neither the scan nor its point cloud.
 
     Examples
     --------
@@ -61,6 +63,48 @@ def render_item(spec: dict) -> dict:
         return {"name": name, "scan": str(spec["scan"]), "status": "failed", "error": str(e)}
     except Exception as e:  # noqa: BLE001 - recorded in failures.json; the batch goes on
         return {"name": name, "scan": str(spec["scan"]), "status": "failed", "error": f"{type(e).__name__}: {e}"}
+    finally:
+        _drop_caches()
+
+
+def _drop_caches() -> None:
+    """Forgets the cached volumes and point clouds: the next item is another scan, and a worker that
+    kept the last one would hold its memory for nothing."""
+    from lvox.volume_cache import VOLUMES
+
+    VOLUMES.clear()
+    try:
+        from lvox import _core
+
+        _core.clear_point_cloud_cache()
+    except (ImportError, AttributeError):
+        pass
+
+
+def _slot(spec: dict) -> int:
+    """The index of the scan's volume in the scene: the spec's, else the volume whose source is the scan."""
+    if spec.get("slot") is not None:
+        return int(spec["slot"])
+    scan = str(Path(spec["scan"]).resolve())
+    volumes = spec["scene"].get("volumes") or []
+    return next((i for i, v in enumerate(volumes) if (v.get("source") or {}).get("path") == scan), 0)
+
+
+def output_options(spec: dict) -> dict:
+    """What besides the scene changes an item's files: the exposure (PNGs, video) and, for a
+    turntable, its video's fps (and whether there is one).
+
+    Examples
+    --------
+    >>> output_options({"exposure": 1.0}), output_options({"frames": 4, "video": False, "fps": 30})
+    ({'exposure': 1.0}, {'exposure': 0.0, 'video': False})
+    """
+    options = {"exposure": float(spec.get("exposure", 0.0))}
+    if spec.get("frames"):
+        options["video"] = bool(spec.get("video", True))
+        if options["video"]:
+            options["fps"] = spec.get("fps", 24)
+    return options
 
 
 def _render_item(spec: dict) -> dict:
@@ -70,40 +114,44 @@ def _render_item(spec: dict) -> dict:
     from lvox.scene import Scene
 
     name, out, frames = spec["name"], Path(spec["out"]), spec.get("frames")
+    template = spec.get("template")  # relative paths in the scene are the template file's
     started = time.monotonic()
     scan = Path(spec["scan"])
     if not scan.exists():
         raise LvoxError(f"{scan}: no such scan")
-    inputs = describe_inputs(scan)
-    print_ = fingerprint(spec["scene"], frames, inputs)
+    data = dict(spec["scene"])
+    probe = Scene.from_dict(data, path=template)
+    inputs = describe_inputs(probe)  # the scan and every file of the template it reads
+    print_ = fingerprint(spec["scene"], frames, inputs, output_options(spec))
     done = finished(out, name, print_)
     if done is not None:
         return {"name": name, "scan": str(scan), "status": "skipped"}
     limit = _memory_limit_of_worker()
     if limit:  # the loader's memory guard refuses a scan this worker cannot hold, with a clear error
         os.environ["LVOX_MEMORY_LIMIT"] = str(int(0.8 * limit))
-    data = dict(spec["scene"])
     if spec.get("frame"):
         from lvox._assemble import load_volume
 
-        probe = Scene.from_dict(data)
-        volume = load_volume(probe, probe.volumes[0], 0)
+        slot = _slot(spec)
+        volume = load_volume(probe, probe.volumes[slot], slot)
         data["camera"] = framed_camera(volume, data["camera"].get("fov_y", 40.0))
     base_camera = data["camera"]
     threads = spec.get("threads")
+    exposure = float(spec.get("exposure", 0.0))
     outputs, frame_stats, timings = [], [], []
     count = frames or 1
     for k in range(count):
         if frames:
             data = {**data, "camera": orbit_camera(base_camera, 360.0 * k / frames)}
-        scene = Scene.from_dict(data)
+        scene = Scene.from_dict(data, path=template)
         # One seed for every frame: the noise stays put on the object while the camera turns.
         t0 = time.monotonic()
         result = lvox.render(scene, threads=threads)
         timings.append(time.monotonic() - t0)
-        stem = out / name / f"frame_{k:04d}" if frames else out / name
+        # The name is the file's stem whole: a dotted series UID keeps its last part.
+        folder, stem = (out / name, f"frame_{k:04d}") if frames else (out, name)
         for ext in (".exr", ".png"):
-            outputs.append(save_image(result, stem.with_suffix(ext), spec.get("exposure", 0.0)))
+            outputs.append(save_image(result, folder / f"{stem}{ext}", exposure))
         cloud = result.stats.get("point_cloud", {})
         frame_stats.append({"seconds": timings[-1], "point_cloud_reused": bool(cloud.get("point_cloud_reused")),
                             "phase_seconds": result.stats.get("phase_seconds", {})})
@@ -115,10 +163,12 @@ def _render_item(spec: dict) -> dict:
                             fps=spec.get("fps", 24))
         if video is not None:
             outputs.append({"path": str(video), "bytes": video.stat().st_size})
-    scene_final = Scene.from_dict({**data, "camera": base_camera})
-    doc = {"fingerprint": print_, "name": name, "scan": str(scan), "inputs": inputs,
+    elif frames:
+        (out / f"{name}.mp4").unlink(missing_ok=True)  # a video of other frames, from an earlier run
+    scene_final = Scene.from_dict({**data, "camera": base_camera}, path=template)
+    doc = {"fingerprint": print_, "name": name, "scan": str(scan), "template": template, "inputs": inputs,
            "integrator": scene_final.integrator.name, "settings": dict(scene_final.integrator.settings),
-           "seed": scene_final.seed, "camera": base_camera, "frames": frames,
+           "seed": scene_final.seed, "camera": base_camera, "frames": frames, **output_options(spec),
            "film": {"width": scene_final.film.width, "height": scene_final.film.height},
            "timings": {"total_seconds": time.monotonic() - started, "render_seconds": timings},
            "point_cloud": result.stats.get("point_cloud", {}), "frame_stats": frame_stats if frames else None,
