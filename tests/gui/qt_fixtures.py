@@ -68,7 +68,9 @@ def save_screenshot(widget, name: str) -> Path:
     """Saves a screenshot of ``widget`` as an artifact and checks it is not blank."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    image = widget.grab().toImage()
+    from lvox.gui.qimage import grab  # with the native 3D view's pixels, which Qt's grab() leaves black
+
+    image = grab(widget).toImage()
     assert image.save(str(path)), path
     return path
 

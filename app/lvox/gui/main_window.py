@@ -292,8 +292,10 @@ class MainWindow(QMainWindow):
             from lvox.gui.qimage import to_qimage
 
             image = to_qimage(self.preview.preview.screenshot())
-        else:
-            image = widgets[name].grab().toImage()
+        else:  # the 3D view's own pixels painted in (Qt's grab leaves its native window black)
+            from lvox.gui.qimage import grab
+
+            image = grab(widgets[name]).toImage()
         from lvox.atomic import atomic_destination
 
         with atomic_destination(path) as tmp:

@@ -3,13 +3,16 @@ overlays of the point cloud; its camera is the render camera, both ways."""
 
 from __future__ import annotations
 
+import os
 import threading
 
 from PySide6.QtCore import QEvent, QTimer
+from PySide6.QtGui import QGuiApplication, QPixmap
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QPushButton, QSpinBox, QVBoxLayout,
                                QWidget)
 
 from lvox.gui.colormap import ColorBar
+from lvox.gui.qimage import to_qimage
 
 #: This long without interaction with the 3D view (drag, wheel, key, resize) or an edit is a pause: only
 #: then is the still (the full-quality frame) drawn.
@@ -23,6 +26,27 @@ _T = QEvent.Type
 #: Events of the 3D view that move its camera or need a new frame (mouse moves only with a button down).
 _INTERACTIONS = {_T.MouseButtonPress, _T.MouseButtonRelease, _T.MouseButtonDblClick, _T.Wheel, _T.KeyPress,
                  _T.Resize}
+
+
+#: Qt platforms where the 3D view is VTK's native child window (see :mod:`lvox.viz.qt_view`: repaints
+#: of the other widgets then cost no composition of the whole window); elsewhere (Wayland, offscreen)
+#: it is pyvistaqt's QOpenGLWidget. ``LVOX_PREVIEW_WIDGET=opengl`` or ``native`` chooses.
+NATIVE_VIEW_PLATFORMS = ("xcb", "windows")
+
+
+def native_view() -> bool:
+    """Whether the 3D view is a native child window here (see :data:`NATIVE_VIEW_PLATFORMS`).
+
+    Examples
+    --------
+    >>> from lvox.gui import qapp; app = qapp()
+    >>> isinstance(native_view(), bool)
+    True
+    """
+    choice = os.environ.get("LVOX_PREVIEW_WIDGET", "").strip().lower()
+    if choice in ("native", "opengl"):
+        return choice == "native"
+    return QGuiApplication.platformName() in NATIVE_VIEW_PLATFORMS
 
 
 class PreviewPanel(QWidget):
@@ -49,7 +73,8 @@ class PreviewPanel(QWidget):
         from lvox.viz.qt_view import make_interactor, on_interaction_end
 
         self.session, self.report_error = session, report_error
-        self.view = make_interactor(self)
+        self.view = make_interactor(self, native=native_view(),
+                                    pixmap_from_rgb=lambda rgb: QPixmap.fromImage(to_qimage(rgb)))
         self.preview = ScenePreview(self.view)
         self.note = QLabel("")
         self.cloud = None

@@ -22,3 +22,31 @@ def to_qimage(image: np.ndarray) -> QImage:
     if a.shape[2] != 3:
         raise ValueError(f"expected (H, W) or (H, W, 3), got {a.shape}")
     return QImage(a.data, w, h, 3 * w, QImage.Format.Format_RGB888).copy()
+
+
+def grab(widget):
+    """``widget.grab()`` (a QPixmap) with the pixels of the native 3D views inside it painted in: Qt's
+    own grab leaves them black (VTK draws them in windows of their own, see :mod:`lvox.viz.qt_view`).
+
+    Examples
+    --------
+    >>> from lvox.gui import qapp; app = qapp()
+    >>> from PySide6.QtWidgets import QLabel
+    >>> grab(QLabel("x")).isNull()
+    False
+    """
+    from PySide6.QtCore import QPoint
+    from PySide6.QtGui import QPainter
+    from PySide6.QtWidgets import QWidget
+
+    pixmap = widget.grab()
+    if getattr(widget, "native", False) is True:
+        return pixmap
+    views = [w for w in widget.findChildren(QWidget)
+             if getattr(w, "native", False) is True and w.isVisibleTo(widget) and w.isVisible()]
+    if views:
+        painter = QPainter(pixmap)
+        for view in views:
+            painter.drawPixmap(view.mapTo(widget, QPoint(0, 0)), view.grab())
+        painter.end()
+    return pixmap

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QFont, QFontMetricsF, QLinearGradient, QPainter, QPainterPath, QPen, QPolygonF
+from PySide6.QtGui import QColor, QFont, QFontMetricsF, QLinearGradient, QPainter, QPainterPath, QPen, QPixmap, QPolygonF
 from PySide6.QtWidgets import QColorDialog, QWidget
 
 from lvox.model.value_range import axis_range, robust_range, subsample
@@ -637,6 +637,25 @@ class TransferFunctionEditor(QWidget):
         return self._hist_cache[1:]
 
     def _draw_histogram(self, p: QPainter, r: QRectF) -> None:
+        # Its bars drawn once into a pixmap, then blitted: a curve edit repaints the editor on every mouse
+        # move, and hundreds of antialiased bars cost more than the rest of the frame.
+        self._visible_histogram()
+        dpr = self.devicePixelRatioF()
+        geometry = (r.x(), r.y(), r.width(), r.height(), dpr)
+        cached = getattr(self, "_hist_pixmap", None)
+        if cached is None or cached[0] is not self._hist_cache or cached[1] != geometry:
+            pixmap = QPixmap(max(1, math.ceil(r.width() * dpr)), max(1, math.ceil(r.height() * dpr)))
+            pixmap.setDevicePixelRatio(dpr)
+            pixmap.fill(Qt.GlobalColor.transparent)
+            q = QPainter(pixmap)
+            q.setRenderHint(QPainter.RenderHint.Antialiasing)
+            q.translate(-r.left(), -r.top())
+            self._draw_histogram_bars(q, r)
+            q.end()
+            self._hist_pixmap = cached = (self._hist_cache, geometry, pixmap)
+        p.drawPixmap(r.topLeft(), cached[2])
+
+    def _draw_histogram_bars(self, p: QPainter, r: QRectF) -> None:
         edges, counts = self._visible_histogram()
         top = counts.max() or 1.0
         p.setPen(Qt.PenStyle.NoPen)
