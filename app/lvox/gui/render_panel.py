@@ -14,6 +14,15 @@ from lvox.gui.settings_form import SettingsForm
 from lvox.integrators import available_integrators, integrator_doc, MAX_FILM_SIZE
 from lvox.model.render_settings import QUALITY, RenderSettings
 from lvox.model.render_task import RenderTask
+from lvox.model.session import LIGHTINGS, lighting_of
+
+
+#: The lighting box's entry for a scene file's own lights.
+CUSTOM_LIGHTING = "the scene's own"
+LIGHTING_TIPS = ("a sun from the front and above: hard shadows",
+                 "the built-in sky (a clear day, its sun in front and above): soft light, coloured shadows",
+                 "a white overcast sky: light without direction",
+                 "the lights the scene file came with")
 
 
 class RenderPanel(QWidget):
@@ -46,6 +55,11 @@ class RenderPanel(QWidget):
             self.integrator.setItemData(i, integrator_doc(name), Qt.ItemDataRole.ToolTipRole)
         self.quality = QComboBox()
         self.quality.addItems(list(QUALITY))
+        # The scene's light: the app's sun, the built-in sky, an overcast sky, or a scene file's own.
+        self.lighting = QComboBox()
+        self.lighting.addItems(list(LIGHTINGS) + [CUSTOM_LIGHTING])
+        for i, tip in enumerate(LIGHTING_TIPS):
+            self.lighting.setItemData(i, tip, Qt.ItemDataRole.ToolTipRole)
         self.width_box, self.height_box = QSpinBox(), QSpinBox()
         for box in (self.width_box, self.height_box):
             box.setRange(8, MAX_FILM_SIZE)
@@ -78,6 +92,7 @@ class RenderPanel(QWidget):
         form = QFormLayout()
         form.addRow("Integrator", self.integrator)
         form.addRow("Quality", self.quality)
+        form.addRow("Lighting", self.lighting)
         size = QHBoxLayout()
         size.addWidget(self.width_box)
         size.addWidget(QLabel("x"))
@@ -124,7 +139,10 @@ class RenderPanel(QWidget):
         self.save_image_button.clicked.connect(self._ask_save_image)
         self.save_scene_button.clicked.connect(self._ask_save_scene)
         session.render_settings_changed.connect(self._sync)
+        self.lighting.currentTextChanged.connect(self._lighting_chosen)
+        session.scene_changed.connect(self._sync_lighting)
         self._sync()
+        self._sync_lighting()
         self._update_buttons()
 
     # ----------------------------------------------------------------------------- settings
@@ -145,6 +163,26 @@ class RenderPanel(QWidget):
         self.denoise.setChecked(r.denoise)
         self.denoise.blockSignals(False)
         self.behind.setText("behind the preset: " + (", ".join(f"{k}={v}" for k, v in behind.items()) or "defaults"))
+
+    def _sync_lighting(self) -> None:
+        scene = self.session.scene
+        name = lighting_of(scene) if scene is not None else "sun"
+        custom = self.lighting.findText(CUSTOM_LIGHTING)
+        # "the scene's own" is offered only while the scene has lights of its own (it cannot be chosen back).
+        self.lighting.model().item(custom).setEnabled(name == "custom")
+        self.lighting.blockSignals(True)
+        self.lighting.setCurrentText(CUSTOM_LIGHTING if name == "custom" else name)
+        self.lighting.blockSignals(False)
+        self.lighting.setEnabled(scene is not None)
+
+    def _lighting_chosen(self, name: str) -> None:
+        if name == CUSTOM_LIGHTING or self.session.scene is None:
+            return
+        try:
+            self.session.set_lighting(name)
+        except LvoxError as e:
+            self.report_error(str(e))
+            self._sync_lighting()
 
     def _settings_edited(self, *_) -> None:
         integrator_changed = self.integrator.currentText() != self.session.render.integrator

@@ -114,6 +114,10 @@ class ScenePreview:
         self.frame_seconds: dict[str, float] = {}
         self._frame_start = None
         window = self._window()
+        #: The window's multisampling, for full frames only: during drags and edits its resolve and
+        #: depth copies cost more than the coarse frame's rays on software OpenGL, and it smooths only
+        #: the edges of meshes and overlays, never the volume.
+        self._multi_samples = window.GetMultiSamples() if window is not None else 0
         if window is not None:
             window.AddObserver("StartEvent", self._frame_started)
             window.AddObserver("EndEvent", self._frame_ended)
@@ -227,6 +231,8 @@ class ScenePreview:
             self.plotter.remove_actor(a)
         self._light_actors = []
         for light in lights:
+            if light.type == "environment":  # all around, at infinity: nothing to place
+                continue
             if light.type in ("point", "spot"):
                 glyph = pv.Sphere(radius=0.03 * scale, center=light.position)
             elif light.type == "quad":
@@ -284,6 +290,9 @@ class ScenePreview:
         if quality not in QUALITIES:
             raise ValueError(f"unknown preview quality {quality!r}: one of {', '.join(QUALITIES)}")
         self.quality = quality
+        window = self._window()
+        if window is not None and self._multi_samples:
+            window.SetMultiSamples(self._multi_samples if quality == "full" else 0)
 
     def render(self, interactive: bool = False, quality: str | None = "") -> None:
         """Draws a frame now: a coarse one (``interactive``, for drags and edits) or a full-quality one,
