@@ -85,21 +85,42 @@ RGB DirectIntegrator::direct_light(const Scene &scene, const Vec3f &p, const Vec
         L += acc * (1.0f / float(n_samples));
     }
 
-    // The environment: `light_samples` directions importance sampled from its map, each with a
-    // shadow ray that leaves the scene. No MIS: `direct` never samples the BSDF, so the light
-    // sample is the only estimator (this also lights pcb/pcbex's surfels and lvoxels).
+    // The environment: `light_samples` pairs of one direction sampled from its map and one from the
+    // BSDF (cosine) or the phase function, combined by the power heuristic. The map alone wastes the
+    // samples it draws below a surface (a sky's ground is a quarter of its light) and the BSDF alone
+    // misses a small sun; together each covers what the other samples badly. This also lights
+    // pcb/pcbex's surfels and lvoxels.
     const EnvironmentLight *env = scene.environment();
     if (env && !env->black()) {
+        const float radius = scene.scene_radius();
+        auto scattering_pdf = [&](const Vec3f &wi) -> float {
+            if (is_surface) return std::max(0.0f, dot(n, wi)) * kInvPi;
+            return phase_hg(dot(wi, -wo), g);
+        };
         RGB acc(0.0f);
         const int n_samples = settings_.light_samples;
         for (int s = 0; s < n_samples; ++s) {
+            // ---- From the map
             float u1 = rng.next_float(), u2 = rng.next_float();
-            LightSample ls = env->sample(u1, u2, scene.scene_radius());
-            if (!(ls.pdf > 0.0f) || !(max_component(ls.L) > 0.0f)) continue;
-            float f = scattering(ls.wi);
-            if (f <= 0.0f) continue;
-            RGB tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
-            acc += ls.L * tr * (f / ls.pdf);
+            LightSample ls = env->sample(u1, u2, radius);
+            if (ls.pdf > 0.0f && max_component(ls.L) > 0.0f) {
+                float f = scattering(ls.wi);
+                if (f > 0.0f) {
+                    float w = power_heuristic(ls.pdf, scattering_pdf(ls.wi));
+                    RGB tr = shadow_transmittance(scene, p, ls.wi, ls.dist, rng, counters);
+                    acc += ls.L * tr * (f * w / ls.pdf);
+                }
+            }
+            // ---- From the BSDF or the phase function (f / pdf = 1 for both)
+            float v1 = rng.next_float(), v2 = rng.next_float();
+            Vec3f wi = is_surface ? sample_cosine_hemisphere(n, v1, v2) : sample_hg(-wo, g, v1, v2);
+            float pdf_scatter = scattering_pdf(wi);
+            if (!(pdf_scatter > 0.0f)) continue;
+            RGB Le = env->Le(wi);
+            if (!(max_component(Le) > 0.0f)) continue;
+            float w = power_heuristic(pdf_scatter, env->pdf(wi));
+            RGB tr = shadow_transmittance(scene, p, wi, 4.0f * radius, rng, counters);
+            acc += Le * tr * (w * scattering(wi) / pdf_scatter);
         }
         L += acc * (1.0f / float(n_samples));
     }
