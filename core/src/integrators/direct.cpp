@@ -15,7 +15,7 @@ const SettingTable<DirectSettings> &direct_settings_table() {
     static const SettingTable<D> table = [] {
         SettingTable<D> t;
         t.add("spp", &D::spp, "camera samples per pixel", SettingRange::closed(1, 1 << 20))
-            .add("light_samples", &D::light_samples, "area-light samples per shading point and camera sample",
+            .add("light_samples", &D::light_samples, "area-light samples, and environment sample pairs (one from the map, one from the BSDF or phase), per shading point and camera sample",
                  SettingRange::closed(1, 1024));
         add_march_settings(t);
         return t;

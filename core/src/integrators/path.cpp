@@ -24,7 +24,7 @@ const SettingTable<PathSettings> &path_settings_table() {
                  SettingRange::closed(-1, 1024))
             .add("rr_depth", &P::rr_depth, "scattering events before Russian roulette starts",
                  SettingRange::closed(1, 1024))
-            .add("light_samples", &P::light_samples, "area-light samples per scattering vertex",
+            .add("light_samples", &P::light_samples, "area-light and environment samples per scattering vertex",
                  SettingRange::closed(1, 1024));
         return t;
     }();

@@ -73,7 +73,7 @@ SettingTable<PcbSettings> pcbex_table() {
           "roulette); 0.02 lit 1.7 s more steps in the atrium for 0.0006 FLIP",
           SettingRange::above_to(0.0, 1.0))
         .add("light_samples", &P::light_samples,
-             "area-light samples per camera hit (the penumbra noise is the camera samples')",
+             "area-light samples (and environment sample pairs) per camera hit (the penumbra noise is the camera samples')",
              SettingRange::closed(1, 1024))
         .add("surfel_sampler", &P::surfel_sampler,
              "uniform on the triangles (view-independent: the cloud survives camera moves) or view (the thesis' "
@@ -88,7 +88,7 @@ SettingTable<PcbSettings> pcbex_table() {
         .add("view_fov", &P::view_fov, "view sampler: smallest field of view [degrees]", SettingRange::open(1.0, 179.0))
         .add("view_rate", &P::view_rate, "view sampler: rays per pixel per axis", SettingRange::closed(0.25, 8.0))
         .add("surfel_light_samples", &P::surfel_light_samples,
-             "area-light samples per surfel side; 1: a gather averages hundreds of surfels, and 4 cost the demo 0.5 s for "
+             "area-light samples (and environment pairs) per surfel side; 1: a gather averages hundreds of surfels, and 4 cost the demo 0.5 s for "
              "no change in FLIP (0.0383 against 0.0381; Cornell box 0.0313 against 0.0314)",
              SettingRange::closed(1, 1024))
         .add("lvoxel_size", &P::lvoxel_size,
@@ -120,7 +120,7 @@ SettingTable<PcbSettings> pcbex_table() {
              "shadow rays of the lvoxels' cached direct light: march (as the camera's) or ratio tracking",
              {"march", "ratio"})
         .add("lvoxel_light_samples", &P::lvoxel_light_samples,
-             "area-light samples when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
+             "area-light samples (and environment pairs) when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
              "average many lvoxels)",
              SettingRange::closed(1, 1024));
     return t;
