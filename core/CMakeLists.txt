@@ -82,6 +82,7 @@ if(SKBUILD)
     bindings/bind_scene.cpp
     bindings/bind_render.cpp
     bindings/bind_pointcloud.cpp
+    bindings/bind_march.cpp
   )
   target_link_libraries(_core PRIVATE lvox_core)
   target_compile_options(_core PRIVATE $<$<AND:$<CONFIG:Release>,$<CXX_COMPILER_ID:GNU,Clang>>:-O3>)

@@ -6,6 +6,7 @@ void bind_geometry(py::module_ &m);
 void bind_scene(py::module_ &m);
 void bind_render(py::module_ &m);
 void bind_pointcloud(py::module_ &m);
+void bind_march(py::module_ &m);
 }  // namespace lvox::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -15,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
     lvox::bindings::bind_scene(m);
     lvox::bindings::bind_render(m);
     lvox::bindings::bind_pointcloud(m);
+    lvox::bindings::bind_march(m);  // after bind_scene: it adds to Scene
 }

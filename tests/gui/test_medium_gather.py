@@ -1,6 +1,6 @@
 """The gather overlay of a pixel that sees a medium (issue 18): a CT scan has no triangle and no
 surfel, so a click on it shows its camera ray's march, the lvoxels it passes and the in-scatter
-gather rays of one step; and the march itself, against the analytic transmittance of a slab."""
+gather rays of one step (the march itself, without Qt: tests/render/test_medium_march_overlay.py)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,6 @@ import pytest
 # First: it skips this module, saying what to install, where Qt cannot open a window.
 from qt_fixtures import _own_config, phantom_scene, save_screenshot, window  # noqa: F401, I001
 
-from lvox._assemble import assemble  # noqa: E402
-from lvox.scene import Scene  # noqa: E402
 from lvox.viz import overlays  # noqa: E402
 
 FILM = (32, 24)
@@ -78,9 +76,29 @@ def test_a_ct_pixel_shows_its_march_passed_lvoxels_and_gather(window, qtbot, hea
     deep = np.flatnonzero(_inside(pts, box_lo, box_hi, margin=0.01 * half.min()).any(axis=0))
     assert set(deep.tolist()) <= set(np.asarray(passed).tolist())
 
-    # The gather starts at the step the pixel's light mostly comes from.
-    assert g["step"] == int(np.argmax(march["weight"]))
-    assert np.allclose(g["hit"], steps[g["step"]])
+    # The steps are the renderer's: those the core's camera march lights with the scene's settings.
+    core = preview.assembled.core
+    settings = overlays.march_settings(preview.cloud_scene)
+    c = core.camera_march(march["origin"].tolist(), march["direction"].tolist(), march["t_surface"],
+                          settings["step_size"], settings["optical_step"])
+    assert np.allclose(march["t"], c["t"]) and march["steps_taken"] == c["steps_taken"]
+    # The gather is of the step that can scatter the most light (max weight x albedo, by the core).
+    assert g["step"] == int(np.argmax(c["wmax"]))
+    # pcbex with its isotropic cache reads the lvoxel holding the step, where that one is optically
+    # thin (the rays then start at its centre); in a thick one it gathers at the step.
+    s = preview.cloud_scene.integrator.settings
+    n = int(s.get("volume_gather_samples", 1))
+    holding = np.flatnonzero(np.all(np.abs(steps[g["step"]] - lv["center"]) <= lv["half_size"][:, None] + 1e-6, axis=1))
+    assert len(holding) >= 1
+    i = int(holding[np.argmin(lv["half_size"][holding])])
+    thick = float(lv["sigma_t"][i].max()) * 2 * float(lv["half_size"][i]) > float(s.get("lvoxel_max_optical_size", 2.0))
+    if thick:
+        assert g["mode"] == "gather" and np.allclose(g["hit"], steps[g["step"]])
+        assert g["note"].startswith(f"lvoxel {i} here is optically thicker")
+    else:
+        assert g["mode"] == "cache" and g["lvoxel"] == i and np.allclose(g["hit"], lv["center"][i])
+        assert g["note"].startswith(f"the renderer reads lvoxel {i}'s cached light here")
+    assert np.isclose(g["cut"], float(s.get("cluster_cut", 0.5)) * 4 * np.pi / (8 * n))
     assert len(g["kinds"]) == 64 and len(g["lengths"]) == 64 and np.all(g["lengths"] > 0)
     assert set(g["kinds"]) <= set(overlays.RAY_COLORS)
     assert np.allclose(np.linalg.norm(g["directions"], axis=1), 1.0)
@@ -90,7 +108,11 @@ def test_a_ct_pixel_shows_its_march_passed_lvoxels_and_gather(window, qtbot, hea
 
     # A chosen step.
     g3 = preview.show_gather(cx, cy, step=3)
-    assert g3["step"] == 3 and np.allclose(g3["hit"], g3["march"]["positions"][3])
+    assert g3["step"] == 3
+    if g3["mode"] == "cache":
+        assert np.all(np.abs(g3["march"]["positions"][3] - g3["hit"]) <= lv["half_size"][g3["lvoxel"]] + 1e-4)
+    else:
+        assert np.allclose(g3["hit"], g3["march"]["positions"][3])
     assert "gather at step 3 " in preview.cloud_info.text()
     g = preview.show_gather(cx, cy)
 
@@ -123,53 +145,18 @@ def test_the_bone_behind_which_a_floor_lies_shows_the_medium(window, qtbot, phan
     assert preview.wait_for_cloud(120)
     scene = preview.cloud_scene
     g = preview.show_gather(scene.film.width // 2, scene.film.height // 2)
-    assert g["what"] == "medium" and np.isfinite(g["march"]["t_surface"])
-    assert g["march"]["t"][-1] < g["march"]["t_surface"]
+    march = g["march"]
+    assert g["what"] == "medium" and np.isfinite(march["t_surface"])
+    # The head takes every channel of the light under 1/2 before the floor (checked by the shadow-ray
+    # march, not the overlay's), and the overlay's depth lies in front of the floor.
+    floor_point = march["origin"] + march["direction"] * (march["t_surface"] - 1e-3)
+    T_floor = preview.assembled.core.transmittance(march["origin"][None].astype(np.float32),
+                                                   floor_point[None].astype(np.float32), 0.1)
+    assert float(T_floor.max()) < 0.5
+    assert march["depth"] is not None and march["depth"] < march["t_surface"]
     assert "medium from t=" in preview.cloud_info.text()
     floor = preview.show_gather(scene.film.width // 2, scene.film.height - 3)
     assert floor["what"] == "surface" and len(floor["kinds"]) == 64
-
-
-def _slab(sigma, extinction_color=(1.0, 1.0, 1.0)):
-    """A 16 x 16 x 4 mm homogeneous slab of 1 mm voxels with extinction ``sigma`` times the colour."""
-    tf = {"opacity": [[-1000, 0], [0, 1]], "color": [[0, 0.9, 0.9, 0.9]], "density_scale": sigma,
-          "extinction_color": list(extinction_color)}
-    return assemble(Scene.from_dict({
-        "lvox_scene": 1, "camera": {"position": [0, 0, 20], "look_at": [0, 0, 0]},
-        "volumes": [{"source": {"kind": "generator", "name": "homogeneous_box",
-                                "params": {"size": [16, 16, 4], "hu": 100}}, "transfer_function": tf}]}))
-
-
-def test_the_march_of_a_homogeneous_slab_is_analytic():
-    colour = np.array([1.0, 0.5, 0.25])
-    sigma = 0.4 * colour
-    a = _slab(0.4, colour)
-    origin = np.array([0.0, 0.0, 20.0])
-    d = np.array([0.2, 0.1, -1.0])
-    d /= np.linalg.norm(d)
-    m = overlays.medium_march(a.core, origin, d, step_size=0.5, optical_step=2.0)
-    # The slab is z in [-2, 2]: the ray enters at z = 2 and leaves at z = -2.
-    t_in, t_out = (20.0 - 2.0) / -d[2], (20.0 + 2.0) / -d[2]
-    assert len(m["segments"]) == 1
-    assert np.allclose(m["segments"][0], (t_in, t_out), atol=1e-3)
-    assert np.all(m["dt"] <= 0.5 + 1e-9)
-    assert np.isclose(m["dt"].sum(), t_out - t_in, atol=1e-3)
-    assert np.all((m["t"] > t_in) & (m["t"] < t_out))
-    assert np.allclose(m["transmittance"], np.exp(-sigma[None] * (m["t"] - t_in)[:, None]), rtol=1e-4, atol=1e-6)
-    assert np.allclose(m["sigma_t"], sigma[None], rtol=1e-3)
-    t_start = m["t"] - 0.5 * m["dt"]
-    weight = (np.exp(-sigma[None] * (t_start - t_in)[:, None]) * (1 - np.exp(-sigma[None] * m["dt"][:, None])))
-    assert np.allclose(m["weight"], weight.mean(axis=1), rtol=1e-4)
-    # In a homogeneous slab the first step weighs most.
-    assert overlays.brightest_step(m) == 0
-
-
-def test_a_dense_slab_is_marched_by_optical_depth():
-    a = _slab(10.0)
-    m = overlays.medium_march(a.core, [0, 0, 20], [0, 0, -1], step_size=0.5, optical_step=2.0)
-    assert len(m["t"]) == 20  # 4 mm of optical depth 40, at most 2 per step
-    assert np.all(m["dt"] * m["sigma_t"][:, 0] <= 2.0 + 1e-3)
-    assert np.allclose(m["transmittance"][:, 0], np.exp(-10.0 * (m["t"] - 18.0)), rtol=1e-3)
 
 
 def test_the_volume_can_be_hidden_to_see_the_overlay_inside(window, qtbot, phantom_scene):

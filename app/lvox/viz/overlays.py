@@ -200,17 +200,45 @@ def camera_ray(camera, x: float, y: float, width: int, height: int) -> tuple[np.
     return pos, d / np.linalg.norm(d)
 
 
+def _frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors that make (a, b, n) an orthonormal frame about unit ``n`` (the core's rule)."""
+    a = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    a /= np.linalg.norm(a)
+    return a, np.cross(n, a)
+
+
+def _cast_one(cloud, point, direction, cut: float, near_field: bool, seed: int) -> tuple[str, float, dict]:
+    """One gather ray cast into the cloud (one a call: ``cluster_hits`` counts the whole call) and what it
+    met first: ``(kind, t_surface, out)``, kind ``cluster`` or ``surfel`` when a surface ended it (at
+    ``t_surface``), else ``lvoxel`` when media dimmed it or ``nothing`` (``t_surface`` inf)."""
+    out = cloud.cast(np.asarray(point, np.float32)[None], np.asarray(direction, np.float32)[None], cut, near_field,
+                     seed)
+    ts = float(out["t_surface"][0])
+    if np.isfinite(ts):
+        return ("cluster" if out["cluster_hits"] > 0 else "surfel"), ts, out
+    return ("lvoxel" if float(np.mean(out["transmittance"][0])) < 0.999 else "nothing"), ts, out
+
+
 def gather_rays(cloud, assembled, camera, x: int, y: int, width: int, height: int, count: int = 64,
                 cluster_cut: float = 0.5, seed: int = 0) -> dict:
     """The gather of film pixel (x, y): the camera ray's first surface hit, ``count`` cosine-weighted
-    rays from it cast into the cloud one by one, and what each met first (``surfel``, ``cluster``,
-    ``lvoxel`` or ``nothing``). Returns ``{"hit", "normal", "directions", "lengths", "kinds"}`` or
-    ``{}`` when the pixel sees no surface.
+    rays from it cast into the cloud one by one (``cluster_cut`` a solid angle [sr]), and what each met
+    first (``surfel``, ``cluster``, ``lvoxel`` or ``nothing``). Returns ``{"hit", "normal",
+    "directions", "lengths", "kinds"}`` or ``{}`` when the pixel sees no surface.
 
     Examples
     --------
-    >>> gather_rays.__name__
-    'gather_rays'
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "film": {"width": 8, "height": 6}, "camera":
+    ...     {"position": [0, 0, 5], "look_at": [0, 0, 0]}, "meshes": [{"source": {"kind": "generator",
+    ...     "name": "quad", "params": {"size": [2, 2]}}, "transform": {"rotate": [90, 0, 0]}}],
+    ...     "lights": [{"type": "point", "position": [0, 0, 3], "intensity": 1}]})
+    >>> cloud, a = build_cloud(s)
+    >>> g = gather_rays(cloud, a, s.camera, 4, 3, 8, 6, count=8)
+    >>> abs(round(float(g["hit"][2]), 3)), g["normal"].round(3).tolist(), len(g["kinds"])
+    (0.0, [0.0, 0.0, 1.0], 8)
+    >>> gather_rays(cloud, a, s.camera, 0, 0, 8, 6)  # a corner misses the quad
+    {}
     """
     origin, d = camera_ray(camera, x + 0.5, y + 0.5, width, height)
     t, _ = assembled.core.intersect(origin[None].astype(np.float32), d[None].astype(np.float32))
@@ -226,25 +254,15 @@ def gather_rays(cloud, assembled, camera, x: int, y: int, width: int, height: in
     rng = np.random.default_rng(seed)
     u1, u2 = rng.random(count), rng.random(count)
     r, phi = np.sqrt(u1), 2 * np.pi * u2
-    a = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    a, b = _frame(n)
     dirs = (r * np.cos(phi))[:, None] * a + (r * np.sin(phi))[:, None] * b + np.sqrt(1 - u1)[:, None] * n
     origin_off = hit + n * 1e-3 * max(1.0, float(np.linalg.norm(hit)))
     kinds, lengths = [], []
     extent = float(np.linalg.norm(np.ptp(np.asarray(s["position"]), axis=0))) or 1.0
     for k in range(count):
-        out = cloud.cast(origin_off[None].astype(np.float32), dirs[k][None].astype(np.float32), cluster_cut, False, seed)
-        ts = float(out["t_surface"][0])
-        if np.isfinite(ts):
-            kinds.append("cluster" if out["cluster_hits"] > 0 else "surfel")
-            lengths.append(ts)
-        elif float(np.mean(out["transmittance"][0])) < 0.999:
-            kinds.append("lvoxel")
-            lengths.append(0.25 * extent)
-        else:
-            kinds.append("nothing")
-            lengths.append(0.25 * extent)
+        kind, ts, _ = _cast_one(cloud, origin_off, dirs[k], cluster_cut, False, seed)
+        kinds.append(kind)
+        lengths.append(ts if np.isfinite(ts) else 0.25 * extent)
     return {"hit": hit, "normal": n, "directions": dirs, "lengths": np.array(lengths), "kinds": kinds}
 
 
@@ -291,23 +309,29 @@ def _ray_boxes(origin, direction, lo, hi) -> tuple[np.ndarray, np.ndarray]:
     return near.max(axis=1), far.min(axis=1)
 
 
-def medium_march(core, origin, direction, t_max: float = np.inf, voxel_size: float = 1.0, step_size: float = 0.5,
-                 optical_step: float = 2.0, max_steps: int = 4096) -> dict:
+def medium_march(core, origin, direction, t_max: float = np.inf, step_size: float = 0.5,
+                 optical_step: float = 2.0, jitter: float = 0.5, max_steps: int = 4096) -> dict:
     """The march of a ray through the media of core scene ``core`` up to ``t_max`` (its first
-    surface), laid out step by step.
+    surface), laid out step by step: the steps the renderer's camera march takes (pcb, pcbex and
+    direct run the same ``march_camera_ray``), as ``core.camera_march`` reports them.
 
-    The steps follow the renderer's camera-march rule: over each piece of the ray where a medium
-    may be non-empty (``core.active_segments``), equal steps no longer than ``step_size`` voxels of
-    ``voxel_size`` mm and no thicker than ``optical_step`` in optical depth (the renderer caps by
-    the majorant's depth; this caps by the piece's measured depth, which is never larger), each
-    sampled at its middle (the renderer jitters that point per ray). Each step's transmittance
-    ``f`` comes from ``core.transmittance`` over the step (the shadow-ray march), so
-    ``sigma_t = -ln(f) / dt`` is the step's mean extinction, ``transmittance`` is the camera's
-    transmittance to the step's middle and ``weight = T(step start) (1 - f)`` is the renderer's
-    per-step weight: the share of the pixel's light the step can scatter (times its albedo).
+    The renderer steps each piece of constant majorant (``core.majorant_pieces``; empty space
+    skipped) in equal steps no longer than ``step_size`` voxels of the scene's smallest voxel and
+    no thicker than ``optical_step`` of that piece's majorant, and samples every step once at
+    ``t_start + jitter dt`` (one jitter per ray; the renderer draws it, this uses ``jitter``, the
+    middle by default). A step where that sample has no extinction does nothing; the others are
+    listed here: ``sigma_t`` and ``albedo`` (N, 3) at the sample, ``weight = T (1 - exp(-sigma_t
+    dt))`` (N, 3) with T the camera's transmittance to the step's start (the renderer's per-step
+    weight: the share of the pixel's light the step can scatter, times its albedo), ``wmax`` (N,)
+    ``max(weight * albedo)`` (what the renderer's Russian roulette and gather weigh) and
+    ``transmittance`` (N, 3) the camera's transmittance to the sample point.
 
-    Returns ``{"origin", "direction", "segments", "t", "dt", "positions", "sigma_t", "transmittance",
-    "weight"}``; ``t`` (N,) are the steps' middles, ``sigma_t`` and ``transmittance`` (N, 3) RGB.
+    Returns ``{"origin", "direction", "segments", "pieces", "t", "t_start", "dt", "positions",
+    "sigma_t", "albedo", "transmittance", "weight", "wmax", "steps_taken", "depth", "truncated"}``:
+    ``segments`` the pieces' (t0, t1), ``pieces`` (K, 3) with their majorant, ``t`` the samples,
+    ``steps_taken`` all the steps the march took (lit or not), ``depth`` where the largest channel of
+    the transmittance first fell under 1/2 (the renderer's depth AOV; None: never) and
+    ``truncated`` whether more than ``max_steps`` steps were lit (only the first are listed).
 
     Examples
     --------
@@ -318,43 +342,27 @@ def medium_march(core, origin, direction, t_max: float = np.inf, voxel_size: flo
     >>> a = assemble(Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 10], "look_at": [0, 0, 0]},
     ...                               "volumes": [{"source": box, "transfer_function": tf}]}))
     >>> m = medium_march(a.core, [0, 0, 10], [0, 0, -1])
-    >>> m["segments"], len(m["t"]), m["t"][:2].tolist()
-    ([(8.0, 12.0)], 8, [8.25, 8.75])
+    >>> m["segments"], len(m["t"]), m["t"][:2].tolist(), m["truncated"]
+    ([(8.0, 12.0)], 8, [8.25, 8.75], False)
     >>> bool(np.allclose(m["transmittance"][:, 0], np.exp(-0.5 * (m["t"] - 8.0)), rtol=1e-4))
     True
     """
     o, d = np.asarray(origin, float), np.asarray(direction, float)
     d = d / np.linalg.norm(d)
-    t_max = float(t_max)
-    segments = [(float(a), float(b)) for a, b in core.active_segments(o.tolist(), d.tolist(), t_max) if b > a]
-    empty = {"origin": o, "direction": d, "segments": segments, "t": np.zeros(0), "dt": np.zeros(0),
-             "positions": np.zeros((0, 3)), "sigma_t": np.zeros((0, 3)), "transmittance": np.zeros((0, 3)),
-             "weight": np.zeros(0)}
-    if not segments:
-        return empty
-    seg = np.array(segments)
-    whole = core.transmittance((o + d * seg[:, :1]).astype(np.float32), (o + d * seg[:, 1:]).astype(np.float32))
-    tau = -np.log(np.clip(whole.max(axis=1), 1e-30, 1.0))
-    lengths = seg[:, 1] - seg[:, 0]
-    by_length = lengths / (step_size * voxel_size)
-    by_depth = tau / optical_step if optical_step > 0 else np.zeros_like(tau)
-    counts = np.clip(np.ceil(np.maximum(1.0, np.maximum(by_length, by_depth))), 1, max_steps).astype(int)
-    starts, dts = [], []
-    for (t0, t1), n in zip(segments, counts):
-        dt = (t1 - t0) / n
-        starts.append(t0 + dt * np.arange(n))
-        dts.append(np.full(n, dt))
-    t_start, dt = np.concatenate(starts)[:max_steps], np.concatenate(dts)[:max_steps]
-    p0, p1 = o + d * t_start[:, None], o + d * (t_start + dt)[:, None]
-    f = np.clip(core.transmittance(p0.astype(np.float32), p1.astype(np.float32)).astype(float), 1e-30, 1.0)
-    sigma_t = -np.log(f) / dt[:, None]
-    # Empty gaps between the pieces stop nothing: the camera's transmittance is the running product.
-    t_end = np.cumprod(f, axis=0)
-    t_begin = np.vstack([np.ones((1, 3)), t_end[:-1]])
-    return {"origin": o, "direction": d, "segments": segments, "t": t_start + 0.5 * dt, "dt": dt,
-            "positions": o + d * (t_start + 0.5 * dt)[:, None], "sigma_t": sigma_t,
-            "transmittance": t_begin * np.sqrt(f),  # exact at the middle of a step of constant sigma_t
-            "weight": (t_begin * (1.0 - f)).mean(axis=1)}
+    c = core.camera_march(o.tolist(), d.tolist(), float(t_max), float(step_size), float(optical_step), float(jitter))
+    n = len(c["t"])
+    keep = slice(0, min(n, int(max_steps)))
+    t_start, t, dt = (np.asarray(c[k], float)[keep] for k in ("t_start", "t", "dt"))
+    sigma_t, albedo = np.asarray(c["sigma_t"], float)[keep], np.asarray(c["albedo"], float)[keep]
+    T_before = np.asarray(c["T_before"], float)[keep]
+    pieces = np.asarray(c["pieces"], float).reshape(-1, 3)
+    return {"origin": o, "direction": d, "segments": [(float(a), float(b)) for a, b, _ in pieces], "pieces": pieces,
+            "t": t, "t_start": t_start, "dt": dt, "positions": o + d * t[:, None], "sigma_t": sigma_t,
+            "albedo": albedo,
+            # exact at the sample for a step of constant sigma_t
+            "transmittance": T_before * np.exp(-sigma_t * ((t - t_start)[:, None])),
+            "weight": np.asarray(c["weight"], float)[keep], "wmax": np.asarray(c["wmax"], float)[keep],
+            "steps_taken": int(c["steps_taken"]), "depth": c["depth"], "truncated": n > int(max_steps)}
 
 
 def march_settings(scene) -> dict:
@@ -378,12 +386,45 @@ def march_settings(scene) -> dict:
     return {k: float(own.get(k, specs[k]["default"])) for k in MARCH_SETTINGS}
 
 
+#: The settings of pcbex's light in media that the gather overlay follows.
+GATHER_SETTINGS = ("cluster_cut", "volume_gather_samples", "volume_indirect", "volume_estimator",
+                   "lvoxel_max_optical_size")
+
+
+def gather_settings(scene) -> dict:
+    """The settings of :data:`GATHER_SETTINGS` that render ``scene``: each its integrator's where it has
+    that setting (named or by default), else pcbex's default; with ``integrator`` the scene's integrator.
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]},
+    ...                      "integrator": {"name": "pcbex", "settings": {"cluster_cut": 0.25}}})
+    >>> g = gather_settings(s)
+    >>> g["cluster_cut"], g["volume_indirect"], g["integrator"]
+    (0.25, 'cache', 'pcbex')
+    """
+    from lvox.integrators import integrator_settings
+
+    pcbex, own_specs = integrator_settings("pcbex"), integrator_settings(scene.integrator.name)
+    own = dict(scene.integrator.settings)
+    out = {}
+    for k in GATHER_SETTINGS:
+        if k in own_specs:
+            out[k] = own.get(k, own_specs[k]["default"])
+        else:
+            out[k] = pcbex[k]["default"]
+    out["integrator"] = scene.integrator.name
+    return out
+
+
 def camera_medium_march(assembled, scene, x: int, y: int) -> dict:
     """:func:`medium_march` of the camera ray through the centre of film pixel (x, y), up to its
-    first triangle, with the scene's march settings. Adds ``t_surface`` (inf: no triangle) and
-    ``sees_medium``: true when some step has extinction and the medium is what the pixel shows,
-    i.e. there is no triangle or the medium takes the transmittance to it under 1/2 (the rule of
-    the renderer's depth AOV).
+    first triangle, with the scene's march settings. Adds ``t_surface`` (inf: no triangle),
+    ``settings`` (:func:`gather_settings`, for :func:`medium_gather_rays`) and ``sees_medium``: true
+    when some step has extinction and the medium is what the pixel shows, i.e. there is no triangle
+    or the medium takes the largest channel of the transmittance under 1/2 in front of it (the
+    renderer's depth rule).
 
     Examples
     --------
@@ -399,33 +440,31 @@ def camera_medium_march(assembled, scene, x: int, y: int) -> dict:
     origin, d = camera_ray(scene.camera, x + 0.5, y + 0.5, scene.film.width, scene.film.height)
     t_hit, _ = assembled.core.intersect(origin[None].astype(np.float32), d[None].astype(np.float32))
     t_surface = float(t_hit[0])
-    voxel = min((float(np.min(v.spacing)) for v in assembled.volumes), default=1.0)
-    march = medium_march(assembled.core, origin, d, t_surface, voxel_size=voxel, **march_settings(scene))
+    march = medium_march(assembled.core, origin, d, t_surface, **march_settings(scene))
     extinct = len(march["t"]) > 0 and float(march["sigma_t"].max()) > 0.0
-    t_behind = 1.0  # the transmittance to the surface: that after the last step
-    if len(march["t"]):
-        f = np.exp(-march["sigma_t"][-1] * march["dt"][-1])
-        t_behind = float((march["transmittance"][-1] * np.sqrt(f)).mean())
     march["t_surface"] = t_surface
-    march["sees_medium"] = bool(extinct and (not np.isfinite(t_surface) or t_behind < 0.5))
+    march["settings"] = gather_settings(scene)
+    march["sees_medium"] = bool(extinct and (not np.isfinite(t_surface) or march["depth"] is not None))
     return march
 
 
 def brightest_step(march: dict) -> int:
-    """The index of the march step with the largest weight (where the pixel's light mostly comes from).
+    """The index of the march step that can scatter the most of the pixel's light: the largest
+    ``wmax = max(weight * albedo)`` (the renderer's weight of a step's light).
 
     Examples
     --------
-    >>> brightest_step({"weight": np.array([0.1, 0.3, 0.2])})
+    >>> brightest_step({"wmax": np.array([0.1, 0.3, 0.2])})
     1
     """
-    if len(march["weight"]) == 0:
+    if len(march["wmax"]) == 0:
         raise ValueError("the march has no steps")
-    return int(np.argmax(march["weight"]))
+    return int(np.argmax(march["wmax"]))
 
 
 def phase_g_at(scene, assembled, point) -> float:
-    """The Henyey-Greenstein ``g`` of the first of the scene's volumes whose box holds ``point`` (0 if none).
+    """The Henyey-Greenstein ``g`` of the first of the scene's volumes whose box holds ``point`` (0 if none):
+    ``Scene.phase_g``, the volume's own or its transfer function's.
 
     Examples
     --------
@@ -440,7 +479,7 @@ def phase_g_at(scene, assembled, point) -> float:
     for entry, vol in zip(scene.volumes, assembled.volumes):
         lo, hi = vol.world_bounds()
         if np.all(p >= lo) and np.all(p <= hi):
-            return float(entry.phase_g)
+            return float(scene.phase_g(entry))  # the entry's, else its transfer function's, else 0
     return 0.0
 
 
@@ -476,55 +515,128 @@ def _sample_hg(forward: np.ndarray, g: float, u1: np.ndarray, u2: np.ndarray) ->
     cos_theta = np.clip(cos_theta, -1.0, 1.0)
     sin_theta = np.sqrt(np.maximum(0.0, 1.0 - cos_theta ** 2))
     phi = 2.0 * np.pi * u2
-    a = np.cross(forward, [1.0, 0, 0] if abs(forward[0]) < 0.9 else [0, 1.0, 0])
-    a /= np.linalg.norm(a)
-    b = np.cross(forward, a)
+    a, b = _frame(np.asarray(forward, float))
     return ((sin_theta * np.cos(phi))[:, None] * a + (sin_theta * np.sin(phi))[:, None] * b
             + cos_theta[:, None] * forward)
 
 
-def medium_gather_rays(cloud, march: dict, step: int | None = None, count: int = 64, phase_g: float = 0.0,
-                       cluster_cut: float = 0.5, seed: int = 0) -> dict:
-    """The in-scatter gather of one march step (``step``, default :func:`brightest_step`): ``count``
-    directions drawn from the phase function about the camera ray (isotropic for ``phase_g`` 0), cast
-    into the cloud from the step's point as the renderer's volume gather casts them (near field on),
-    and what each met first: ``surfel`` or ``cluster`` (a surface ended it), ``lvoxel`` (only media
-    dimmed it) or ``nothing``. Rays end at their surface or where they leave the cloud's box.
-
-    Returns ``{"hit", "step", "directions", "lengths", "kinds", "radiance" (count, 3),
-    "transmittance" (count, 3)}``, the radiance and transmittance being what the cast reports.
+def lvoxel_holding(lvoxels: dict, point) -> int | None:
+    """The index of the (smallest) lvoxel whose box holds ``point``, or None.
 
     Examples
     --------
-    >>> medium_gather_rays.__name__  # needs a point cloud: see tests/gui/test_medium_gather.py
-    'medium_gather_rays'
+    >>> lv = {"center": np.array([[0.0, 0, 0], [0.5, 0, 0]]), "half_size": np.array([1.0, 0.25])}
+    >>> lvoxel_holding(lv, [0.6, 0, 0]), lvoxel_holding(lv, [0, 0.9, 0]), lvoxel_holding(lv, [3, 0, 0])
+    (1, 0, None)
     """
+    center = np.asarray(lvoxels["center"], float).reshape(-1, 3)
+    half = np.asarray(lvoxels["half_size"], float).reshape(-1)
+    inside = np.flatnonzero(np.all(np.abs(center - np.asarray(point, float)) <= half[:, None], axis=1))
+    return int(inside[np.argmin(half[inside])]) if len(inside) else None
+
+
+def medium_gather_rays(cloud, march: dict, step: int | None = None, count: int = 64, phase_g: float = 0.0,
+                       cluster_cut: float | None = None, seed: int = 0) -> dict:
+    """The in-scattered light of one march step (``step``, default :func:`brightest_step`) as pcbex
+    gets it, shown by ``count`` gather rays cast into the cloud (near field on), each coloured by
+    what it met first: ``surfel`` or ``cluster`` (a surface ended it), ``lvoxel`` (only media dimmed
+    it) or ``nothing``. Rays end at their surface or where they leave the cloud's box.
+
+    The settings are the march's (``march["settings"]``, see :func:`camera_medium_march`; pcbex's
+    defaults without them); ``cluster_cut`` overrides that setting (the renderer's, not a solid angle).
+    Which gather is shown follows the renderer (``light_in_medium``): with pcbex's indirect cache
+    (``volume_indirect`` ``cache``) and an isotropic phase (``|phase_g|`` < 1e-3) it does not gather
+    at the step but reads the cached light of the lvoxel there (``mode`` ``cache``; unless that
+    lvoxel is optically thicker than ``lvoxel_max_optical_size``), which was gathered over the whole
+    sphere from that lvoxel's centre with a cut of ``cluster_cut 4 pi / (8 volume_gather_samples)``
+    sr: the rays then start at that centre. Otherwise (``mode`` ``gather``) it casts
+    ``volume_gather_samples`` rays a step drawn from the phase function about the camera ray, with
+    the cut ``cluster_cut 4 pi / (8 volume_gather_samples)`` sr; the rays start at the step's point.
+    Where the cache applies but no lvoxel holds the step (``mode`` ``none``) the renderer adds no
+    indirect light there. ``note`` says which, in words.
+
+    Returns ``{"hit" (where the rays start), "step", "mode", "lvoxel" (the cache's lvoxel or None),
+    "cut" [sr], "note", "directions", "lengths", "kinds", "radiance" (count, 3), "transmittance"
+    (count, 3)}``, the radiance and transmittance being what the cast reports.
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> box = {"kind": "generator", "name": "homogeneous_box", "params": {"size": [8, 8, 8], "hu": 100}}
+    >>> tf = {"opacity": [[-1000, 0], [0, 1]], "color": [[0, 0.8, 0.8, 0.8]], "density_scale": 0.2}
+    >>> s = Scene.from_dict({"lvox_scene": 1, "film": {"width": 8, "height": 6}, "camera": {"position": [0, 0, 20],
+    ...     "look_at": [0, 0, 0], "fov_y": 20}, "volumes": [{"source": box, "transfer_function": tf}],
+    ...     "lights": [{"type": "point", "position": [0, 0, 15], "intensity": 50}]})
+    >>> cloud, a = build_cloud(s)
+    >>> m = camera_medium_march(a, s, 4, 3)
+    >>> g = medium_gather_rays(cloud, m, count=8)
+    >>> g["mode"], g["step"], round(g["cut"], 4), len(g["kinds"])
+    ('cache', 0, 0.7854, 8)
+    >>> g["note"].startswith(f"the renderer reads lvoxel {g['lvoxel']}'s cached light here")
+    True
+    >>> medium_gather_rays(cloud, m, count=8, phase_g=0.5)["mode"]  # anisotropic: gathered per step
+    'gather'
+    """
+    from lvox.integrators import integrator_settings
+
     index = brightest_step(march) if step is None else int(step)
     if not 0 <= index < len(march["t"]):
         raise IndexError(f"step {index} is not one of the march's {len(march['t'])} steps")
+    settings = dict(march.get("settings") or {})
+    specs = integrator_settings("pcbex")
+    for k in GATHER_SETTINGS:
+        settings.setdefault(k, specs[k]["default"])
+    if cluster_cut is not None:
+        settings["cluster_cut"] = float(cluster_cut)
+    n = int(settings["volume_gather_samples"])
     point = np.asarray(march["positions"][index], float)
+    mode, lvoxel, forward, g = "gather", None, np.asarray(march["direction"], float), float(phase_g)
+    cut = float(settings["cluster_cut"]) * 4.0 * np.pi / (8 * n)  # pcb.cpp gather_volume
+    note = (f"the renderer gathers {n} ray(s) a camera sample here (phase g={g:.2f}); these rays show what such a "
+            "gather meets")
+    if settings["volume_indirect"] == "cache" and abs(g) < 1e-3:
+        lv = cloud.lvoxels()
+        i = lvoxel_holding(lv, point)
+        thin = i is None or (float(np.max(lv["sigma_t"][i])) * 2.0 * float(lv["half_size"][i])
+                             <= float(settings["lvoxel_max_optical_size"]))
+        if i is None:
+            mode = "none"
+            note = ("no lvoxel holds this step: the renderer adds no indirect light here; these rays show what a "
+                    "gather from the step would meet")
+        elif not thin:
+            note = (f"lvoxel {i} here is optically thicker than lvoxel_max_optical_size: the renderer gathers "
+                    f"{n} ray(s) a camera sample at the step rather than read its cache; these rays show what such a "
+                    "gather meets")
+        else:
+            mode, lvoxel = "cache", i
+            point = np.asarray(lv["center"][i], float)
+            forward = np.array([0.0, 0.0, 1.0])
+            # pcb.cpp lvoxel_indirect: nz x nphi of 8 n stratified directions over the sphere.
+            nz = max(1, int(np.sqrt(8 * n / 2.0)))
+            nphi = max(1, 8 * n // nz)
+            cut = float(settings["cluster_cut"]) * 4.0 * np.pi / (nz * nphi)
+            note = (f"the renderer reads lvoxel {i}'s cached light here; these rays show what that cache gathered "
+                    f"from its centre ({nz * nphi} rays, isotropic)")
     rng = np.random.default_rng(seed)
-    dirs = _sample_hg(np.asarray(march["direction"], float), phase_g, rng.random(count), rng.random(count))
+    dirs = _sample_hg(forward, g if mode == "gather" else 0.0, rng.random(count), rng.random(count))
     nodes = cloud.nodes()
     root = np.asarray(nodes["depth"]).reshape(-1) == 0
     kinds, lengths, radiance, trans = [], [], [], []
     for k in range(count):
-        # One ray a call: cluster_hits counts the whole call.
-        out = cloud.cast(point[None].astype(np.float32), dirs[k][None].astype(np.float32), cluster_cut, True, seed)
-        ts = float(out["t_surface"][0])
+        kind, ts, out = _cast_one(cloud, point, dirs[k], cut, True, seed)
+        kinds.append(kind)
         radiance.append(out["radiance"][0])
         trans.append(out["transmittance"][0])
         if np.isfinite(ts):
-            kinds.append("cluster" if out["cluster_hits"] > 0 else "surfel")
             lengths.append(ts)
             continue
-        kinds.append("lvoxel" if float(np.mean(out["transmittance"][0])) < 0.999 else "nothing")
         exit_t = 0.0
         if root.any():
             _, far = _ray_boxes(point, dirs[k], nodes["lower"][root], nodes["upper"][root])
             exit_t = float(far.max())
         lengths.append(exit_t if np.isfinite(exit_t) and exit_t > 0 else 1.0)
-    return {"hit": point, "step": index, "directions": dirs, "lengths": np.array(lengths), "kinds": kinds,
+    return {"hit": point, "step": index, "mode": mode, "lvoxel": lvoxel, "cut": cut, "note": note,
+            "directions": dirs, "lengths": np.array(lengths), "kinds": kinds,
             "radiance": np.array(radiance, float).reshape(-1, 3), "transmittance": np.array(trans, float).reshape(-1, 3)}
 
 
