@@ -93,6 +93,7 @@ if(LVOX_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_executable(lvox_core_tests
+    tests/albedo_grid_test.cpp
     tests/clip_test.cpp
     tests/dda_test.cpp
     tests/environment_light_test.cpp

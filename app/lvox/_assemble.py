@@ -19,6 +19,7 @@ from lvox.io.mesh import load_mesh
 from lvox.io.raw import load_raw
 from lvox.mesh import Mesh
 from lvox.scene import FileSource, GeneratorSource, MeshEntry, RawSource, Scene, VolumeEntry
+from lvox.transfer import TransferFunction
 from lvox.volume import Volume, world_from_voxel_problem
 
 
@@ -106,6 +107,37 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
     return vol
 
 
+def _volume_transfer_function(scene: Scene, entry: VolumeEntry, vol: Volume, index: int) -> TransferFunction:
+    """The transfer function that classifies a loaded volume.
+
+    A pre-classified volume (``vol.classified``: its voxels hold sigma_t) takes the identity ramp
+    when its entry keeps the default transfer function (left out, or written back as the default
+    preset's name by ``Scene.to_dict``) or names ``"identity"``; explicit curves (inline or a file)
+    apply to sigma_t as their axis; any other preset name is an error, every preset being in HU. A
+    colour volume (an albedo grid, voxels = luminance in [0, 1]) needs explicit curves on luminance:
+    a HU preset, the default included, is an error.
+    """
+    where = f"volumes[{index}] ({entry.name!r}).transfer_function"
+    spec = entry.transfer_function
+    default = type(entry).model_fields["transfer_function"].default
+    given = "transfer_function" in entry.model_fields_set
+    if vol.classified and spec in ("identity", default):
+        return TransferFunction.identity(float(vol.hu.max()) if vol.hu.size else 0.0)
+    if isinstance(spec, str) and vol.classified:
+        raise SceneError(f"{where}: the volume is pre-classified (its voxels hold sigma_t in 1/mm), so the HU preset "
+                         f"{spec!r} does not apply; leave transfer_function out (the identity ramp) or give curves "
+                         "over sigma_t", path=scene.source_path)
+    if isinstance(spec, str) and vol.albedo is not None:
+        said = f"the HU preset {spec!r}" if given else f"the default HU preset {spec!r}"
+        raise SceneError(f"{where}: the volume is a colour volume (its voxels hold luminance in [0, 1], its colour is "
+                         f"the albedo), so {said} does not apply; give curves over luminance (inline or a file)",
+                         path=scene.source_path)
+    try:
+        return scene.transfer_function(entry)
+    except TransferFunctionError as e:
+        raise SceneError(f"volumes[{index}].transfer_function: {e}", path=scene.source_path) from None
+
+
 @contextlib.contextmanager
 def _core_call(scene: Scene, where: str):
     """The core's ValueError for a value the model let through becomes a SceneError naming ``where``
@@ -145,15 +177,14 @@ def assemble(scene: Scene) -> Assembled:
             out.meshes.append(mesh)
     for i, entry in enumerate(scene.volumes):
         vol = load_volume(scene, entry, i)
-        try:
-            tf = scene.transfer_function(entry)
-        except TransferFunctionError as e:
-            raise SceneError(f"volumes[{i}].transfer_function: {e}", path=scene.source_path) from None
+        tf = _volume_transfer_function(scene, entry, vol, i)
+        # The entry's g, else that of the transfer function used (Scene.phase_g's rule), else isotropic.
+        g = entry.phase_g if entry.phase_g is not None else tf.phase_g if tf.phase_g is not None else 0.0
         # Classification (the transfer function's table and the majorant grid) is build work.
         classify_start = time.perf_counter()
         with _core_call(scene, f"volumes[{i}] ({entry.name!r})"):
-            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, scene.phase_g(entry),
-                            clip=entry.clip.half_spaces() if entry.clip else [])
+            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(g),
+                            clip=entry.clip.half_spaces() if entry.clip else [], albedo=vol.albedo)
         out.build_seconds += time.perf_counter() - classify_start
         out.volumes.append(vol)
     for i, light in enumerate(scene.lights):

@@ -29,7 +29,7 @@ import pydantic
 from pydantic import Discriminator, Field, PrivateAttr, Tag, field_validator, model_validator
 
 from lvox._validation import describe, read_json, ValidatedModel
-from lvox.errors import SceneError
+from lvox.errors import SceneError, TransferFunctionError
 from lvox.integrators import check_integrator, MAX_FILM_SIZE, validate_settings
 from lvox.atomic import write_text
 from lvox.transfer import preset, preset_names, TransferFunction
@@ -226,6 +226,10 @@ class QuadLight(_Light):
         n = np.cross(self.edge_u, self.edge_v)
         return tuple(float(x) + 0.0 for x in n / np.linalg.norm(n))
 
+
+#: The transfer function of a pre-classified volume (its voxels hold sigma_t in 1/mm): sigma_t as it is.
+#: Leaving ``transfer_function`` at its default does the same for such a volume.
+IDENTITY_TF = "identity"
 
 #: The map name of the sky lvox ships (generated: :func:`lvox.sky.sky_texels`).
 BUILTIN_SKY = "builtin:sky"
@@ -652,8 +656,9 @@ class VolumeEntry(_Model):
     @field_validator("transfer_function")
     @classmethod
     def _preset_known(cls, tf):
-        if isinstance(tf, str) and tf not in preset_names():
-            raise ValueError(f"no transfer-function preset {tf!r}; presets: {', '.join(preset_names())}")
+        if isinstance(tf, str) and tf != IDENTITY_TF and tf not in preset_names():
+            raise ValueError(f"no transfer-function preset {tf!r}; presets: {', '.join(preset_names())}, or "
+                             f"{IDENTITY_TF!r} for a pre-classified volume")
         return tf
 
 
@@ -833,6 +838,9 @@ class Scene(_Model):
         'lung'
         """
         tf = volume.transfer_function
+        if tf == IDENTITY_TF:
+            raise TransferFunctionError(f"{IDENTITY_TF!r} classifies a pre-classified volume by its own sigma_t; it is "
+                                        "made from the loaded volume (lvox._assemble), not by name")
         if isinstance(tf, str):
             return preset(tf)
         if isinstance(tf, TransferFunctionFile):

@@ -248,6 +248,25 @@ class TransferFunction(ValidatedModel):
         except pydantic.ValidationError as e:
             raise TransferFunctionError(describe(e, data), path=path) from None
 
+    # --- pre-classified volumes (issue 17): the identity ramp -------------------------------------
+    @classmethod
+    def identity(cls, max_sigma_t: float) -> "TransferFunction":
+        """The transfer function of a pre-classified volume, whose voxels hold sigma_t [1/mm]: opacity
+        linear from (0, 0) to (max_sigma_t, 1) and ``density_scale = max_sigma_t``, so sigma_t equals the
+        voxel value on [0, max_sigma_t]; white albedo (the volume's albedo grid replaces it). The core's
+        table is linear between entries, so classifying the interpolated value equals interpolating the
+        classified sigma_t. ``max_sigma_t`` <= 0 (an empty grid) gives a ramp to 1.
+
+        Examples
+        --------
+        >>> tf = TransferFunction.identity(0.5)
+        >>> tf.evaluate([0.0, 0.2, 0.5])[0].tolist()
+        [0.0, 0.2, 0.5]
+        """
+        top = float(max_sigma_t) if float(max_sigma_t) > 0.0 else 1.0
+        return cls(name="identity", description="pre-classified: the voxels hold sigma_t [1/mm]",
+                   opacity=[(0.0, 0.0), (top, 1.0)], color=[(0.0, 1.0, 1.0, 1.0)], density_scale=top)
+
 
 def _preset_files() -> dict[str, resources.abc.Traversable]:
     folder = resources.files("lvox") / "presets"

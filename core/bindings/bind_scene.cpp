@@ -296,7 +296,7 @@ void bind_scene(py::module_ &m) {
             "add_medium",
             [](Scene &s, py::array voxels, std::shared_ptr<TransferFunction> tf,
                const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel, float phase_g,
-               int majorant_block, const std::vector<std::array<float, 4>> &clip) {
+               int majorant_block, const std::vector<std::array<float, 4>> &clip, const py::object &albedo) {
                 if (voxels.ndim() != 3) throw py::value_error("voxels must be a 3D array (nz, ny, nx)");
                 std::vector<ClipPlane> planes;
                 for (const auto &c : clip) planes.push_back({Vec3f(c[0], c[1], c[2]), c[3]});
@@ -307,6 +307,22 @@ void bind_scene(py::module_ &m) {
                 if (!(voxels.flags() & py::array::c_style)) throw py::value_error("voxels must be C-contiguous");
                 int nz = int(voxels.shape(0)), ny = int(voxels.shape(1)), nx = int(voxels.shape(2));
                 Transform t = to_transform(world_from_voxel, "world_from_voxel");
+                AlbedoGrid albedo_grid;
+                if (!albedo.is_none()) {
+                    // float32, C order: other types are converted (a copy), float32 C arrays referenced.
+                    auto a = FloatArray::ensure(albedo);
+                    if (!a) throw py::value_error("albedo must be a float array of shape (nz, ny, nx, 3)");
+                    if (a.ndim() != 4 || a.shape(3) != 3 || a.shape(0) != nz || a.shape(1) != ny || a.shape(2) != nx) {
+                        std::string got = "(";
+                        for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
+                        throw py::value_error("albedo must have shape (nz, ny, nx, 3) = (" + std::to_string(nz) + ", " +
+                                              std::to_string(ny) + ", " + std::to_string(nx) + ", 3), the voxels' "
+                                              "dimensions, got " + got + (a.ndim() == 1 ? ",)" : ")"));
+                    }
+                    albedo_grid.data = a.data();
+                    albedo_grid.nx = nx, albedo_grid.ny = ny, albedo_grid.nz = nz;
+                    albedo_grid.owner = keep_alive(a);
+                }
                 const void *data = voxels.data();
                 auto owner = keep_alive(voxels);
                 return invalid_as_value_error([&] {
@@ -314,7 +330,8 @@ void bind_scene(py::module_ &m) {
                     std::shared_ptr<const GridMedium> medium;
                     {
                         ReleasedGil release;
-                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes);
+                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes,
+                                                              std::move(albedo_grid));
                     }
                     s.add_medium(medium);
                     return s.media().size() - 1;
@@ -322,9 +339,12 @@ void bind_scene(py::module_ &m) {
             },
             py::arg("voxels"), py::arg("transfer_function").none(false), py::arg("world_from_voxel"),
             py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8, py::arg("clip") = std::vector<std::array<float, 4>>{},
+            py::arg("albedo") = py::none(),
             "Adds a CT volume as a medium and returns its index. The array is referenced, not copied, and "
             "the majorant grid is built from it now: do not change the array afterwards. `clip`: world half-spaces "
-            "(nx, ny, nz, d) keeping n . x <= d; the medium is empty outside their intersection.")
+            "(nx, ny, nz, d) keeping n . x <= d; the medium is empty outside their intersection. `albedo`: an "
+            "optional (nz, ny, nx, 3) array of per-voxel RGB albedo in [0, 1], interpolated like the voxels, in "
+            "place of the transfer function's albedo (sigma_t still comes from the transfer function).")
         .def(
             "set_camera",
             [](Scene &s, const std::vector<float> &position, const std::vector<float> &look_at,

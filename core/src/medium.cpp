@@ -3,12 +3,42 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace lvox {
 
+AlbedoGrid AlbedoGrid::from_floats(std::vector<float> values, int nx, int ny, int nz) {
+    if (nx <= 0 || ny <= 0 || nz <= 0) throw std::invalid_argument("albedo grid dimensions must be positive");
+    if (values.size() != size_t(nx) * ny * nz * 3)
+        throw std::invalid_argument("albedo grid value count does not match its dimensions (3 per voxel)");
+    auto storage = std::make_shared<std::vector<float>>(std::move(values));
+    AlbedoGrid g;
+    g.data = storage->data();
+    g.nx = nx, g.ny = ny, g.nz = nz;
+    g.owner = std::shared_ptr<const void>(storage, g.data);
+    return g;
+}
+
+RGB AlbedoGrid::lookup(const Vec3f &p) const {
+    // The same clamping and weights as VoxelGrid::lookup, per channel.
+    float x = std::clamp(p.x, 0.0f, float(nx - 1));
+    float y = std::clamp(p.y, 0.0f, float(ny - 1));
+    float z = std::clamp(p.z, 0.0f, float(nz - 1));
+    int i0 = std::min(int(x), nx - 1), j0 = std::min(int(y), ny - 1), k0 = std::min(int(z), nz - 1);
+    int i1 = std::min(i0 + 1, nx - 1), j1 = std::min(j0 + 1, ny - 1), k1 = std::min(k0 + 1, nz - 1);
+    float fx = x - float(i0), fy = y - float(j0), fz = z - float(k0);
+    auto lerp = [](const RGB &a, const RGB &b, float t) { return a + (b - a) * t; };
+    RGB c00 = lerp(at(i0, j0, k0), at(i1, j0, k0), fx);
+    RGB c10 = lerp(at(i0, j1, k0), at(i1, j1, k0), fx);
+    RGB c01 = lerp(at(i0, j0, k1), at(i1, j0, k1), fx);
+    RGB c11 = lerp(at(i0, j1, k1), at(i1, j1, k1), fx);
+    return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+}
+
 GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g,
-                       int majorant_block, const std::vector<ClipPlane> &clip)
-    : grid_(std::move(grid)), tf_(std::move(tf)), world_from_voxel_(world_from_voxel), g_(phase_g) {
+                       int majorant_block, const std::vector<ClipPlane> &clip, AlbedoGrid albedo)
+    : grid_(std::move(grid)), tf_(std::move(tf)), world_from_voxel_(world_from_voxel), g_(phase_g),
+      albedo_(std::move(albedo)) {
     if (!world_from_voxel.is_affine())
         throw std::invalid_argument("world_from_voxel must be affine (last row 0 0 0 1)");
     for (double v : world_from_voxel.m)
@@ -46,6 +76,17 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
                 for (int i = 0; i < grid_.nx(); ++i)
                     if (!std::isfinite(grid_.at(i, j, k)))
                         throw std::invalid_argument("voxels contain NaN or infinite values");
+    }
+    if (!albedo_.empty()) {
+        if (albedo_.nx != grid_.nx() || albedo_.ny != grid_.ny() || albedo_.nz != grid_.nz())
+            throw std::invalid_argument("the albedo grid's dimensions " + std::to_string(albedo_.nx) + " x " +
+                                        std::to_string(albedo_.ny) + " x " + std::to_string(albedo_.nz) +
+                                        " (nx, ny, nz) differ from the voxels' " + std::to_string(grid_.nx()) + " x " +
+                                        std::to_string(grid_.ny()) + " x " + std::to_string(grid_.nz()));
+        const size_t n = size_t(albedo_.nx) * albedo_.ny * albedo_.nz * 3;
+        for (size_t i = 0; i < n; ++i)
+            if (!(albedo_.data[i] >= 0.0f && albedo_.data[i] <= 1.0f))
+                throw std::invalid_argument("the albedo grid has values that are not finite numbers in [0, 1]");
     }
     majorant_ = MajorantGrid(grid_, tf_, majorant_block);
 

@@ -6,7 +6,10 @@ lights (``constant``, or ``envmap``, whose layout lvox's follows), and media as
 ``heterogeneous`` volumes whose ``sigma_t`` and ``albedo`` grids are the transfer function applied
 to each voxel. Mitsuba interpolates those classified grids while lvox classifies interpolated HU;
 the two agree exactly when the transfer function is linear over the data's HU range (the shared
-scenes use such functions; :func:`classification_commutes` checks it). Depth: lvox's ``max_depth``
+scenes use such functions; :func:`classification_commutes` checks it). Pre-classified volumes
+(:class:`~lvox.volume.Volume` with ``classified``) pass their sigma_t and albedo grids through
+unchanged; colour volumes get sigma_t from their transfer function on luminance and their colour
+grid as albedo. Depth: lvox's ``max_depth``
 counts scattering events, Mitsuba's counts path vertices, so Mitsuba gets ``max_depth + 1``.
 Point, spot and directional lights are not translated (the shared scenes use area light).
 
@@ -110,7 +113,8 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
     """
     import mitsuba as mi
 
-    from lvox._assemble import load_meshes, load_volume
+    from lvox._assemble import _volume_transfer_function, load_meshes, load_volume
+    from lvox.transfer import TransferFunction
     from lvox.io.mesh import save_obj
 
     workdir = Path(workdir or tempfile.mkdtemp(prefix="lvox-mitsuba-"))
@@ -165,9 +169,16 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
         }
     for i, entry in enumerate(scene.volumes):
         vol = load_volume(scene, entry, i)
-        tf = scene.transfer_function(entry)
-        sigma_gray, albedo = tf.evaluate(vol.hu.astype(np.float64))
+        tf = _volume_transfer_function(scene, entry, vol, i)  # the assembler's choice (identity when classified)
+        if vol.classified and tf == TransferFunction.identity(float(vol.hu.max())):
+            # Pre-classified: the sigma_t grid goes through unchanged.
+            sigma_gray, albedo = vol.hu.astype(np.float64), None
+        else:
+            sigma_gray, albedo = tf.evaluate(vol.hu.astype(np.float64))
+        if vol.albedo is not None:  # pre-classified or colour volume: the per-voxel albedo, unchanged
+            albedo = vol.albedo
         sigma = (sigma_gray[..., None] * np.asarray(tf.extinction_color)).astype(np.float32)
+        g = entry.phase_g if entry.phase_g is not None else tf.phase_g if tf.phase_g is not None else 0.0
         nx, ny, nz = vol.dims
         # Unit cube of the grid -> the scan's box [-0.5, n - 0.5] in voxel coordinates -> world.
         world_from_unit = vol.world_from_voxel @ np.array(
@@ -181,7 +192,7 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
             "albedo": {"type": "gridvolume", "grid": mi.VolumeGrid(np.ascontiguousarray(albedo.astype(np.float32))),
                        "to_world": grid_to_world},
             "scale": 1.0,
-            "phase": {"type": "hg", "g": scene.phase_g(entry)} if scene.phase_g(entry) else {"type": "isotropic"},
+            "phase": {"type": "hg", "g": float(g)} if g else {"type": "isotropic"},
         }
         out[f"volume_{i}"] = {"type": "cube", "to_world": _transform(world_from_unit @ cube_to_unit),
                               "bsdf": {"type": "null"}, "interior": medium}

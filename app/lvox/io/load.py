@@ -8,6 +8,8 @@ DICOM              ``DICM`` at byte 128, or ``.dcm``; a folder of such files    
 volume file        NumPy / NRRD / NIfTI / MetaImage / VTK-XML image magic,       ``lvox.io.formats.load_volume_file``
                    or .npy .npz .nrrd .nhdr .nii .nii.gz .hdr .mha .mhd .vti;
                    legacy .vtk with ``DATASET STRUCTURED_POINTS``
+classified or      .npz with ``sigma_t``/``density`` + ``albedo``, or ``rgb``;   ``...numpy_files.load_npz_classified``
+colour volume      .vti with such named arrays, or one 3-component array         ``...vtk_image.load_vti_classified``
 mesh               .obj .ply .stl .vtp, ``ply`` magic; legacy .vtk POLYDATA      ``lvox.io.mesh.load_mesh``
 raw volume         .raw .img .bin, or any other binary file with a sidecar or    ``lvox.io.raw.load_raw``
                    raw options; a folder of other files: raw slices              ``lvox.io.raw.load_raw_folder``
@@ -293,6 +295,23 @@ def _reader(name: str, fmt: str, path: Path):
                         path=path) from None
 
 
+# Volume formats that may hold a pre-classified (sigma_t + albedo) or colour (RGB) volume: (module,
+# the probe that says which by the file's header, the reader of such files).
+_CLASSIFIED_READERS = {
+    "npz": ("lvox.io.formats.numpy_files", "npz_volume_kind", "load_npz_classified"),
+    "vti": ("lvox.io.formats.vtk_image", "vti_volume_kind", "load_vti_classified"),
+}
+
+
+def _classified_reader(found: Detected, path: Path):
+    """The reader of a pre-classified or colour volume file, or None for a HU volume (or not a volume)."""
+    entry = _CLASSIFIED_READERS.get(found.format) if found.reader == "volume" else None
+    if entry is None or not path.is_file():
+        return None
+    module = importlib.import_module(entry[0])
+    return None if getattr(module, entry[1])(path) == "hu" else getattr(module, entry[2])
+
+
 def _keywords(fn) -> tuple[list[str], bool]:
     """The option names a reader takes after its path, and whether it takes any (``**kwargs``)."""
     params = list(inspect.signature(fn).parameters.values())[1:]
@@ -339,7 +358,7 @@ def load(path: str | os.PathLike, **options):
     """
     path = Path(path)
     found = detect(path, raw_options=any(k in options for k in RAW_OPTIONS))
-    fn = _reader(found.reader, found.format, path)
+    fn = _classified_reader(found, path) or _reader(found.reader, found.format, path)
     names, anything = _keywords(fn)
     unknown = [k for k in options if k not in names]
     if unknown and not anything:

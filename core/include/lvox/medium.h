@@ -1,8 +1,11 @@
 // A heterogeneous medium from a CT volume: HU voxels placed in the world by world_from_voxel,
-// classified by a transfer function, with a majorant grid for empty-space skipping.
+// classified by a transfer function, with a majorant grid for empty-space skipping. An optional
+// per-voxel RGB albedo grid (a pre-classified or colour volume) replaces the transfer function's
+// albedo; sigma_t always comes from the transfer function applied to the interpolated scalar.
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "lvox/majorant_grid.h"
 #include "lvox/transfer_function.h"
@@ -19,16 +22,40 @@ struct ClipPlane {
     float d;
 };
 
+// Per-voxel RGB single-scattering albedo beside a medium's scalar grid: float32, (nz, ny, nx, 3) with
+// x fastest and the channels innermost, the same dimensions and voxel-centre convention as the VoxelGrid.
+struct AlbedoGrid {
+    const float *data = nullptr;  // null: no grid (the transfer function's albedo is used)
+    int nx = 0, ny = 0, nz = 0;
+    std::shared_ptr<const void> owner;  // keeps `data` alive (no copy of large grids)
+
+    // Owns a copy of the values (nz * ny * nx * 3 of them; convenient for tests).
+    static AlbedoGrid from_floats(std::vector<float> values, int nx, int ny, int nz);
+    bool empty() const { return data == nullptr; }
+    size_t bytes() const { return data ? size_t(nx) * ny * nz * 3 * sizeof(float) : 0; }
+    RGB at(int i, int j, int k) const {
+        const float *v = data + 3 * ((size_t(k) * ny + j) * nx + i);
+        return {v[0], v[1], v[2]};
+    }
+    // Trilinear interpolation per channel at voxel coordinates p, clamped to the outermost voxel
+    // centres (as VoxelGrid::lookup).
+    RGB lookup(const Vec3f &p) const;
+};
+
 class GridMedium {
   public:
     // Throws std::invalid_argument when world_from_voxel is not an invertible affine map, or when a
     // clip plane is not finite or has no normal. `clip` (world space) keeps where every plane holds:
-    // the medium is empty elsewhere, for every integrator and for the point cloud alike.
+    // the medium is empty elsewhere, for every integrator and for the point cloud alike. `albedo`,
+    // when not empty, must have the grid's dimensions and finite values in [0, 1] (else
+    // std::invalid_argument); it then gives the albedo in place of the transfer function's.
     GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &world_from_voxel, float phase_g = 0.0f,
-               int majorant_block = 8, const std::vector<ClipPlane> &clip = {});
+               int majorant_block = 8, const std::vector<ClipPlane> &clip = {}, AlbedoGrid albedo = {});
 
     const VoxelGrid &grid() const { return grid_; }
     const TransferFunction &transfer_function() const { return tf_; }
+    // The per-voxel albedo (empty when the transfer function gives it).
+    const AlbedoGrid &albedo_grid() const { return albedo_; }
     const MajorantGrid &majorant() const { return majorant_; }
     const Transform &world_from_voxel() const { return world_from_voxel_; }
     const Transform &voxel_from_world() const { return voxel_from_world_; }
@@ -44,10 +71,11 @@ class GridMedium {
     }
     // sigma_t and albedo at a point given in voxel coordinates (zero outside the grid). The box is
     // widened by a hair so that samples placed exactly on its faces by the marchers count as inside.
+    // With an albedo grid the albedo is its interpolated value, not the transfer function's.
     MediumSample sample_voxel(const Vec3f &p) const {
         if (!sample_bounds_.contains(p) || !inside_clip(p)) return {};
         TFSample s = tf_.evaluate(grid_.lookup(p));
-        return {tf_.extinction_color() * s.sigma_t, s.albedo};
+        return {tf_.extinction_color() * s.sigma_t, albedo_.empty() ? s.albedo : albedo_.lookup(p)};
     }
     // World-space direction of the gradient of the channel-averaged sigma_t at a point given in voxel
     // coordinates (unscaled central differences kGuideGradientStep voxels either side: wider than one
@@ -90,12 +118,17 @@ class GridMedium {
         return t0 < t1;
     }
     bool clipped() const { return !clip_.empty(); }
-    size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes(); }
-    // `with_albedo` false: all but the transfer function's albedo (Scene::extinction_hash).
+    size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes() + albedo_.bytes(); }
+    // `with_albedo` false: all but the albedo (Scene::extinction_hash), which is the albedo grid's
+    // values where there is one (the transfer function's albedo is unused then), else the table's.
     void hash(ContentHasher &h, bool with_albedo = true) const {
         grid_.hash(h);
         tf_.hash_extinction(h);
-        if (with_albedo) tf_.hash_albedo(h);
+        if (with_albedo) {
+            h.value(!albedo_.empty());
+            if (albedo_.empty()) tf_.hash_albedo(h);
+            else h.bytes(albedo_.data, albedo_.bytes());
+        }
         h.value(world_from_voxel_.m);
         h.value(g_);
         h.value(majorant_.block_size());
@@ -115,6 +148,7 @@ class GridMedium {
     float min_voxel_size_ = 1.0f;
     float voxel_volume_edge_ = 1.0f;
     std::vector<ClipPlane> clip_;  // voxel space
+    AlbedoGrid albedo_;
 };
 
 // Henyey-Greenstein phase function; g = 0 is isotropic. cos_theta is between the propagation

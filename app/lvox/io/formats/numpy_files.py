@@ -1,4 +1,12 @@
-"""NumPy volumes (.npy, and .npz with 'hu' and optional placement arrays), headers parsed in bounded reads."""
+"""NumPy volumes (.npy, and .npz with 'hu' and optional placement arrays), headers parsed in bounded reads.
+
+An .npz may instead hold a *pre-classified* volume: ``sigma_t`` (or ``density``, the same quantity:
+extinction in 1/mm, >= 0) of shape (nz, ny, nx) with ``albedo`` (nz, ny, nx, 3) floats in [0, 1];
+or a *colour volume*: ``rgb`` (nz, ny, nx, 3), uint8/uint16 (scaled by the type's maximum) or floats
+in [0, 1], whose luminance the transfer function classifies. Both take the same placement arrays
+(``world_from_voxel``, or ``spacing`` and ``origin``); :func:`load_npz_classified` reads them
+(``lvox.io.load`` picks it by the arrays' names).
+"""
 
 from __future__ import annotations
 
@@ -156,6 +164,10 @@ def _open_npz(path: Path) -> _Source:
     try:
         with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
             members = {(i.filename[:-4] if i.filename.endswith(".npy") else i.filename): i for i in z.infolist()}
+            if "hu" not in members and set(members) & set(_NPZ_CLASSIFIED):
+                raise LoadError("archive holds a pre-classified or colour volume (no 'hu' array, but "
+                                f"{', '.join(sorted(set(members) & set(_NPZ_CLASSIFIED)))}): read it with lvox.io.load "
+                                "or lvox.io.formats.numpy_files.load_npz_classified", path=path)
             if "hu" not in members:
                 raise LoadError(f"archive has no 'hu' array (has: {', '.join(members) or 'nothing'})", path=path)
             shape, _fortran, dtype, _ = _npz_array(z, members["hu"], path, "array 'hu'", header_only=True)
@@ -184,3 +196,159 @@ def _open_npz(path: Path) -> _Source:
     return _Source(tuple(shape), dtype, m, _whole(load), precheck=precheck)
 
 
+
+
+# --------------------------------------------------------------------------------------------------
+# Pre-classified and colour volumes in an .npz (read whole: they are float grids of 16 bytes a voxel).
+
+#: The arrays that make an .npz pre-classified (sigma_t or density, with albedo) or a colour volume (rgb).
+_NPZ_CLASSIFIED = ("sigma_t", "density", "albedo", "rgb")
+
+
+def npz_volume_kind(path) -> str:
+    """What an .npz volume holds, judged by its arrays' names alone: ``"hu"``, ``"classified"``
+    (``sigma_t`` or ``density`` with ``albedo``) or ``"colour"`` (``rgb``). Any other mix is a
+    LoadError naming the file and what is missing.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d, "c.npz")
+    ...     np.savez(p, sigma_t=np.zeros((1, 1, 1), np.float32), albedo=np.ones((1, 1, 1, 3), np.float32))
+    ...     npz_volume_kind(p)
+    'classified'
+    """
+    path = Path(path)
+    try:
+        with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
+            names = {i.filename[:-4] if i.filename.endswith(".npy") else i.filename for i in z.infolist()}
+    except LoadError:
+        raise
+    except _ZIP_ERRORS as e:
+        raise LoadError(f"not a readable .npz (zip) archive: {type(e).__name__}: {e}", path=path) from None
+    found = names & set(_NPZ_CLASSIFIED)
+    if not found:
+        return "hu"
+    if "hu" in names:
+        raise LoadError(f"archive has both 'hu' and {', '.join(map(repr, sorted(found)))}: a volume is HU, or "
+                        "pre-classified ('sigma_t' or 'density' with 'albedo'), or a colour volume ('rgb')", path=path)
+    if "rgb" in found:
+        if found != {"rgb"}:
+            raise LoadError(f"archive has 'rgb' (a colour volume) and {', '.join(map(repr, sorted(found - {'rgb'})))}: "
+                            "give either 'rgb' or 'sigma_t' (or 'density') with 'albedo'", path=path)
+        return "colour"
+    if {"sigma_t", "density"} <= found:
+        raise LoadError("archive has both 'sigma_t' and 'density' (the same quantity): give one", path=path)
+    if "albedo" not in found:
+        raise LoadError(f"archive has {', '.join(map(repr, sorted(found)))} but no 'albedo' array: a pre-classified "
+                        "volume needs its (nz, ny, nx, 3) albedo", path=path)
+    if not found & {"sigma_t", "density"}:
+        raise LoadError("archive has 'albedo' but no 'sigma_t' (or 'density') array: a pre-classified volume needs "
+                        "its extinction [1/mm]", path=path)
+    return "classified"
+
+
+def load_npz_classified(path, *, downsample: int = 1, storage: str | None = None,
+                        memory_limit: int | None = None):
+    """Reads a pre-classified (``sigma_t`` or ``density`` with ``albedo``) or colour (``rgb``) .npz
+    volume into a :class:`~lvox.volume.Volume` (see the module notes). ``downsample`` block-averages
+    (sigma_t averaged, albedo weighted by sigma_t; colours averaged); ``storage`` may only be None or
+    ``"float32"``. Errors are LoadErrors naming the file and the array.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d, "c.npz")
+    ...     np.savez(p, density=np.full((2, 2, 2), 0.1, np.float32), albedo=np.full((2, 2, 2, 3), 0.5),
+    ...              spacing=[2.0, 2.0, 2.0])
+    ...     v = load_npz_classified(p)
+    >>> v.classified, v.hu.dtype.name, v.albedo.shape, v.spacing.tolist()
+    (True, 'float32', (2, 2, 2, 3), [2.0, 2.0, 2.0])
+    """
+    from lvox.io.memory import check_memory, downsample_blocks
+    from lvox.volume import Volume, colour_to_albedo, downsample_classified
+
+    path = Path(path)
+    kind = npz_volume_kind(path)
+    if kind == "hu":
+        raise LoadError("archive holds a HU volume ('hu'), not a pre-classified or colour one", path=path)
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
+    if storage not in (None, "float32"):
+        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
+    f = int(downsample)
+    scalar = "rgb" if kind == "colour" else None
+    try:
+        with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
+            members = {(i.filename[:-4] if i.filename.endswith(".npy") else i.filename): i for i in z.infolist()}
+            m = _npz_placement(z, members, path)
+            names = ["rgb"] if kind == "colour" else [next(n for n in ("sigma_t", "density") if n in members), "albedo"]
+            scalar = names[0]
+            headers = {n: _npz_array(z, members[n], path, f"array {n!r}", header_only=True) for n in names}
+            grid = tuple(headers[names[0]][0][:3])
+            for n, (shape, _f, dtype, _v) in headers.items():
+                expected = "(nz, ny, nx)" if n in ("sigma_t", "density") else "(nz, ny, nx, 3)"
+                ndim = 3 if n in ("sigma_t", "density") else 4
+                if len(shape) != ndim or min(shape, default=0) < 1 or (ndim == 4 and shape[3] != 3):
+                    raise LoadError(f"array {n!r} has shape {shape}, expected a non-empty {expected}", path=path)
+                if tuple(shape[:3]) != grid:
+                    raise LoadError(f"array {n!r} has shape {shape}, which does not match {names[0]!r}'s "
+                                    f"{headers[names[0]][0]} (the same (nz, ny, nx) is needed)", path=path)
+                if dtype.kind not in "fu" or (n != "rgb" and dtype.kind != "f"):
+                    raise LoadError(f"array {n!r} has type {dtype}; expected floats"
+                                    + (" or uint8/uint16" if n == "rgb" else ""), path=path)
+            out_shape = tuple(-(-n // f) for n in grid)
+            needed = sum(math.prod(h[0]) * max(h[2].itemsize, 4) for h in headers.values()) + \
+                math.prod(out_shape) * 16
+            check_memory(needed, shape=grid, itemsize=16, path=path, limit=memory_limit, downsample=f)
+            for n in names:
+                info = members[n]
+                if info.compress_type == zipfile.ZIP_DEFLATED:
+                    shape, _f, dtype, _v = headers[n]
+                    _check_deflated(math.prod(shape) * dtype.itemsize, info.compress_size,
+                                    f"its deflated member '{n}.npy'", path, f"shape {shape} of {dtype}")
+            arrays = {n: _npz_array(z, members[n], path, f"array {n!r}")[3] for n in names}
+    except LoadError:
+        raise
+    except _ZIP_ERRORS as e:
+        raise LoadError(f"cannot read the {scalar!r} array: {type(e).__name__}: {e}", path=path) from None
+    metadata = {"source": str(path), "format": "npz", "kind": kind, "file_shape": grid,
+                "arrays": ", ".join(names)}
+    if f > 1:
+        metadata["downsample"] = f
+        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
+        m = m.copy()
+        m[:3, :3] *= f
+        m[:3, 3] = centre[:3]
+    try:
+        if kind == "colour":
+            rgb = colour_to_albedo(arrays["rgb"], "array 'rgb'")
+            if f > 1:
+                rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+            return Volume.from_colour(rgb, m, metadata)
+        sigma = np.asarray(arrays[names[0]], np.float32)
+        albedo = np.asarray(arrays["albedo"], np.float32)
+        _check_classified(sigma, albedo, names[0], "array", path)
+        if f > 1:
+            sigma, albedo = downsample_classified(sigma, albedo, f)
+        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+    except LoadError as e:
+        if e.path:
+            raise
+        raise LoadError(e.message, path=path) from None
+
+
+def _check_classified(sigma: np.ndarray, albedo: np.ndarray, name: str, what: str, path) -> None:
+    """sigma_t finite and >= 0, albedo finite and in [0, 1]: each failure a LoadError naming the array."""
+    if not np.isfinite(sigma).all():
+        raise LoadError(f"{what} {name!r} has NaN or infinite values", path=path)
+    if sigma.size and float(sigma.min()) < 0.0:
+        raise LoadError(f"{what} {name!r} has negative values (down to {float(sigma.min()):g}); sigma_t is an "
+                        "extinction in 1/mm, >= 0", path=path)
+    if not np.isfinite(albedo).all():
+        raise LoadError(f"{what} 'albedo' has NaN or infinite values", path=path)
+    if albedo.size and (float(albedo.min()) < 0.0 or float(albedo.max()) > 1.0):
+        raise LoadError(f"{what} 'albedo' has values outside [0, 1] ({float(albedo.min()):g} to "
+                        f"{float(albedo.max()):g})", path=path)

@@ -1,4 +1,11 @@
-"""VTK image data (.vti, and legacy .vtk STRUCTURED_POINTS), read through :mod:`lvox.io._vtk`."""
+"""VTK image data (.vti, and legacy .vtk STRUCTURED_POINTS), read through :mod:`lvox.io._vtk`.
+
+A .vti may instead hold a *pre-classified* volume: data arrays (point data, or cell data) named
+``sigma_t`` (or ``density``: extinction in 1/mm, >= 0, one component) and ``albedo`` (three
+components in [0, 1]); or a *colour volume*: a scalar array of three components (uint8/uint16 scaled
+by the type's maximum, floats in [0, 1]). :func:`load_vti_classified` reads both (``lvox.io.load``
+picks it by the arrays).
+"""
 
 from __future__ import annotations
 
@@ -84,8 +91,9 @@ def _open_vti(path: Path) -> _Source:
         _check_legacy_vtk_fields(path)
     header = _vtk.image_header(path)
     if header.components != 1:
+        more = "; three components (a colour volume) are read by lvox.io.load" if header.components == 3 else ""
         raise LoadError(f"VTK image array {header.array!r} has {header.components} components per voxel; lvox reads "
-                        "one scalar per voxel", path=path)
+                        f"one scalar per voxel{more}", path=path)
     _check_dtype(header.dtype, path)
     shape = tuple(_check_counts(header.shape, "VTK image extent (nz, ny, nx)", path, "axis {}"))
     world = _check_world(np.asarray(header.world_from_voxel, float), path, "VTK image Origin, Spacing and Direction")
@@ -93,3 +101,146 @@ def _open_vti(path: Path) -> _Source:
                    metadata={"array": header.array, "association": header.association})
 
 
+
+
+# --------------------------------------------------------------------------------------------------
+# Pre-classified and colour volumes in a .vti
+
+_VTI_SIGMA = ("sigma_t", "density")
+
+
+def _vti_arrays(path: Path):
+    """(reader after UpdateInformation, header, {name: components} of the header's association)."""
+    from lvox.io import _vtk
+
+    reader = _vtk._image_reader(path, update=False)
+    header = _vtk._header_of(reader, path)
+    if header.association == "point":
+        names = [reader.GetPointArrayName(i) for i in range(reader.GetNumberOfPointArrays())]
+    else:
+        names = [reader.GetCellArrayName(i) for i in range(reader.GetNumberOfCellArrays())]
+    return reader, header, names
+
+
+def vti_volume_kind(path) -> str:
+    """What a VTK XML image holds: ``"hu"`` (one scalar array), ``"classified"`` (arrays named
+    ``sigma_t`` or ``density``, with ``albedo``) or ``"colour"`` (a three-component scalar array).
+    A partial set is a LoadError naming the file and what is missing.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np, pyvista as pv
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     g = pv.ImageData(dimensions=(2, 2, 2))
+    ...     g.point_data["sigma_t"] = np.zeros(8, np.float32); g.point_data["albedo"] = np.ones((8, 3), np.float32)
+    ...     g.save(pathlib.Path(d, "c.vti"))
+    ...     vti_volume_kind(pathlib.Path(d, "c.vti"))
+    'classified'
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".vti":
+        return "hu"
+    try:
+        from lvox.io import _vtk  # noqa: F401
+    except ImportError:
+        return "hu"  # the HU reader says what is missing
+    _check_vti_attributes(path)
+    _reader, header, names = _vti_arrays(path)
+    found = set(names) & {*_VTI_SIGMA, "albedo"}
+    if found:
+        if {"sigma_t", "density"} <= found:
+            raise LoadError("VTK image has both 'sigma_t' and 'density' arrays (the same quantity): give one", path=path)
+        if "albedo" not in found:
+            raise LoadError(f"VTK image has a {sorted(found)[0]!r} array but no 'albedo' array: a pre-classified volume "
+                            "needs its 3-component albedo", path=path)
+        if not found & set(_VTI_SIGMA):
+            raise LoadError("VTK image has an 'albedo' array but no 'sigma_t' (or 'density') array: a pre-classified "
+                            "volume needs its extinction [1/mm]", path=path)
+        return "classified"
+    return "colour" if header.components == 3 else "hu"
+
+
+def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None,
+                        memory_limit: int | None = None):
+    """Reads a pre-classified (``sigma_t`` or ``density`` with ``albedo`` arrays) or colour
+    (a three-component array) VTK XML image into a :class:`~lvox.volume.Volume`; placement as for HU
+    images. ``downsample`` block-averages; ``storage`` may only be None or ``"float32"``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np, pyvista as pv
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     g = pv.ImageData(dimensions=(3, 2, 2), spacing=(0.5, 0.5, 0.5))
+    ...     g.point_data["rgb"] = np.full((12, 3), 255, np.uint8)
+    ...     g.save(pathlib.Path(d, "c.vti"))
+    ...     v = load_vti_classified(pathlib.Path(d, "c.vti"))
+    >>> v.classified, v.hu.shape, float(v.albedo.max())
+    (False, (2, 2, 3), 1.0)
+    """
+    from lvox.io import _vtk
+    from lvox.io.memory import check_memory, downsample_blocks
+    from lvox.io.formats.numpy_files import _check_classified
+    from lvox.volume import Volume, colour_to_albedo, downsample_classified
+
+    path = Path(path)
+    kind = vti_volume_kind(path)
+    if kind == "hu":
+        raise LoadError("VTK image holds one scalar array (HU), not a pre-classified or colour volume", path=path)
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
+    if storage not in (None, "float32"):
+        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
+    f = int(downsample)
+    _reader, header, names = _vti_arrays(path)
+    shape = tuple(_check_counts(header.shape, "VTK image extent (nz, ny, nx)", path, "axis {}"))
+    world = _check_world(np.asarray(header.world_from_voxel, float), path, "VTK image Origin, Spacing and Direction")
+    check_memory(int(np.prod(shape)) * 16 * 2, shape=shape, itemsize=16, path=path, limit=memory_limit, downsample=f)
+    reader = _vtk._image_reader(path, update=True)
+    image = reader.GetOutput()
+    data = image.GetPointData() if header.association == "point" else image.GetCellData()
+    expected = int(np.prod(shape))
+
+    def array(name, components):
+        a = data.GetArray(name) if name else data.GetScalars()
+        label = name or header.array
+        if a is None or a.GetNumberOfTuples() != expected:
+            got = 0 if a is None else a.GetNumberOfTuples()
+            raise LoadError(f"VTK image array {label!r} has {got} values, its extent needs {expected} (mismatched or "
+                            "damaged arrays?)", path=path)
+        if a.GetNumberOfComponents() != components:
+            raise LoadError(f"VTK image array {label!r} has {a.GetNumberOfComponents()} components per voxel, "
+                            f"expected {components}", path=path)
+        values = np.array(_vtk.vtk_to_numpy(a))
+        return values.reshape(shape if components == 1 else (*shape, components))
+
+    m = world
+    metadata = {"source": str(path), "format": "vti", "kind": kind, "file_shape": shape,
+                "association": header.association}
+    if f > 1:
+        metadata["downsample"] = f
+        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
+        m = m.copy()
+        m[:3, :3] *= f
+        m[:3, 3] = centre[:3]
+    try:
+        if kind == "colour":
+            rgb = colour_to_albedo(array(header.array, 3), f"VTK image array {header.array!r}")
+            if f > 1:
+                rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+            metadata["arrays"] = header.array
+            return Volume.from_colour(rgb, m, metadata)
+        name = next(n for n in _VTI_SIGMA if n in names)
+        sigma, albedo = array(name, 1), array("albedo", 3)
+        for n, a in ((name, sigma), ("albedo", albedo)):
+            if a.dtype.kind != "f":
+                raise LoadError(f"VTK image array {n!r} has type {a.dtype}; expected floats", path=path)
+        sigma, albedo = sigma.astype(np.float32), albedo.astype(np.float32)
+        _check_classified(sigma, albedo, name, "VTK image array", path)
+        metadata["arrays"] = f"{name}, albedo"
+        if f > 1:
+            sigma, albedo = downsample_classified(sigma, albedo, f)
+        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+    except LoadError as e:
+        if e.path:
+            raise
+        raise LoadError(e.message, path=path) from None
