@@ -83,6 +83,8 @@ class VolumeCache:
             found = load()
             if isinstance(found, Volume):
                 found.hu.setflags(write=False)  # shared by every render that finds it
+                if found.albedo is not None:
+                    found.albedo.setflags(write=False)
                 with self._lock:
                     self._items[key] = found
                     self._items.move_to_end(key)

@@ -92,7 +92,7 @@ void Scene::build() {
         if (m->majorant().max_value() > 0.0f) active_media_.push_back(m.get());
         bounds_.expand(m->world_bounds());
         min_voxel_size_ = std::min(min_voxel_size_, m->min_voxel_size());
-        stats_.voxel_bytes += m->grid().bytes();
+        stats_.voxel_bytes += m->grid().bytes() + m->albedo_grid().bytes();
         stats_.majorant_bytes += m->majorant().bytes();
         stats_.majorant_blocks += size_t(m->majorant().bx()) * m->majorant().by() * m->majorant().bz();
         stats_.majorant_empty_blocks += m->majorant().empty_blocks();

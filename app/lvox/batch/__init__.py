@@ -110,6 +110,9 @@ def batch(inputs, template: str | os.PathLike | None = None, out: str | os.PathL
                               progress=progress, log=log)
     else:
         results = run_serial(specs, progress=progress)
+    # Again at the end: a worker of a killed earlier run may still have been finishing a write when
+    # this one started (its partial file is never an output).
+    _clean_partials(out)
     report = BatchReport(results=results)
     failures = [r for r in results if r["status"] == "failed"]
     failures_path = out / "failures.json"
