@@ -199,7 +199,7 @@ def assemble(scene: Scene) -> Assembled:
                 core.add_directional_light(_unit(light.direction), rgb)
             elif light.type == "environment":
                 texels = environment_texels(scene, light)
-                core.set_environment(_core.EnvironmentLight(texels, light.world_from_local(), rgb))
+                core.set_environment(_core.EnvironmentLight(texels, light.world_from_local(), rgb), light.visible)
             else:
                 core.add_quad_light(list(light.corner), list(light.edge_u), list(light.edge_v), rgb)
     cam = scene.camera

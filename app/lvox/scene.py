@@ -241,8 +241,9 @@ class EnvironmentLight(_Light):
     scene file, or ``"builtin:sky"``) times color x intensity, turned by ``rotate`` (degrees about x,
     then y, then z). The map follows Mitsuba 3's ``envmap``: its top row is the +Y pole, its middle row
     the horizon, and u = 0.5 looks along -Z; texels are interpolated bilinearly. Rays that leave the
-    scene see it, and every integrator samples it as a light. A scene holds at most one, and then no
-    ``background``.
+    scene see it, and every integrator samples it as a light; with ``visible`` false the camera sees the
+    scene's ``background`` instead (a dark viewer behind a sky-lit scan). A scene holds at most one, and
+    with a visible one no ``background``.
 
     Examples
     --------
@@ -255,6 +256,7 @@ class EnvironmentLight(_Light):
     type: Literal["environment"] = "environment"
     map: Annotated[str, Field(min_length=1)] | None = None
     rotate: Vec3 = (0.0, 0.0, 0.0)
+    visible: bool = True  # whether camera rays that leave the scene see it (else the background)
 
     @property
     def constant(self) -> bool:
@@ -743,10 +745,11 @@ class Scene(_Model):
         found = [i for i, light in enumerate(self.lights) if light.type == "environment"]
         if len(found) > 1:
             raise ValueError(f"lights {found} are all environment lights; a scene takes at most one")
-        if found and max(self.background) > 0:
-            raise ValueError(f"lights[{found[0]}] is an environment light and background is {list(self.background)}: "
-                             "rays that leave the scene see the environment, so give its radiance there and "
-                             "leave background at 0")
+        if found and self.lights[found[0]].visible and max(self.background) > 0:
+            raise ValueError(f"lights[{found[0]}] is a visible environment light and background is "
+                             f"{list(self.background)}: rays that leave the scene see the environment, so give its "
+                             "radiance there and leave background at 0, or set the light's visible to false to "
+                             "show the background behind the scene")
         return self
 
     def environment(self) -> EnvironmentLight | None:

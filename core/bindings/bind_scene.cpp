@@ -362,9 +362,12 @@ void bind_scene(py::module_ &m) {
             py::arg("radiance"))
         .def(
             "set_environment",
-            [](Scene &s, std::shared_ptr<EnvironmentLight> env) { s.set_environment(std::move(env)); },
-            py::arg("env").none(false),
-            "Lights the scene with an environment light; rays that leave the scene see it instead of the background.")
+            [](Scene &s, std::shared_ptr<EnvironmentLight> env, bool visible) {
+                s.set_environment(std::move(env), visible);
+            },
+            py::arg("env").none(false), py::arg("visible") = true,
+            "Lights the scene with an environment light; rays that leave the scene see it instead of the background "
+            "(camera rays see the background when visible is false).")
         .def(
             "build", [](Scene &s) { ReleasedGil release; s.build(); },
             "Builds the BVH and the emitter distribution.")

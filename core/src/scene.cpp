@@ -137,6 +137,7 @@ void Scene::compute_hashes() const {
         h.value(background_);
         // The environment lights surfels and lvoxels like the other lights: in both hashes.
         h.value(environment_ != nullptr);
+        h.value(environment_visible_);
         if (environment_) {
             h.value(environment_->width());
             h.value(environment_->height());

@@ -34,12 +34,13 @@ def test_the_lighting_box_drives_the_scene_and_follows_it(window, qtbot, phantom
     scene = window.session.scene
     assert [light.model_dump(mode="json", exclude_none=True) for light in scene.lights] == \
         [dict(SKY_LIGHT, color=[1.0, 1.0, 1.0], intensity=1.0)]
-    assert scene.background == (0.0, 0.0, 0.0)
     sky = _render(qtbot, window)
     assert np.abs(sky - sun).mean() > 0.05 * sun.mean()
-    # The camera looks past the phantom into the sky: the top rows show it, bluer than red.
-    top = sky[:4].reshape(-1, 3).mean(axis=0)
-    assert top[2] > top[0] > 0.0
+    # The sky lights the scan but the camera sees the viewer's background past it (the top rows).
+    np.testing.assert_allclose(sky[:4].reshape(-1, 3), np.broadcast_to(scene.background, (4 * sky.shape[1], 3)),
+                               rtol=1e-5)
+    floor = sky[-6:].reshape(-1, 3).mean(axis=0)
+    assert floor[2] > floor[0]  # the floor in the sky's blue light, where the sun alone left it neutral
     save_screenshot(window, "lighting-sky")
     # Model -> view.
     window.session.set_lighting("overcast")

@@ -281,3 +281,25 @@ def test_a_map_path_is_relative_to_the_scene_file_and_survives_a_save(tmp_path):
     assert saved == scene
     assert json.loads((tmp_path / "elsewhere" / "copy.json").read_text())["lights"][0]["map"] == "../maps/env.exr"
     np.testing.assert_allclose(lvox.render(saved, "direct", spp=1).image, 0.5, rtol=1e-6)
+
+
+@pytest.mark.parametrize("integrator", ["direct", "mc", "pcbex"])
+def test_a_hidden_environment_still_lights_but_the_camera_sees_the_background(integrator):
+    cam = {"position": [0, 300, 1000], "look_at": [0, 0, 0], "fov_y": 40}  # the floor below, the sky above
+    env = {"type": "environment", "map": "builtin:sky", "intensity": 1.0}
+    seen = lvox.render(_scene(camera=cam, meshes=[FLOOR], lights=[env]), integrator, spp=8, seed=2)
+    hidden = lvox.render(_scene(camera=cam, meshes=[FLOOR], lights=[dict(env, visible=False)],
+                                background=[0.1, 0.0, 0.2]), integrator, spp=8, seed=2)
+    sky_rows = hidden.aovs["alpha"].mean(axis=1) == 0  # rows where no camera ray meets the floor
+    assert sky_rows.any() and not sky_rows.all()
+    np.testing.assert_allclose(hidden.image[sky_rows], np.broadcast_to([0.1, 0.0, 0.2], hidden.image[sky_rows].shape))
+    assert seen.image[sky_rows].mean() > 0.3  # the sky itself where it is visible
+    # The floor is lit the same either way (same seed, same samples).
+    np.testing.assert_allclose(hidden.image[~sky_rows], seen.image[~sky_rows], rtol=1e-5, atol=1e-6)
+
+
+def test_a_visible_environment_and_a_background_are_refused_together_but_a_hidden_one_is_not():
+    env = {"type": "environment"}
+    with pytest.raises(SceneError, match="visible"):
+        _scene(camera=CAMERA, lights=[env], background=[0.1, 0.1, 0.1])
+    assert _scene(camera=CAMERA, lights=[dict(env, visible=False)], background=[0.1, 0.1, 0.1]).background[0] == 0.1

@@ -82,6 +82,9 @@ def _environment_emitter(scene, light) -> dict:
 
     from lvox.environment import environment_texels
 
+    if not light.visible:  # Mitsuba's hide_emitters would hide the quad lights from the camera too
+        raise SettingsError("the Mitsuba translation cannot hide an environment light from the camera only; "
+                            "set its visible to true")
     rgb = np.asarray(light.power_rgb, np.float32)
     if light.constant:
         return {"type": "constant", "radiance": {"type": "rgb", "value": rgb.tolist()}}

@@ -33,12 +33,15 @@ def _looks_like_scene(path: Path) -> bool:
 SUN_LIGHT = {"type": "directional", "direction": [0.3, 0.8, -0.5], "intensity": 3.0}
 #: The built-in sky turned to the patient's frame (LPS: +z superior is its zenith), its sun in front
 #: (-y) and above like SUN_LIGHT's; it gives the same irradiance to a surface facing up.
-SKY_LIGHT = {"type": "environment", "map": "builtin:sky", "rotate": [90.0, 0.0, -155.5]}
+#: Hidden from the camera: the scan stays on the viewer's dark background.
+SKY_LIGHT = {"type": "environment", "map": "builtin:sky", "rotate": [90.0, 0.0, -155.5], "visible": False}
 #: A white overcast sky of the same irradiance (E = pi L): light without direction, no hard shadow.
-OVERCAST_LIGHT = {"type": "environment", "intensity": 3.0 / 3.141592653589793}
+OVERCAST_LIGHT = {"type": "environment", "intensity": 3.0 / 3.141592653589793, "visible": False}
+#: The viewer's background behind a scan.
+VIEWER_BACKGROUND = [0.02, 0.02, 0.025]
 #: The app's lighting choices, by name: the scene's lights (and background) for each.
-LIGHTINGS = {"sun": ([SUN_LIGHT], [0.02, 0.02, 0.025]), "sky": ([SKY_LIGHT], [0.0, 0.0, 0.0]),
-             "overcast": ([OVERCAST_LIGHT], [0.0, 0.0, 0.0])}
+LIGHTINGS = {"sun": ([SUN_LIGHT], VIEWER_BACKGROUND), "sky": ([SKY_LIGHT], VIEWER_BACKGROUND),
+             "overcast": ([OVERCAST_LIGHT], VIEWER_BACKGROUND)}
 
 
 def lighting_of(scene: Scene) -> str:
@@ -101,7 +104,7 @@ def scene_around_volume(source: dict, volume, name: str = "volume", tf: str = "s
     return Scene.from_dict({
         "lvox_scene": 1, "film": {"width": 320, "height": 240},
         "camera": scan_camera(volume),
-        "background": [0.02, 0.02, 0.025],
+        "background": list(VIEWER_BACKGROUND),
         "lights": [dict(SUN_LIGHT)],
         "volumes": [{"name": name, "source": source, "transfer_function": tf}],
         "integrator": {"name": "pcbex"}})

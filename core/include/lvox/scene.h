@@ -72,9 +72,12 @@ class Scene {
     void set_background(const RGB &radiance) { check_mutable(); background_ = radiance; }
     // An environment light replaces the constant background for rays that leave the scene and is
     // sampled as a light (nullptr: none).
-    void set_environment(std::shared_ptr<const EnvironmentLight> environment) {
+    // `visible` false: camera rays that leave the scene see the background instead (a dark viewer
+    // behind a sky-lit scan); every other ray still sees, and every integrator still samples, the light.
+    void set_environment(std::shared_ptr<const EnvironmentLight> environment, bool visible = true) {
         check_mutable();
         environment_ = std::move(environment);
+        environment_visible_ = visible;
     }
 
     // Builds the BVH and the emitter distribution. Must be called before rendering.
@@ -125,6 +128,12 @@ class Scene {
     // What a ray leaving the scene in unit direction dir sees: the environment's radiance when there
     // is one, else the constant background.
     RGB escaped(const Vec3f &dir) const { return environment_ ? environment_->Le(dir) : background_; }
+    // What a camera ray that leaves the scene without scattering sees (Scene::escaped, unless the
+    // environment is hidden from the camera).
+    RGB camera_escaped(const Vec3f &dir) const {
+        return environment_ && environment_visible_ ? environment_->Le(dir) : background_;
+    }
+    bool environment_visible() const { return environment_visible_; }
     const std::vector<Material> &materials() const { return materials_; }
     const std::vector<DeltaLight> &delta_lights() const { return delta_lights_; }
     const AreaLights &area_lights() const { return area_lights_; }
@@ -158,6 +167,7 @@ class Scene {
     PinholeCamera camera_;
     RGB background_{0.0f};
     std::shared_ptr<const EnvironmentLight> environment_;
+    bool environment_visible_ = true;
     Bounds3f bounds_;
     float scene_radius_ = 1.0f;
     float min_voxel_size_ = 1.0f;

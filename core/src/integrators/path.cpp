@@ -157,7 +157,7 @@ PixelSample PathIntegrator::sample(const Scene &scene, const Ray &camera_ray, PC
             if (!si.valid()) {
                 // Escaped: the environment, MIS-weighted against its light sampling once the path
                 // has scattered; the constant background (never light-sampled) with weight 1.
-                const RGB Le = scene.escaped(ray.d);
+                const RGB Le = after_scatter ? scene.escaped(ray.d) : scene.camera_escaped(ray.d);
                 const EnvironmentLight *env = scene.environment();
                 float w = 1.0f;
                 if (after_scatter && env && !env->black())

@@ -96,7 +96,7 @@ void shade_camera_hit(const Scene &scene, const Ray &ray, const SurfaceInteracti
         }
     } else {
         // Escaped: the environment (or the constant background) along the ray, through the media.
-        const RGB Le = scene.escaped(ray.d);
+        const RGB Le = scene.camera_escaped(ray.d);
         out.L += T * Le;
         out.emission = T * Le;
         out.alpha = 1.0f - (T.x + T.y + T.z) / 3.0f;
