@@ -10,6 +10,9 @@ volume file        NumPy / NRRD / NIfTI / MetaImage / VTK-XML image magic,      
                    legacy .vtk with ``DATASET STRUCTURED_POINTS``
 classified or      .npz with ``sigma_t``/``density`` + ``albedo``, or ``rgb``;   ``...numpy_files.load_npz_classified``
 colour volume      .vti with such named arrays, or one 3-component array         ``...vtk_image.load_vti_classified``
+                   .nrrd with a first axis of 3 RGB samples, .nii RGB24 or       ``...nrrd.load_nrrd_classified``
+                   5-D (x, y, z, 1, 3); a pair NAME.sigma_t.nrrd (.nii) with     ``...nifti.load_nifti_classified``
+                   NAME.albedo.nrrd (.nii) beside it
 mesh               .obj .ply .stl .vtp, ``ply`` magic; legacy .vtk POLYDATA      ``lvox.io.mesh.load_mesh``
 raw volume         .raw .img .bin, or any other binary file with a sidecar or    ``lvox.io.raw.load_raw``
                    raw options; a folder of other files: raw slices              ``lvox.io.raw.load_raw_folder``
@@ -300,6 +303,8 @@ def _reader(name: str, fmt: str, path: Path):
 _CLASSIFIED_READERS = {
     "npz": ("lvox.io.formats.numpy_files", "npz_volume_kind", "load_npz_classified"),
     "vti": ("lvox.io.formats.vtk_image", "vti_volume_kind", "load_vti_classified"),
+    "nrrd": ("lvox.io.formats.nrrd", "nrrd_volume_kind", "load_nrrd_classified"),
+    "nifti": ("lvox.io.formats.nifti", "nifti_volume_kind", "load_nifti_classified"),
 }
 
 

@@ -1,4 +1,15 @@
-"""NRRD volumes (.nrrd, and .nhdr with detached data): header split and checked here, fields parsed by pynrrd."""
+"""NRRD volumes (.nrrd, and .nhdr with detached data): header split and checked here, fields parsed by pynrrd.
+
+An NRRD may instead hold a *colour volume*: four axes whose first (fastest) is a non-spatial axis of
+3 samples, marked by its ``kinds`` entry (``RGB-color``, ``3-color``, ``vector``, ``3-vector``), or
+without a kind but with the other three axes spatial (their ``kinds`` ``domain``/``space``, or
+``space directions`` ``none`` for the first axis only). uint8/uint16 samples are scaled by the type's
+maximum, floats must lie in [0, 1] (see :func:`lvox.volume.colour_to_albedo`); the spatial axes are
+placed as in a scalar NRRD. Four samples (RGBA) are refused. A *pre-classified* volume is a pair of
+files side by side, ``NAME.sigma_t.nrrd`` (floats, extinction in 1/mm) and ``NAME.albedo.nrrd`` (a
+colour file as above, the albedo): open the first. :func:`load_nrrd_classified` reads both
+(``lvox.io.load`` picks it by :func:`nrrd_volume_kind`).
+"""
 
 from __future__ import annotations
 
@@ -217,9 +228,11 @@ def _nrrd_spatial_axes(header: _NrrdHeader, sizes, path) -> list[int]:
             _check_numbers(v, f"NRRD 'space directions' of axis {axis}", path)
     extra = [a for a in range(len(sizes)) if none[a] and sizes[a] != 1]
     if extra:
+        more = ("; a colour volume (a first axis of 3 RGB samples) is read by lvox.io.load"
+                if extra == [0] and len(sizes) == 4 and sizes[0] == 3 else "")
         raise LoadError(f"NRRD sizes {tuple(sizes)} have non-spatial axes {extra} of size "
                         f"{[sizes[a] for a in extra]} (vectors, channels or time); lvox reads one 3D scalar "
-                        "volume", path=path)
+                        f"volume{more}", path=path)
     return [a for a in range(len(sizes)) if not none[a]]
 
 
@@ -242,6 +255,12 @@ def _skip_lines(data_path: Path, start: int, lines: int, path) -> int:
 
 
 def _open_nrrd(path: Path) -> _Source:
+    return _nrrd_open(path, colour=False)
+
+
+def _nrrd_open(path: Path, colour: bool) -> _Source:
+    """The source of a scalar NRRD, or (``colour``) of a colour NRRD: then its ``shape`` is the
+    spatial (nz, ny, nx) and ``read`` gives slices as (k, ny, 3 nx), the samples of a voxel adjacent."""
     header = _nrrd_read_header(path)
     sizes = _nrrd_sizes(header, path)
     fields = header.fields
@@ -257,8 +276,19 @@ def _open_nrrd(path: Path) -> _Source:
     if endian not in ("little", "big"):
         raise LoadError(f"NRRD 'endian' = {fields['endian']!r}: expected little or big", path=path)
     dtype = np.dtype(code if code[1] == "1" else ("<" if endian == "little" else ">") + code)
-    spatial = _nrrd_spatial_axes(header, sizes, path)
-    shape = _spatial_shape([sizes[a] for a in spatial], path, "NRRD volume")
+    if colour:
+        spatial = _nrrd_colour_axes(header, sizes, path)
+        shape = _spatial_shape([sizes[a] for a in spatial], path, "NRRD colour volume")
+        read_shape = (shape[0], shape[1], shape[2] * sizes[0])
+    else:
+        spatial = _nrrd_spatial_axes(header, sizes, path)
+        try:
+            shape = read_shape = _spatial_shape([sizes[a] for a in spatial], path, "NRRD volume")
+        except LoadError as e:
+            if len(sizes) != 4 or sizes[0] != 3:
+                raise
+            raise LoadError(f"{e.message}; if axis 0 holds RGB samples (a colour volume), mark it with 'kinds: "
+                            "RGB-color domain domain domain'", path=path) from None
     world, space = _nrrd_world(header, sizes, spatial[:3], path)
     name = fields.get("data file", fields.get("datafile"))
     data_file = None
@@ -281,7 +311,7 @@ def _open_nrrd(path: Path) -> _Source:
     meta = {"space": space, "encoding": encoding, "data_file": str(data_file) if data_file else None}
     if kind == "raw":
         offset = _check_raw_size(data_path, start, byte_skip, needed, sizes, type_name, path)
-        data = _memmap(data_path, dtype, offset, shape)
+        data = _memmap(data_path, dtype, offset, read_shape)
         return _Source(shape, dtype, world, lambda k0, k1: data[k0:k1], holds_all=False, metadata=meta)
     if kind in ("gzip", "bzip2"):
         def precheck():
@@ -299,7 +329,7 @@ def _open_nrrd(path: Path) -> _Source:
                                 f"{type_name} need {needed} (truncated file?)", path=path)
             return total - needed
         # byte skip counts decompressed bytes.
-        read = _Stream(open_data, shape, dtype, path, "NRRD", byte_skip if byte_skip >= 0 else data_at_end)
+        read = _Stream(open_data, read_shape, dtype, path, "NRRD", byte_skip if byte_skip >= 0 else data_at_end)
         return _Source(shape, dtype, world, read, holds_all=False, metadata=meta, close=read.close,
                        precheck=precheck)
     # ascii
@@ -311,7 +341,7 @@ def _open_nrrd(path: Path) -> _Source:
         if available - byte_skip < 2 * values - 1:
             raise LoadError(f"NRRD ascii data{where} has {max(available - byte_skip, 0)} bytes, too few for the "
                             f"{values} values sizes {tuple(sizes)} need (truncated file?)", path=path)
-    return _Source(shape, dtype, world, _whole(lambda: _read_ascii(data_path, start, values, dtype, shape, path)),
+    return _Source(shape, dtype, world, _whole(lambda: _read_ascii(data_path, start, values, dtype, read_shape, path)),
                    metadata=meta, precheck=precheck)
 
 
@@ -380,3 +410,284 @@ def _check_raw_size(data_path: Path, start: int, byte_skip: int, needed: int, si
     return start
 
 
+
+
+# --------------------------------------------------------------------------------------------------
+# Colour volumes (a first axis of 3 RGB samples) and pre-classified pairs (NAME.sigma_t + NAME.albedo).
+# These helpers are shared with the NIfTI reader.
+
+#: ``kinds`` of a first axis that make a colour volume, and the sample count each implies (None: any).
+_NRRD_COLOUR_KINDS = {"rgb-color": 3, "3-color": 3, "vector": None, "3-vector": 3, "rgba-color": 4, "4-color": 4,
+                      "4-vector": 4, "hsv-color": 3, "xyz-color": 3}
+_NRRD_NO_KIND = ("none", "???", "")
+_NRRD_SPATIAL_KINDS = ("domain", "space")
+#: Name parts that mark the two files of a pre-classified pair.
+_SIGMA_PART, _ALBEDO_PART = ".sigma_t", ".albedo"
+_NRRD_SUFFIXES = (".nrrd", ".nhdr")
+
+
+def _nrrd_kinds(header: _NrrdHeader, n: int) -> list[str] | None:
+    """The ``kinds`` field, lower case, one per axis (None when absent or not one per axis)."""
+    text = header.raw.get("kinds")
+    if text is None:
+        return None
+    kinds = text.lower().split()
+    return kinds if len(kinds) == n else None
+
+
+def _nrrd_first_axis_colour(header: _NrrdHeader, sizes, path) -> bool:
+    """Whether a four-axis NRRD header marks its first axis as colour (or vector) samples."""
+    if len(sizes) != 4:
+        return False
+    kinds = _nrrd_kinds(header, 4)
+    first = kinds[0] if kinds else ""
+    if first in _NRRD_COLOUR_KINDS:
+        return _NRRD_COLOUR_KINDS[first] is not None or sizes[0] in (3, 4)
+    if first not in _NRRD_NO_KIND or sizes[0] not in (3, 4):
+        return False
+    # No kind: the other three axes must be spatial, and the first not.
+    if kinds and all(k in _NRRD_SPATIAL_KINDS for k in kinds[1:]):
+        return True
+    try:
+        directions = _nrrd_per_axis(header, "space directions", 4, path)
+        spacings = _nrrd_per_axis(header, "spacings", 4, path)
+    except LoadError:
+        return False
+    if directions is not None and directions.ndim == 2:
+        none = [bool(np.isnan(v).all()) for v in directions]
+        return none == [True, False, False, False]
+    if spacings is not None:
+        return bool(np.isnan(spacings[0])) and not np.isnan(spacings[1:]).any()
+    return False
+
+
+def _nrrd_colour_axes(header: _NrrdHeader, sizes, path) -> list[int]:
+    """The spatial axes (1, 2, 3) of a colour NRRD, after checking its first axis holds 3 samples."""
+    if len(sizes) != 4:
+        raise LoadError(f"NRRD sizes {tuple(sizes)}: a colour volume has 4 axes (3 RGB samples, x, y, z)", path=path)
+    kinds = _nrrd_kinds(header, 4)
+    first = kinds[0] if kinds else ""
+    if first in ("hsv-color", "xyz-color"):
+        raise LoadError(f"NRRD first axis is {header.raw['kinds'].split()[0]!r}: lvox reads RGB colours only "
+                        "(convert the samples to RGB)", path=path)
+    if sizes[0] == 4 or _NRRD_COLOUR_KINDS.get(first) == 4:
+        raise LoadError(f"NRRD first axis has {sizes[0]} samples per voxel (kind {first or 'none'!r}): 4-component "
+                        "(RGBA) colour volumes are not supported; lvox reads 3 RGB samples, so drop the alpha "
+                        "channel (data[:3]) and save again", path=path)
+    if sizes[0] != 3:
+        raise LoadError(f"NRRD first axis has {sizes[0]} samples per voxel (kind {first or 'none'!r}); a colour "
+                        "volume needs 3 (RGB)", path=path)
+    if kinds and any(k not in _NRRD_SPATIAL_KINDS + _NRRD_NO_KIND for k in kinds[1:]):
+        raise LoadError(f"NRRD kinds {header.raw['kinds']!r}: a colour volume's axes 1 to 3 must be spatial "
+                        "(domain or space)", path=path)
+    directions = _nrrd_per_axis(header, "space directions", 4, path)
+    if directions is not None:
+        if directions.ndim != 2 or directions.shape[1] > 3:
+            raise LoadError(f"NRRD 'space directions' are vectors of {directions.shape[-1]} numbers; lvox reads 3D "
+                            "spaces", path=path)
+        if not np.isnan(directions[0]).all():
+            raise LoadError("NRRD 'space directions' give the colour axis 0 a direction; it must be 'none'",
+                            path=path)
+        for axis in (1, 2, 3):
+            _check_numbers(directions[axis], f"NRRD 'space directions' of axis {axis}", path)
+    return [1, 2, 3]
+
+
+def _check_options(downsample, storage, kind: str, path) -> int:
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
+    if storage not in (None, "float32"):
+        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
+    return int(downsample)
+
+
+def _downsampled(m: np.ndarray, metadata: dict, f: int) -> np.ndarray:
+    """world_from_voxel after block-averaging by ``f`` (voxel 0 at the first block's centre)."""
+    m = np.array(m, float)
+    if f > 1:
+        metadata["downsample"] = f
+        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
+        m[:3, :3] *= f
+        m[:3, 3] = centre[:3]
+    return m
+
+
+def _read_colour(src: _Source, what: str, path, memory_limit, f: int) -> np.ndarray:
+    """A colour source's voxels as float32 albedo (nz, ny, nx, 3), after the memory check."""
+    from lvox.io.memory import check_memory
+    from lvox.volume import colour_to_albedo
+
+    nz, ny, nx = src.shape
+    voxels = nz * ny * nx
+    out = math.prod(-(-n // f) for n in src.shape)
+    try:
+        check_memory(voxels * (3 * src.stored.itemsize + 12 + (12 if f > 1 else 0)) + out * 16, shape=src.shape,
+                     itemsize=16, path=path, limit=memory_limit, downsample=f)
+        src.precheck()
+        raw = np.asarray(src.read(0, nz)).reshape(nz, ny, nx, 3)
+        if src.slope != 1 or src.inter != 0:
+            raw = raw.astype(np.float64) * src.slope + src.inter
+        try:
+            return colour_to_albedo(raw, what)
+        except LoadError as e:
+            raise LoadError(e.message, path=path) from None
+    finally:
+        src.close()
+
+
+def _colour_volume(rgb: np.ndarray, m, metadata: dict, f: int, path):
+    """A colour Volume from float albedo in [0, 1], block-averaged by ``f``."""
+    from lvox.io.memory import downsample_blocks
+    from lvox.volume import Volume
+
+    m = _downsampled(m, metadata, f)
+    if f > 1:
+        rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+    try:
+        return Volume.from_colour(rgb, m, metadata)
+    except LoadError as e:
+        raise LoadError(e.message, path=path) from None
+
+
+def _pair_albedo(path: Path, suffixes) -> Path | None:
+    """For ``NAME.sigma_t<suffix>`` the path of ``NAME.albedo<suffix>`` (any of ``suffixes``) beside it
+    (the first that exists, else the one of the same suffix); None when the name is no sigma_t name."""
+    name = path.name
+    lower = name.lower()
+    for suffix in suffixes:
+        part = _SIGMA_PART + suffix
+        if lower.endswith(part) and len(name) > len(part):
+            stem = name[: -len(part)]
+            candidates = [path.with_name(stem + _ALBEDO_PART + suffix)]
+            candidates += [path.with_name(stem + _ALBEDO_PART + s) for s in suffixes if s != suffix]
+            return next((c for c in candidates if c.is_file()), candidates[0])
+    return None
+
+
+def _load_pair(path: Path, albedo_path: Path, open_scalar, load_colour, fmt: str, f: int, memory_limit):
+    """A pre-classified Volume from ``NAME.sigma_t.*`` (scalar floats) and ``NAME.albedo.*`` (a colour file)."""
+    from lvox.io.formats.numpy_files import _check_classified
+    from lvox.io.memory import check_memory
+    from lvox.volume import Volume, downsample_classified
+
+    if not albedo_path.is_file():
+        raise LoadError(f"a pre-classified {fmt} volume is a pair: {albedo_path.name} (the albedo, 3 samples a voxel) "
+                        "is missing beside it", path=path)
+    src = _open_scalar_checked(path, open_scalar)
+    try:
+        if src.stored.kind != "f":
+            raise LoadError(f"sigma_t has type {src.stored}; expected floats (extinction in 1/mm)", path=path)
+        nz, ny, nx = src.shape
+        check_memory(nz * ny * nx * (src.stored.itemsize + 4 + 12), shape=src.shape, itemsize=16, path=path,
+                     limit=memory_limit, downsample=f)
+        src.precheck()
+        sigma = np.asarray(src.read(0, nz), np.float64) * src.slope + src.inter
+    finally:
+        src.close()
+    sigma = sigma.astype(np.float32)
+    colour = load_colour(albedo_path, memory_limit)  # errors name the albedo file
+    albedo = colour.albedo
+    if albedo.shape[:3] != sigma.shape:
+        raise LoadError(f"the albedo {albedo_path.name} has (nz, ny, nx) = {albedo.shape[:3]} but sigma_t has "
+                        f"{sigma.shape}: the pair must have the same dims", path=path)
+    if not np.allclose(colour.world_from_voxel, src.world_from_voxel, rtol=1e-6, atol=1e-6):
+        raise LoadError(f"the albedo {albedo_path.name} is placed differently from sigma_t (world_from_voxel "
+                        f"{np.round(colour.world_from_voxel[:3], 6).tolist()} vs "
+                        f"{np.round(src.world_from_voxel[:3], 6).tolist()}): the pair must share its header's "
+                        "placement", path=path)
+    _check_classified(sigma, albedo, "sigma_t", f"{fmt} volume", path)
+    metadata = {"source": str(path), "format": fmt.lower(), "kind": "classified", "file_shape": src.shape,
+                "stored_dtype": src.stored.name, "albedo_file": str(albedo_path),
+                **{k: v for k, v in src.metadata.items() if v is not None}}
+    m = _downsampled(src.world_from_voxel, metadata, f)
+    if f > 1:
+        sigma, albedo = downsample_classified(sigma, albedo, f)
+    try:
+        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+    except LoadError as e:
+        raise LoadError(e.message, path=path) from None
+
+
+def _open_scalar_checked(path: Path, open_scalar) -> _Source:
+    try:
+        return open_scalar(path)
+    except LoadError as e:
+        raise LoadError(f"sigma_t: {e.message}", path=path) from None
+
+
+def _is_nrrd(path: Path) -> bool:
+    from lvox.io.formats._common import _extension, detect_volume_format
+
+    try:
+        return _extension(path) in _NRRD_SUFFIXES and detect_volume_format(path) == "nrrd"
+    except (LoadError, OSError):
+        return False
+
+
+def nrrd_volume_kind(path) -> str:
+    """What an NRRD file holds, judged by its name and header: ``"classified"`` (a file named
+    ``NAME.sigma_t.nrrd``, the sigma_t half of a pre-classified pair), ``"colour"`` (a first axis
+    marked as 3 or 4 colour or vector samples; 4 are refused on reading) or ``"hu"`` (anything else,
+    a damaged header included: the HU reader reports it).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, nrrd
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d, "c.nrrd")
+    ...     kinds = ["RGB-color", "domain", "domain", "domain"]
+    ...     nrrd.write(str(p), np.zeros((3, 2, 2, 2), np.uint8), {"kinds": kinds})
+    ...     nrrd_volume_kind(p), nrrd_volume_kind(pathlib.Path(d, "head.sigma_t.nrrd"))
+    ('colour', 'classified')
+    """
+    path = Path(path)
+    if _pair_albedo(path, _NRRD_SUFFIXES) is not None:
+        return "classified"
+    if not path.is_file() or not _is_nrrd(path):
+        return "hu"
+    try:
+        header = _nrrd_read_header(path)
+        sizes = _nrrd_sizes(header, path)
+    except LoadError:
+        return "hu"
+    return "colour" if _nrrd_first_axis_colour(header, sizes, path) else "hu"
+
+
+def _load_nrrd_colour(path: Path, memory_limit=None, f: int = 1):
+    src = _nrrd_open(path, colour=True)
+    rgb = _read_colour(src, f"NRRD {src.stored} samples", path, memory_limit, f)
+    metadata = {"source": str(path), "format": "nrrd", "kind": "colour", "file_shape": src.shape,
+                "stored_dtype": src.stored.name, **{k: v for k, v in src.metadata.items() if v is not None}}
+    return _colour_volume(rgb, src.world_from_voxel, metadata, f, path)
+
+
+def load_nrrd_classified(path, *, downsample: int = 1, storage: str | None = None,
+                         memory_limit: int | None = None):
+    """Reads a colour NRRD (a first axis of 3 RGB samples) or a pre-classified pair
+    (``NAME.sigma_t.nrrd`` with ``NAME.albedo.nrrd`` beside it) into a :class:`~lvox.volume.Volume`
+    (see the module notes); placement as for a scalar NRRD. ``downsample`` block-averages (colours
+    averaged; sigma_t averaged, albedo weighted by sigma_t); ``storage`` may only be None or
+    ``"float32"``. Errors are LoadErrors naming the file and the problem.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, nrrd
+    >>> rgb = np.zeros((3, 2, 2, 2), np.uint8); rgb[0] = 255  # red, samples first (x fastest after them)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d, "c.nrrd")
+    ...     kinds = ["RGB-color", "domain", "domain", "domain"]
+    ...     nrrd.write(str(p), rgb, {"kinds": kinds, "spacings": [np.nan, 2, 2, 2]})
+    ...     v = load_nrrd_classified(p)
+    >>> v.albedo[0, 0, 0].tolist(), round(float(v.hu[0, 0, 0]), 4), v.spacing.tolist()
+    ([1.0, 0.0, 0.0], 0.2126, [2.0, 2.0, 2.0])
+    """
+    path = Path(path)
+    kind = nrrd_volume_kind(path)
+    if kind == "hu":
+        raise LoadError("NRRD holds one scalar per voxel (HU), not a colour volume or the sigma_t of a "
+                        "pre-classified pair", path=path)
+    f = _check_options(downsample, storage, kind, path)
+    if kind == "colour":
+        return _load_nrrd_colour(path, memory_limit, f)
+    return _load_pair(path, _pair_albedo(path, _NRRD_SUFFIXES), _open_nrrd, _load_nrrd_colour, "NRRD", f,
+                      memory_limit)
