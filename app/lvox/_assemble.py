@@ -107,7 +107,7 @@ def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
     return vol
 
 
-def _volume_transfer_function(scene: Scene, entry: VolumeEntry, vol: Volume, index: int) -> TransferFunction:
+def volume_transfer_function(scene: Scene, entry: VolumeEntry, vol: Volume, index: int) -> TransferFunction:
     """The transfer function that classifies a loaded volume.
 
     A pre-classified volume (``vol.classified``: its voxels hold sigma_t) takes the identity ramp
@@ -116,6 +116,14 @@ def _volume_transfer_function(scene: Scene, entry: VolumeEntry, vol: Volume, ind
     apply to sigma_t as their axis; any other preset name is an error, every preset being in HU. A
     colour volume (an albedo grid, voxels = luminance in [0, 1]) needs explicit curves on luminance:
     a HU preset, the default included, is an error.
+
+    Examples
+    --------
+    >>> from lvox.scene import Scene
+    >>> s = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 50], "look_at": [0, 0, 0]}, "volumes":
+    ...     [{"source": {"kind": "generator", "name": "homogeneous_box"}, "transfer_function": "bone"}]})
+    >>> volume_transfer_function(s, s.volumes[0], load_volume(s, s.volumes[0], 0), 0).name
+    'bone'
     """
     where = f"volumes[{index}] ({entry.name!r}).transfer_function"
     spec = entry.transfer_function
@@ -177,9 +185,8 @@ def assemble(scene: Scene) -> Assembled:
             out.meshes.append(mesh)
     for i, entry in enumerate(scene.volumes):
         vol = load_volume(scene, entry, i)
-        tf = _volume_transfer_function(scene, entry, vol, i)
-        # The entry's g, else that of the transfer function used (Scene.phase_g's rule), else isotropic.
-        g = entry.phase_g if entry.phase_g is not None else tf.phase_g if tf.phase_g is not None else 0.0
+        tf = volume_transfer_function(scene, entry, vol, i)
+        g = scene.phase_g(entry, tf)
         # Classification (the transfer function's table and the majorant grid) is build work.
         classify_start = time.perf_counter()
         with _core_call(scene, f"volumes[{i}] ({entry.name!r})"):

@@ -525,6 +525,10 @@ def _presets_sheet(args) -> int:
         if not args.quiet:
             print(f"{name}: {seconds:.1f} s", flush=True)
 
+    if scan is None:
+        from lvox.demo import demo_head_close_up
+
+        scan = demo_head_close_up()
     contact_sheet(scan, out, width=int(width), height=int(height), integrator=args.integrator, spp=args.spp,
                   columns=args.columns, exposure=args.exposure, threads=args.threads or None, progress=report)
     if not args.quiet:

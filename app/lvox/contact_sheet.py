@@ -140,13 +140,9 @@ def _framed_camera(volume, fov_y: float = 30.0) -> dict:
 
 def _scan_scene(scan, downsample: int | None) -> Scene:
     """The scene a contact sheet renders: one around a scan, the scene file itself, or the demo."""
-    if scan is None:
-        from lvox.demo import demo_scene
-
-        scene = demo_scene()
-        # Closer than the demo's view of the room: the head fills most of the tile.
-        return scene.model_copy(update={"camera": Camera(position=(0.0, 175.0, 560.0), look_at=(0.0, 165.0, -40.0),
-                                                          up=(0.0, 1.0, 0.0), fov_y=36.0)})
+    if scan is None:  # the library never reaches for the synthetic data itself (the CLI passes the demo)
+        raise LvoxError("no scan to render the presets on: give a scan's path, a scene file or a Scene "
+                        "(lvox.demo.demo_head_close_up() is the demo's head phantom)")
     if isinstance(scan, Scene):
         if not scan.volumes:
             raise LvoxError("the scene has no volume to render the presets on", path=scan.source_path)
@@ -258,8 +254,9 @@ def contact_sheet(scan, out_png: str | os.PathLike, *, width: int = 192, height:
     ----------
     scan : path, Scene or None
         A scan lvox reads (DICOM folder, volume file; framed from the front, downsampled to at most
-        256 voxels an axis unless ``downsample`` is given), a scene file or Scene (its first volume),
-        or None: the demo's synthetic head phantom in its Cornell room.
+        256 voxels an axis unless ``downsample`` is given), or a scene file or Scene (its first
+        volume; ``lvox.demo.demo_head_close_up()`` is the demo's head phantom, what the CLI uses
+        without ``--scan``).
     out_png : path
         The sheet (.png; .tif or .exr work too). Its folder must exist.
     width, height : int

@@ -19,3 +19,18 @@ def demo_scene() -> Scene:
     from datasets_synthetic.scenes import demo_scene_dict
 
     return Scene.from_dict(demo_scene_dict())
+
+
+def demo_head_close_up() -> Scene:
+    """The demo with the camera closer, so that its head phantom fills the view (the presets' contact
+    sheet renders it when given no scan).
+
+    Examples
+    --------
+    >>> demo_head_close_up().camera.position
+    (0.0, 175.0, 560.0)
+    """
+    from lvox.scene import Camera
+
+    return demo_scene().model_copy(update={"camera": Camera(position=(0.0, 175.0, 560.0), look_at=(0.0, 165.0, -40.0),
+                                                             up=(0.0, 1.0, 0.0), fov_y=36.0)})

@@ -1,5 +1,5 @@
-"""The texels and rotation of a scene's environment light, ready for the core: a constant, a map
-file (EXR/HDR, read once per file version) or the built-in sky."""
+"""The texels of a scene's environment light, ready for the core: a constant, a map file (EXR, HDR,
+float TIFF or PFM; read from its file each time the scene is assembled) or the built-in sky."""
 
 from __future__ import annotations
 

@@ -850,20 +850,26 @@ class Scene(_Model):
             return TransferFunction.load(self.resolve(tf.file))
         return tf
 
-    def phase_g(self, volume: VolumeEntry) -> float:
-        """The Henyey-Greenstein g a volume entry scatters with: its own, else its transfer function's,
-        else 0 (isotropic).
+    def phase_g(self, volume: VolumeEntry, tf: TransferFunction | None = None) -> float:
+        """The Henyey-Greenstein g a volume entry scatters with: its own, else that of the transfer
+        function it is classified by (``tf`` where the caller has it, as the assembler does for a
+        pre-classified volume's identity ramp; else the entry's), else 0 (isotropic).
 
         Examples
         --------
         >>> s = Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)))
         >>> s.phase_g(VolumeEntry(source={"kind": "generator", "name": "box"}, phase_g=0.3))
         0.3
+        >>> s.phase_g(VolumeEntry(source={"kind": "generator", "name": "box"}, transfer_function="identity"))
+        0.0
         """
         if volume.phase_g is not None:
             return float(volume.phase_g)
-        g = self.transfer_function(volume).phase_g
-        return float(g) if g is not None else 0.0
+        if tf is None:
+            if volume.transfer_function == IDENTITY_TF:
+                return 0.0  # the identity ramp carries no g
+            tf = self.transfer_function(volume)
+        return float(tf.phase_g) if tf.phase_g is not None else 0.0
 
     # ----------------------------------------------------------------------------- files
 

@@ -103,6 +103,16 @@ EnvironmentLight::EnvironmentLight(int width, int height, std::vector<RGB> texel
         row_weight[i] = row_sum * dphi * (cos_theta_[i] - cos_theta_[i + 1]);
     }
     total_weight_ = build_cdf(row_weight.data(), rows, marginal_cdf_.data());
+    // Each texel and the scale may be finite while their product is not (1e30 x 1e10): that light
+    // would sample with NaN pdfs and render black without a word.
+    for (size_t i = 0; i < texels_.size(); ++i)
+        if (!is_finite(texels_[i] * scale_))
+            throw std::invalid_argument("environment map texel (row " + std::to_string(i / size_t(width)) + ", column " +
+                                        std::to_string(i % size_t(width)) +
+                                        ") times the scale overflows float: give a smaller intensity or map");
+    if (!std::isfinite(total_weight_))
+        throw std::invalid_argument("environment map's total radiance times the scale overflows: give a smaller "
+                                    "intensity or map");
 }
 
 // ---- Frames: world_from_local is row-major; its transpose is its inverse. In double: Le is steep
@@ -126,6 +136,9 @@ void EnvironmentLight::direction_to_uv(const Vec3d &d, double &u, double &v) {
     u -= std::floor(u);
     if (u >= 1.0) u = 0.0;
     v = std::atan2(std::sqrt(d.x * d.x + d.z * d.z), d.y) * (1.0 / kPiD);
+    // A NaN direction (never from a valid ray) must not become an index out of the map.
+    if (!(u >= 0.0 && u < 1.0)) u = 0.0;
+    if (!(v >= 0.0 && v <= 1.0)) v = 0.0;
 }
 
 // ---- Lookup: Mitsuba's envmap filtering. Column x has its centre at u = (x + 0.5) / W and phi

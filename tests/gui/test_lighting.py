@@ -61,4 +61,8 @@ def test_a_scene_with_its_own_lights_says_so_until_the_user_picks_one(window, qt
     assert box.currentIndex() == custom and box.model().item(custom).isEnabled()
     box.setCurrentText("overcast")
     assert lighting_of(window.session.scene) == "overcast"
-    assert not box.model().item(custom).isEnabled()  # the file's lights are gone; undo is reopening it
+    # The file's own lights can be chosen back, as they were.
+    assert box.model().item(custom).isEnabled()
+    box.setCurrentIndex(custom)
+    assert window.session.scene.lights[0].type == "quad"
+    assert window.session.scene.lights[0].power_rgb == (5.0, 5.0, 5.0)

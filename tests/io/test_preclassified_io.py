@@ -69,7 +69,6 @@ def test_npz_colour_volume(tmp_path):
     (lambda s, a: {"sigma_t": s, "albedo": a[:, :, :4]}, r"'albedo' has shape \(3, 4, 4, 3\), which does not match"),
     (lambda s, a: {"sigma_t": s, "albedo": a[..., :2]}, r"'albedo' has shape \(3, 4, 5, 2\)"),
     (lambda s, a: {"sigma_t": s, "density": s, "albedo": a}, r"both 'sigma_t' and 'density'"),
-    (lambda s, a: {"hu": s, "albedo": a}, r"both 'hu' and 'albedo'"),
     (lambda s, a: {"rgb": a * 3.0}, r"array 'rgb': values must be within \[0, 1\]"),
     (lambda s, a: {"rgb": a, "albedo": a}, r"'rgb' \(a colour volume\) and 'albedo'"),
 ])
@@ -131,11 +130,11 @@ def test_vti_density_and_colour(tmp_path):
 
 
 @pytest.mark.parametrize("arrays, message", [
-    (lambda s, a: {"sigma_t": s}, r"no 'albedo' array"),
     (lambda s, a: {"albedo": a}, r"no 'sigma_t' \(or 'density'\)"),
     (lambda s, a: {"sigma_t": s, "albedo": a * 2.0}, r"'albedo' has values outside \[0, 1\]"),
     (lambda s, a: {"sigma_t": s - 1.0, "albedo": a}, r"'sigma_t' has negative values"),
     (lambda s, a: {"sigma_t": s, "albedo": a[..., :2]}, r"'albedo' has 2 components per voxel, expected 3"),
+    (lambda s, a: {"vel": a.astype(np.float32)}, r"has 3 components per voxel"),  # a vector field, not a colour
 ])
 def test_vti_bad_inputs_name_the_file_and_the_problem(tmp_path, arrays, message):
     sigma, albedo = _grids()
@@ -143,3 +142,17 @@ def test_vti_bad_inputs_name_the_file_and_the_problem(tmp_path, arrays, message)
     with pytest.raises(LoadError, match=message) as e:
         load(path)
     assert str(path) in str(e.value)
+
+
+def test_files_that_are_not_pre_classified_read_as_they_always_did(tmp_path):
+    # An archive with 'hu' is HU whatever else it holds; a VTK image whose one array is named
+    # 'density' is a scalar volume (VTK's usual name), not half of a pre-classified pair.
+    sigma, albedo = _grids()
+    hu = (sigma * 1000).astype(np.int16)
+    np.savez(tmp_path / "hu.npz", hu=hu, albedo=albedo, density=sigma)
+    v = load(tmp_path / "hu.npz")
+    assert not v.classified and v.albedo is None
+    np.testing.assert_array_equal(v.hu, hu)
+    d = load(_vti(tmp_path, {"density": sigma}, name="density.vti"))
+    assert not d.classified and d.albedo is None
+    np.testing.assert_allclose(d.hu, sigma)

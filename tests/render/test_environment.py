@@ -303,3 +303,12 @@ def test_a_visible_environment_and_a_background_are_refused_together_but_a_hidde
     with pytest.raises(SceneError, match="visible"):
         _scene(camera=CAMERA, lights=[env], background=[0.1, 0.1, 0.1])
     assert _scene(camera=CAMERA, lights=[dict(env, visible=False)], background=[0.1, 0.1, 0.1]).background[0] == 0.1
+
+
+def test_a_map_whose_radiance_overflows_with_its_intensity_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="overflows"):
+        _core.EnvironmentLight(np.full((2, 4, 3), 1e30, np.float32), np.eye(3), [1e10, 1e10, 1e10])
+    hot = write_image(tmp_path / "hot.exr", np.full((2, 4, 3), 1e30, np.float32))
+    with pytest.raises(SceneError, match="overflows"):
+        lvox.render(_scene(camera=CAMERA, lights=[{"type": "environment", "map": str(hot), "intensity": 1e10}],
+                           film={"width": 4, "height": 4}), "direct", spp=1)

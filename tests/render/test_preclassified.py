@@ -191,3 +191,21 @@ def test_mc_agrees_with_mitsuba_on_a_classified_grid(tmp_path):
     assert (np.abs(z) > 5).mean() < 0.01
     for c in range(3):
         assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)
+
+
+@pytest.mark.parametrize("tf, g, expected", [("identity", None, 0.0), (None, None, 0.0), ("identity", 0.4, 0.4)])
+def test_the_gather_overlay_takes_the_renderers_phase_g(tmp_path, tf, g, expected):
+    pytest.importorskip("pyvista", reason="the overlays need pyvista")
+    from lvox._assemble import assemble
+    from lvox.viz.overlays import phase_g_at
+
+    path = tmp_path / "c.npz"
+    np.savez(path, sigma_t=np.full((4, 4, 4), 0.1, np.float32), albedo=np.full((4, 4, 4, 3), 0.5, np.float32))
+    entry = {"source": {"kind": "file", "path": str(path)}}
+    if tf:
+        entry["transfer_function"] = tf
+    if g is not None:
+        entry["phase_g"] = g
+    scene = lvox.Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, 0, 50], "look_at": [0, 0, 0]},
+                                  "volumes": [entry]})
+    assert phase_g_at(scene, assemble(scene), [1.5, 1.5, 1.5]) == expected

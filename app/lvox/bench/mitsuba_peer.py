@@ -116,7 +116,7 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
     """
     import mitsuba as mi
 
-    from lvox._assemble import _volume_transfer_function, load_meshes, load_volume
+    from lvox._assemble import volume_transfer_function, load_meshes, load_volume
     from lvox.transfer import TransferFunction
     from lvox.io.mesh import save_obj
 
@@ -172,7 +172,7 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
         }
     for i, entry in enumerate(scene.volumes):
         vol = load_volume(scene, entry, i)
-        tf = _volume_transfer_function(scene, entry, vol, i)  # the assembler's choice (identity when classified)
+        tf = volume_transfer_function(scene, entry, vol, i)  # the assembler's choice (identity when classified)
         if vol.classified and tf == TransferFunction.identity(float(vol.hu.max())):
             # Pre-classified: the sigma_t grid goes through unchanged.
             sigma_gray, albedo = vol.hu.astype(np.float64), None
@@ -181,7 +181,7 @@ def to_mitsuba_dict(scene, *, spp: int, max_depth: int, workdir: str | Path | No
         if vol.albedo is not None:  # pre-classified or colour volume: the per-voxel albedo, unchanged
             albedo = vol.albedo
         sigma = (sigma_gray[..., None] * np.asarray(tf.extinction_color)).astype(np.float32)
-        g = entry.phase_g if entry.phase_g is not None else tf.phase_g if tf.phase_g is not None else 0.0
+        g = scene.phase_g(entry, tf)
         nx, ny, nz = vol.dims
         # Unit cube of the grid -> the scan's box [-0.5, n - 0.5] in voxel coordinates -> world.
         world_from_unit = vol.world_from_voxel @ np.array(

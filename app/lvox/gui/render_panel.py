@@ -168,18 +168,18 @@ class RenderPanel(QWidget):
         scene = self.session.scene
         name = lighting_of(scene) if scene is not None else "sun"
         custom = self.lighting.findText(CUSTOM_LIGHTING)
-        # "the scene's own" is offered only while the scene has lights of its own (it cannot be chosen back).
-        self.lighting.model().item(custom).setEnabled(name == "custom")
+        # "the scene's own" is offered only where the scene file came with lights of its own.
+        self.lighting.model().item(custom).setEnabled(self.session.own_lighting is not None)
         self.lighting.blockSignals(True)
         self.lighting.setCurrentText(CUSTOM_LIGHTING if name == "custom" else name)
         self.lighting.blockSignals(False)
         self.lighting.setEnabled(scene is not None)
 
     def _lighting_chosen(self, name: str) -> None:
-        if name == CUSTOM_LIGHTING or self.session.scene is None:
+        if self.session.scene is None:
             return
         try:
-            self.session.set_lighting(name)
+            self.session.set_lighting("custom" if name == CUSTOM_LIGHTING else name)
         except LvoxError as e:
             self.report_error(str(e))
             self._sync_lighting()

@@ -578,13 +578,14 @@ _HDR_FORMATS = {"openexr": "EXR", "hdr": "Radiance HDR"}
 def read_environment_map(path: str | os.PathLike) -> np.ndarray:
     """Read a latitude-longitude environment map: linear RGB radiance, H x W x 3 float32.
 
-    Only formats that hold linear HDR values are taken (EXR, Radiance ``.hdr``): an 8-bit PNG or
-    JPEG is display-encoded and clipped at 1, so it would light the scene with the wrong radiance.
+    Only files that hold linear HDR values are taken (EXR, Radiance ``.hdr``, float TIFF or PFM): an
+    8-bit PNG or JPEG is display-encoded and clipped at 1, so it would light the scene with the wrong
+    radiance.
 
     Raises
     ------
     lvox.errors.LoadError
-        If the file cannot be read, is not EXR or HDR, or holds negative, NaN or infinite values
+        If the file cannot be read, holds integer (display-encoded) pixels, or negative, NaN or infinite values
         (the message names the file and how many texels are bad).
 
     Examples
@@ -599,13 +600,20 @@ def read_environment_map(path: str | os.PathLike) -> np.ndarray:
     src = pathlib.Path(path)
     if src.exists() and src.is_file():
         inp = oiio.ImageInput.open(str(src))
-        fmt = inp.format_name() if inp is not None else None
+        fmt = floating = None
         if inp is not None:
+            fmt = inp.format_name()
+            floating = inp.spec().format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+            # The core keeps its own copy and a sampling distribution: about 40 bytes a texel more.
+            require_memory(int(inp.spec().width) * int(inp.spec().height) * 40,
+                           f"a {inp.spec().width}x{inp.spec().height} environment map", "use a smaller map", path=src)
             inp.close()
-        if fmt is not None and fmt not in _HDR_FORMATS:
-            raise LoadError(f"an environment map must hold linear HDR radiance (EXR or Radiance HDR); this is a "
-                            f"{fmt} file, whose values are display-encoded and clipped at 1", path=src)
-    image, _ = read_image(src)
+        # Float TIFF or PFM hold linear values as EXR does; 8/16-bit images are display-encoded.
+        if fmt is not None and fmt not in _HDR_FORMATS and not floating:
+            raise LoadError(f"an environment map must hold linear HDR radiance (EXR, Radiance HDR, or a float TIFF "
+                            f"or PFM); this is an integer {fmt} file, whose values are display-encoded and clipped "
+                            "at 1", path=src)
+    image, _ = read_image(src)  # a float file's values come as stored (OpenImageIO converts no colour)
     bad = ~np.isfinite(image) | (image < 0)
     if bad.any():
         count = int(bad.any(axis=2).sum())

@@ -192,6 +192,7 @@ class Session:
         self.scene_changed, self.volume_changed, self.tf_changed = Event(), Event(), Event()
         self.window_changed, self.render_settings_changed, self.error = Event(), Event(), Event()
         self.history_changed = Event()  # what undo/redo can do changed (a drag's end records a step)
+        self.own_lighting = None  # (lights, background) of a scene file with lights of its own
 
     # ----------------------------------------------------------------------------- opening
 
@@ -226,6 +227,11 @@ class Session:
         tf = scene.transfer_function(scene.volumes[0]) if scene.volumes else None
         self.scene, self.volume = scene, volume
         self.tf_history.reset(tf)
+        # A scene file's own lights, kept so that choosing them again after another lighting works.
+        self.own_lighting = None
+        if lighting_of(scene) == "custom":
+            data = scene.to_dict()
+            self.own_lighting = (data["lights"], data["background"])
         view = scene.app
         quality = view.quality if view is not None and view.quality else self.render.quality
         if quality not in QUALITY:  # view state only: the scene still opens, at the quality shown
@@ -360,20 +366,29 @@ class Session:
         self.scene_changed.emit()
 
     def set_lighting(self, name: str) -> None:
-        """Lights the scene by one of :data:`LIGHTINGS` (``sun``, ``sky``, ``overcast``), replacing its lights.
+        """Lights the scene by one of :data:`LIGHTINGS` (``sun``, ``sky``, ``overcast``), replacing its
+        lights, or by ``"custom"``: the lights the scene file came with (kept from when it was opened).
 
         Examples
         --------
         >>> from lvox.scene import Camera
-        >>> s = Session(); s.set_scene(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0))))
+        >>> s = Session(); s.set_scene(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)),
+        ...                                   lights=[{"type": "point", "position": [0, 1, 0]}]))
         >>> s.set_lighting("sky"); lighting_of(s.scene), s.scene.lights[0].map
         ('sky', 'builtin:sky')
+        >>> s.set_lighting("custom"); s.scene.lights[0].type
+        'point'
         """
-        if name not in LIGHTINGS:
-            raise SceneError(f"lighting {name!r} is not one of {', '.join(LIGHTINGS)}")
+        if name == "custom":
+            if self.own_lighting is None:
+                raise SceneError("the scene came with none of its own lights to go back to")
+            lights, background = self.own_lighting
+        elif name not in LIGHTINGS:
+            raise SceneError(f"lighting {name!r} is not one of {', '.join(LIGHTINGS)} or custom")
+        else:
+            lights, background = LIGHTINGS[name]
         if self.scene is None:
             return
-        lights, background = LIGHTINGS[name]
         data = self.scene.to_dict()
         data["lights"], data["background"] = [dict(light) for light in lights], list(background)
         self._replace_scene(data)
@@ -413,6 +428,152 @@ class Session:
         self.render = settings
         self.dirty = True
         self.render_settings_changed.emit()
+
+    # ----------------------------------------------------------------------------- clipping
+
+    def clip(self, volume: int = 0):
+        """The clip (crop box and clip planes, world mm) of volume entry ``volume``; None when uncut.
+
+        Examples
+        --------
+        >>> Session().clip() is None
+        True
+        """
+        if self.scene is None or not 0 <= volume < len(self.scene.volumes):
+            return None
+        return self.scene.volumes[volume].clip
+
+    def clip_bounds(self, volume: int = 0):
+        """The world bounds (lo, hi) in mm of volume entry ``volume``, as placed in the scene (the crop
+        box's default); None without that volume.
+
+        Examples
+        --------
+        >>> Session().clip_bounds() is None
+        True
+        """
+        if self.scene is None or not 0 <= volume < len(self.scene.volumes):
+            return None
+        if volume == 0 and self.volume is not None:
+            vol = self.volume
+        else:
+            from lvox._assemble import load_volume
+
+            vol = load_volume(self.scene, self.scene.volumes[volume], volume)
+        lo, hi = vol.world_bounds()
+        return np.asarray(lo, float), np.asarray(hi, float)
+
+    def set_clip(self, clip, volume: int = 0) -> None:
+        """Replaces the clip of volume entry ``volume`` (an :class:`lvox.scene.Clip`, its dict, or None to
+        uncut it; one with neither box nor planes is None), validated by the scene model (a bad one
+        raises SceneError and changes nothing); emits ``scene_changed``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from lvox.volume import Volume
+        >>> v = Volume.from_spacing(np.zeros((4, 4, 4), np.int16), (1, 1, 1))
+        >>> s = Session(); s.set_scene(scene_around_volume({"kind": "generator", "name": "box"}, v), v)
+        >>> s.set_clip({"planes": [{"point": [0, 0, 0], "normal": [1, 0, 0]}]}); s.clip().half_spaces()
+        [(-1.0, 0.0, 0.0, 0.0)]
+        >>> s.set_clip({"box": {"min": [1, 0, 0], "max": [0, 1, 1]}})  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        lvox.errors.SceneError: ...min must be below its max...
+        """
+        if self.scene is None:
+            raise SceneError("the session has no scene yet; open a scan, mesh or scene first")
+        if not 0 <= volume < len(self.scene.volumes):
+            raise SceneError(f"volumes[{volume}]: the scene has {len(self.scene.volumes)} volume(s)")
+        if clip is not None and not isinstance(clip, dict):
+            clip = clip.model_dump(mode="json", exclude_none=True)
+        if clip is not None and clip.get("box") is None and not clip.get("planes"):
+            clip = None
+        data = self.scene.to_dict()
+        if clip is None:
+            data["volumes"][volume].pop("clip", None)
+        else:
+            data["volumes"][volume]["clip"] = clip
+        self._replace_scene(data)
+        self.scene_changed.emit()
+
+    def _clip_dict(self, volume: int) -> dict:
+        clip = self.clip(volume)
+        return clip.model_dump(mode="json", exclude_none=True) if clip is not None else {"planes": []}
+
+    def set_clip_box(self, enabled: bool = True, volume: int = 0) -> None:
+        """Turns the crop box of volume entry ``volume`` on (at the volume's world bounds, unless it has one)
+        or off.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from lvox.volume import Volume
+        >>> v = Volume.from_spacing(np.zeros((4, 4, 4), np.int16), (1, 1, 1))
+        >>> s = Session(); s.set_scene(scene_around_volume({"kind": "generator", "name": "box"}, v), v)
+        >>> s.set_clip_box(True); s.clip().box.max
+        (3.5, 3.5, 3.5)
+        >>> s.set_clip_box(False); s.clip() is None
+        True
+        """
+        clip = self._clip_dict(volume)
+        if enabled and clip.get("box") is None:
+            bounds = self.clip_bounds(volume)
+            if bounds is None:
+                raise SceneError(f"volumes[{volume}]: no such volume to crop")
+            clip["box"] = {"min": bounds[0].tolist(), "max": bounds[1].tolist()}
+        elif not enabled:
+            clip.pop("box", None)
+        self.set_clip(clip, volume)
+
+    def add_clip_plane(self, point=None, normal=None, volume: int = 0) -> None:
+        """Adds a clip plane to volume entry ``volume``: through ``point`` (default: the volume's centre)
+        keeping the side ``normal`` points to (default: posterior +y for the first plane, then +x, +z...).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from lvox.volume import Volume
+        >>> v = Volume.from_spacing(np.zeros((4, 4, 4), np.int16), (1, 1, 1))
+        >>> s = Session(); s.set_scene(scene_around_volume({"kind": "generator", "name": "box"}, v), v)
+        >>> s.add_clip_plane(); s.clip().planes[0].point, s.clip().planes[0].normal
+        ((1.5, 1.5, 1.5), (0.0, 1.0, 0.0))
+        """
+        clip = self._clip_dict(volume)
+        planes = clip.setdefault("planes", [])
+        if point is None:
+            bounds = self.clip_bounds(volume)
+            if bounds is None:
+                raise SceneError(f"volumes[{volume}]: no such volume to cut")
+            point = (0.5 * (bounds[0] + bounds[1])).tolist()
+        if normal is None:
+            normal = ([0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])[len(planes) % 3]
+        planes.append({"point": [float(v) for v in point], "normal": [float(v) for v in normal]})
+        self.set_clip(clip, volume)
+
+    def remove_clip_plane(self, index: int = -1, volume: int = 0) -> None:
+        """Removes clip plane ``index`` (default: the last) of volume entry ``volume`` (none: nothing).
+
+        Examples
+        --------
+        >>> Session().remove_clip_plane()
+        """
+        clip = self.clip(volume)
+        if clip is None or not clip.planes:
+            return
+        data = self._clip_dict(volume)
+        del data["planes"][index]
+        self.set_clip(data, volume)
+
+    def reset_clip(self, volume: int = 0) -> None:
+        """Uncuts volume entry ``volume``: no crop box, no clip planes (nothing to reset: nothing happens).
+
+        Examples
+        --------
+        >>> Session().reset_clip()
+        """
+        if self.clip(volume) is not None:
+            self.set_clip(None, volume)
 
     def _replace_scene(self, data: dict) -> None:
         old = self.scene

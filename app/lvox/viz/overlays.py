@@ -475,11 +475,14 @@ def phase_g_at(scene, assembled, point) -> float:
     >>> phase_g_at(s, assemble(s), [0, 0, 0]), phase_g_at(s, assemble(s), [0, 0, 40])
     (0.3, 0.0)
     """
+    from lvox._assemble import volume_transfer_function
+
     p = np.asarray(point, float)
-    for entry, vol in zip(scene.volumes, assembled.volumes):
+    for i, (entry, vol) in enumerate(zip(scene.volumes, assembled.volumes)):
         lo, hi = vol.world_bounds()
         if np.all(p >= lo) and np.all(p <= hi):
-            return float(scene.phase_g(entry))  # the entry's, else its transfer function's, else 0
+            # The entry's, else that of the transfer function the renderer classified it by, else 0.
+            return scene.phase_g(entry, volume_transfer_function(scene, entry, vol, i))
     return 0.0
 
 

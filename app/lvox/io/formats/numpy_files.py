@@ -228,11 +228,8 @@ def npz_volume_kind(path) -> str:
     except _ZIP_ERRORS as e:
         raise LoadError(f"not a readable .npz (zip) archive: {type(e).__name__}: {e}", path=path) from None
     found = names & set(_NPZ_CLASSIFIED)
-    if not found:
-        return "hu"
-    if "hu" in names:
-        raise LoadError(f"archive has both 'hu' and {', '.join(map(repr, sorted(found)))}: a volume is HU, or "
-                        "pre-classified ('sigma_t' or 'density' with 'albedo'), or a colour volume ('rgb')", path=path)
+    if not found or "hu" in names:
+        return "hu"  # an 'hu' archive reads as it always did, whatever else it holds
     if "rgb" in found:
         if found != {"rgb"}:
             raise LoadError(f"archive has 'rgb' (a colour volume) and {', '.join(map(repr, sorted(found - {'rgb'})))}: "

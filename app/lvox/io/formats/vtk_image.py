@@ -147,6 +147,8 @@ def vti_volume_kind(path) -> str:
     _check_vti_attributes(path)
     _reader, header, names = _vti_arrays(path)
     found = set(names) & {*_VTI_SIGMA, "albedo"}
+    if found and "albedo" not in found:
+        return "hu"  # a lone 'density' (or 'sigma_t') array is a scalar volume, read as it always was
     if found:
         if {"sigma_t", "density"} <= found:
             raise LoadError("VTK image has both 'sigma_t' and 'density' arrays (the same quantity): give one", path=path)
@@ -157,7 +159,11 @@ def vti_volume_kind(path) -> str:
             raise LoadError("VTK image has an 'albedo' array but no 'sigma_t' (or 'density') array: a pre-classified "
                             "volume needs its extinction [1/mm]", path=path)
         return "classified"
-    return "colour" if header.components == 3 else "hu"
+    # Three components are a colour only where they look like one: integer samples (8/16-bit RGB) or
+    # an array named for colour. A float vector field is not a colour; the HU reader says so.
+    colour_named = str(header.array).lower() in ("rgb", "color", "colour", "colors", "colours")
+    is_colour = header.components == 3 and (header.dtype.kind == "u" or colour_named)
+    return "colour" if is_colour else "hu"
 
 
 def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None,
