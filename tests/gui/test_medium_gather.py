@@ -104,7 +104,9 @@ def test_a_ct_pixel_shows_its_march_passed_lvoxels_and_gather(window, qtbot, hea
     assert np.allclose(np.linalg.norm(g["directions"], axis=1), 1.0)
     text = preview.cloud_info.text()
     assert f"pixel ({cx}, {cy}): medium from t=" in text
-    assert f"{len(steps)} steps, {len(passed)} lvoxels passed, gather at step {g['step']}" in text
+    assert (f"{len(steps)} lit steps of {march['steps_taken']}, {len(passed)} lvoxels passed, "
+            f"gather at step {g['step']}") in text
+    assert g["note"] in text  # the cache or per-step gather, as the renderer does it there
 
     # A chosen step.
     g3 = preview.show_gather(cx, cy, step=3)

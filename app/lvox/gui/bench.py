@@ -92,12 +92,18 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
     frames.clear()
     QTest.mousePress(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, centre)
 
+    vtk_frames = []  # of each step: the seconds of the VTK frame itself (the rest: Qt's events)
+
     def drag_step():
         offset[0] += 6
         QTest.mouseMove(view, centre + QPoint(offset[0], offset[0] // 3))
         QApplication.processEvents()
+        vtk_frames.append(window.preview.preview.frame_seconds.get("coarse", float("nan")))
 
     drag_ms = _median_ms(drag_step, max(repeats, 5))
+    import statistics
+
+    drag_vtk_ms = 1000.0 * statistics.median(vtk_frames)
     QTest.mouseRelease(view, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
                        centre + QPoint(offset[0], offset[0] // 3))
     drag_frames = dict(frames)
@@ -142,7 +148,8 @@ def run(path: str | os.PathLike, out_dir: str | os.PathLike = "bench-gui", repea
                "open_to_slices_ms": open_ms, "open_to_preview_ms": preview_ms,
                "longest_ui_freeze_while_reading_ms": longest_freeze_ms, "tf_edit_to_preview_ms": tf_ms,
                "full_quality_preview_frame_ms": still_ms, "medium_preview_frame_ms": medium_ms,
-               "rotate_drag_frame_ms": drag_ms, "frames_during_drag": drag_frames, "pause_ms": PAUSE_MS,
+               "rotate_drag_frame_ms": drag_ms, "rotate_drag_vtk_frame_ms": drag_vtk_ms,
+               "frames_during_drag": drag_frames, "pause_ms": PAUSE_MS,
                "release_to_full_quality_frame_ms": pause_to_still_ms, "window_level_redraw_ms": wl_ms,
                "slice_scroll_redraw_ms": scroll_ms, "render_to_first_image_ms": first_ms, "repeats": repeats,
                "targets_ms": {"open_to_slices": 3000, "tf_edit_to_preview": 100, "rotate_drag_frame": 100,

@@ -198,6 +198,10 @@ class MainWindow(QMainWindow):
             action.setShortcut(QKeySequence(shortcut))
             action.triggered.connect(slot)
             render_menu.addAction(action)
+        from lvox.gui.clip_panel import ClipMenu
+
+        self.clip_menu = ClipMenu(self.session, self.report_error, self)  # the volume's crop box and clip planes
+        self.menuBar().addMenu(self.clip_menu)
         help_menu = self.menuBar().addMenu("&Help")
         keys = QAction("&Keyboard and mouse…", self)
         keys.setShortcut(QKeySequence("F1"))
@@ -243,6 +247,8 @@ class MainWindow(QMainWindow):
         lines = ["Slice views"] + [f"  {k}: {what}" for k, what in SLICE_VIEW_KEYS]
         lines += ["", "Transfer-function editor"] + [f"  {k}: {what}" for k, what in EDITOR_KEYS]
         lines += ["", "3D view", "  Left drag: rotate; Shift + left drag or middle drag: pan; wheel: zoom",
+                  "  Crop box (Volume menu): drag a face's green handle to move that face, the centre one to "
+                  "move the box", "  Clip plane: drag the plane to move it, its arrow (to the kept side) to turn it",
                   "", "Menus"]
 
         def walk(menu, where):

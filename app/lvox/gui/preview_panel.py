@@ -76,6 +76,15 @@ class PreviewPanel(QWidget):
         self.view = make_interactor(self, native=native_view(),
                                     pixmap_from_rgb=lambda rgb: QPixmap.fromImage(to_qimage(rgb)))
         self.preview = ScenePreview(self.view)
+        from lvox.viz.preview import ClipWidgets
+
+        # The clip's handles: a drag's end sets the session's clip; during it only the view follows.
+        self.clip_widgets = ClipWidgets(self.view, self._clip_dragged, self._clip_moving)
+        self.show_clip = QCheckBox("clip handles")
+        self.show_clip.setChecked(True)
+        self.show_clip.setToolTip("show the crop box's and the clip planes' handles (Volume menu: crop box, "
+                                  "clip planes); drag a handle to cut the volume")
+        self._clip_key = None
         self.note = QLabel("")
         self.cloud = None
         self._cloud_thread = None
@@ -97,7 +106,7 @@ class PreviewPanel(QWidget):
         self.lvoxel_legend.setVisible(False)
         # Two short rows rather than one long one: the 3D view's grid cell stays as narrow as the slices'.
         row = QVBoxLayout()
-        for group in ((self.build_button, self.show_nodes, self.node_depth),
+        for group in ((self.build_button, self.show_nodes, self.node_depth, self.show_clip),
                       (self.show_volume, self.show_surfels, self.show_lvoxels, self.lvoxel_color)):
             line = QHBoxLayout()
             for w in group:
@@ -113,6 +122,7 @@ class PreviewPanel(QWidget):
         layout.addWidget(self.cloud_info)
         self.build_button.clicked.connect(self.build_cloud)
         self.show_volume.toggled.connect(self._volume_shown)
+        self.show_clip.toggled.connect(self._clip_shown)
         for w in (self.show_surfels, self.show_lvoxels, self.show_nodes):
             w.toggled.connect(self.refresh_overlays)
         self.lvoxel_color.currentTextChanged.connect(self.refresh_overlays)
@@ -142,6 +152,10 @@ class PreviewPanel(QWidget):
 
     def _volume_shown(self, visible: bool) -> None:
         self.preview.set_volume_visible(visible)
+        self.request_render(False)
+
+    def _clip_shown(self, visible: bool) -> None:
+        self.clip_widgets.set_visible(visible)
         self.request_render(False)
 
     def request_render(self, interactive: bool) -> None:
@@ -255,6 +269,8 @@ class PreviewPanel(QWidget):
         self._pending_volume = False
         self.preview.set_volume(self.session.volume, self.session.transfer_function)
         self.preview.set_volume_visible(self.show_volume.isChecked())
+        self._clip_key = None  # a new mapper: cut it again
+        self._show_clip()
         self.note.setText(self.preview.note)
         self.request_render(False)
 
@@ -291,8 +307,74 @@ class PreviewPanel(QWidget):
         if self.preview.camera()[:2] != (tuple(map(float, scene.camera.position)), tuple(map(float, scene.camera.look_at))):
             self.preview.set_camera(scene.camera)
             changed = True
+        if self._show_clip():
+            changed = True
         # Most scene edits (film, integrator, the camera echoed back from a drag here) show nothing new.
         if changed:
+            self.request_render(False)
+
+    # ----------------------------------------------------------------------------- clipping
+
+    def _show_clip(self) -> bool:
+        """Model -> view: cuts the preview's volume by the session's clip and places the handles; True
+        when that changed anything."""
+        clip = self.session.clip()
+        bounds = self.session.clip_bounds() if self.session.volume is not None else None
+        key = (None if clip is None else clip.model_dump(mode="json"),
+               None if bounds is None else (tuple(bounds[0]), tuple(bounds[1])))
+        if key == self._clip_key:
+            return False
+        self._clip_key = key
+        missing = self.preview.set_clip(clip.half_spaces() if clip is not None else [], bounds)
+        box = (clip.box.min, clip.box.max) if clip is not None and clip.box is not None else None
+        planes = [(p.point, p.normal) for p in clip.planes] if clip is not None else []
+        self.clip_widgets.set_clip(box, planes if bounds is not None else [], bounds)
+        if missing:
+            self.report_error(f"3D preview: VTK takes at most 8 clipping planes; {missing} of the clip's are not "
+                              "shown here (the render has them all)")
+        return True
+
+    def clip_from_handles(self, box, planes) -> dict | None:
+        """The clip (as scene data) that handles showing ``box`` ((lo, hi) or None) and ``planes``
+        ([(point, normal)]) stand for; None when neither.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> panel = PreviewPanel(Session(), print)
+        >>> panel.clip_from_handles(((0, 0, 0), (1, 2, 3)), [])
+        {'box': {'min': [0.0, 0.0, 0.0], 'max': [1.0, 2.0, 3.0]}, 'planes': []}
+        >>> panel.view.close()
+        """
+        if box is None and not planes:
+            return None
+        out = {"planes": [{"point": [float(v) for v in p], "normal": [float(v) for v in n]} for p, n in planes]}
+        if box is not None:
+            out = {"box": {"min": [float(v) for v in box[0]], "max": [float(v) for v in box[1]]}, **out}
+        return out
+
+    def _clip_moving(self, box, planes) -> None:
+        # During a drag: the view only (the model changes when it ends).
+        from lvox.scene import Clip
+
+        data = self.clip_from_handles(box, planes)
+        try:
+            clip = Clip.model_validate(data) if data is not None else None
+        except ValueError:
+            return  # a box collapsed for a moment: keep the last cut
+        self.preview.set_clip(clip.half_spaces() if clip is not None else [], self.session.clip_bounds())
+        self.request_render(True)
+
+    def _clip_dragged(self, box, planes) -> None:
+        from lvox.errors import LvoxError
+
+        try:
+            self.session.set_clip(self.clip_from_handles(box, planes))
+        except LvoxError as e:
+            self.report_error(f"clip: {e}")
+            self._clip_key = None
+            self._show_clip()  # back to the model's
             self.request_render(False)
 
     def _camera_moved(self) -> None:
@@ -463,9 +545,11 @@ class PreviewPanel(QWidget):
             t_cam = float(march["transmittance"][index].mean())
             self.cloud_info.setText(
                 f"pixel ({x}, {y}): medium from t={march['segments'][0][0]:.1f} to {march['segments'][-1][1]:.1f} mm, "
-                f"{len(march['t'])} steps, {len(passed)} lvoxels passed, gather at step {index} (T={t_cam:.2f}, "
+                f"{len(march['t'])} lit steps of {march['steps_taken']}"
+                + (f" (shown: the first {len(march['t'])}, the march is longer)" if march.get("truncated") else "")
+                + f", {len(passed)} lvoxels passed, gather at step {index} (T={t_cam:.2f}, "
                 f"mean L={float(g['radiance'].mean()):.3g}): " + ", ".join(f"{v} {k}" for k, v in counts.items()) +
-                legend + "; steps blue to orange as the light is stopped")
+                legend + "; steps blue to orange as the light is stopped" + (f". {g['note']}" if g.get("note") else ""))
         else:
             g = overlays.gather_rays(self.cloud, self.assembled, scene.camera, x, y, scene.film.width, scene.film.height)
             if g:

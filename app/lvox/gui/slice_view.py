@@ -26,11 +26,16 @@ SLICE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
     ("Page Up / Page Down", "10 % of the slices forward / back (at least one)"),
     ("Home / End", "first / last slice"),
     ("Left drag", "window / level (right: wider, down: higher level)"),
+    ("Left drag on a crop-box edge (green, within 5 px)", "moves that face of the crop box (set on release)"),
+    ("Left drag on a clip plane's line (magenta, within 5 px)", "moves the plane along its normal (set on release)"),
     ("Left click", "move the crosshair (all three views)"),
     ("Right drag, Shift + left drag", "ruler: a line and its length in mm (until the next ruler or Esc)"),
     ("Esc", "remove the ruler"),
     ("A", "auto window/level from the scan's histogram"),
 )
+#: How near an edge of the crop box or a clip plane's line [widget pixels] a left press grabs it (else it
+#: drags window/level or moves the crosshair, as ever).
+CLIP_GRAB_PX = 5.0
 #: A page of Page Up / Page Down, as a fraction of the view's slice count.
 PAGE_FRACTION = 0.1
 #: The round lengths a scale bar may show [mm].
@@ -41,6 +46,11 @@ _LETTER_COLOR = QColor(255, 255, 120)
 _TEXT_COLOR = QColor(225, 225, 225)
 _BAR_COLOR = QColor(255, 255, 255)
 _RULER_COLOR = QColor(80, 220, 255)
+_CLIP_BOX_COLOR = QColor(77, 230, 120)  # the 3D view's handles are in the same colours
+_CLIP_PLANE_COLOR = QColor(255, 90, 220)
+_CLIP_SHADE = QColor(0, 0, 0, 140)  # over what the clip cuts away
+_OUTLINE = QColor(0, 0, 0, 200)
+_BOX_FACES = ("x max", "x min", "y max", "y min", "z max", "z min")  # Clip.half_spaces()'s order
 _MARGIN = 3.0  # backing to widget edge
 _PAD = 2.0  # text to backing edge
 _GAP = 4.0  # between backings
@@ -51,6 +61,34 @@ _FONT_PX = (7, 14)  # smallest and largest overlay font [px]
 def _block_size(metrics: QFontMetricsF, lines) -> tuple[float, float]:
     width = max(metrics.horizontalAdvance(line) for line in lines)
     return math.ceil(width) + 2 * _PAD, math.ceil(metrics.height()) * len(lines) + 2 * _PAD
+
+
+def _clip_polygon(points, labels, a, b, e, label):
+    """Sutherland-Hodgman: the convex polygon ``points`` (each edge i -> i+1 labelled ``labels[i]``) cut to
+    ``a x + b y <= e``; the new edge along the cut is labelled ``label``."""
+    if math.hypot(a, b) < 1e-12:  # parallel to the plane of the view: all kept or all cut
+        return (points, labels) if e >= 0 else ([], [])
+    out, out_labels = [], []
+    n = len(points)
+    for i in range(n):
+        p, q, lab = points[i], points[(i + 1) % n], labels[i]
+        fp, fq = a * p[0] + b * p[1] - e, a * q[0] + b * q[1] - e
+        if fp <= 0:
+            out.append(p)
+            out_labels.append(lab)
+        if (fp <= 0) != (fq <= 0):
+            t = fp / (fp - fq)
+            x = (p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]))
+            out.append(x)
+            out_labels.append(label if fp <= 0 else lab)
+    return out, out_labels
+
+
+def _segment_distance(p, a, b) -> float:
+    ax, ay, bx, by = a.x(), a.y(), b.x(), b.y()
+    dx, dy = bx - ax, by - ay
+    t = 0.0 if dx == dy == 0 else min(1.0, max(0.0, ((p.x() - ax) * dx + (p.y() - ay) * dy) / (dx * dx + dy * dy)))
+    return math.hypot(p.x() - ax - t * dx, p.y() - ay - t * dy)
 
 
 class SliceView(QWidget):
@@ -87,6 +125,9 @@ class SliceView(QWidget):
         self._dragged = False
         self.ruler = None  # (start, end) in slice pixels (column, row), so it follows resizes
         self._measuring = False
+        self._clip_drag = None  # a crop-box edge or clip plane being dragged: what, where it started
+        self._clip_preview = None  # the clip as dragged (the session's is set on release)
+        session.scene_changed.connect(self._scene_changed)
         self.setMinimumSize(160, 160)
         self.setMouseTracking(True)
         self.setFocusPolicy(Qt.FocusPolicy.WheelFocus)
@@ -116,6 +157,7 @@ class SliceView(QWidget):
         self.index = geometry.count(self.view) // 2 if geometry else 0
         self.ruler = None
         self._measuring = False  # a ruler drag does not outlive its scan
+        self._clip_drag = self._clip_preview = None  # nor a clip drag
         self.refresh()
 
     def set_cursor(self, ijk) -> None:
@@ -361,9 +403,11 @@ class SliceView(QWidget):
         sx = rect.width() / self._image.width()
         sy = rect.height() / self._image.height()
         x, y = rect.left() + (col + 0.5) * sx, rect.top() + (row + 0.5) * sy
+        self._paint_clip_shade(p, rect)
         p.setPen(QPen(QColor(255, 200, 0, 160), 1))
         p.drawLine(QPointF(rect.left(), y), QPointF(rect.right(), y))
         p.drawLine(QPointF(x, rect.top()), QPointF(x, rect.bottom()))
+        self._paint_clip_lines(p)
         if self.ruler is not None:
             a, b = (self._widget_point(q) for q in self.ruler)
             p.setRenderHint(QPainter.RenderHint.Antialiasing)
@@ -390,6 +434,189 @@ class SliceView(QWidget):
             p.drawText(QRectF(backing.left() + _PAD, backing.top() + _PAD, backing.width() - 2 * _PAD, line_height),
                        Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter, label)
             p.fillRect(bar, _BAR_COLOR)
+
+    # ----------------------------------------------------------------------------- clipping
+
+    def _scene_changed(self) -> None:
+        if self._clip_drag is None:
+            self.update()  # the clip may have changed: redraw its overlay
+
+    def _world_affine(self):
+        """(A0, Ax, Ay): the world point [mm] at widget position (x, y) of this view's slice is
+        ``A0 + x Ax + y Ay`` (None without a scan)."""
+        vol = self.session.volume
+        if self._image is None or vol is None or self.geometry_ is None:
+            return None
+        g, idx = self.geometry_, self.index
+        v00 = np.asarray(g.voxel(self.view, idx, 0, 0), float)
+        dc = np.asarray(g.voxel(self.view, idx, 0, 1), float) - v00
+        dr = np.asarray(g.voxel(self.view, idx, 1, 0), float) - v00
+        m = np.asarray(vol.world_from_voxel, float)
+        rect = self.image_rect()
+        sc, sr = self._image.width() / rect.width(), self._image.height() / rect.height()
+        # Voxel (continuous) at slice pixel (c, r): v00 + (c - 0.5) dc + (r - 0.5) dr; c = (x - left) sc.
+        base = v00 - (0.5 + rect.left() * sc) * dc - (0.5 + rect.top() * sr) * dr
+        return m[:3, :3] @ base + m[:3, 3], m[:3, :3] @ (dc * sc), m[:3, :3] @ (dr * sr)
+
+    def _world_at(self, pos) -> np.ndarray | None:
+        affine = self._world_affine()
+        if affine is None:
+            return None
+        a0, ax, ay = affine
+        return a0 + pos.x() * ax + pos.y() * ay
+
+    def shown_clip(self):
+        """The clip this view draws: the session's (volume 0), or the one being dragged here.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> SliceView(Session(), "axial").shown_clip() is None
+        True
+        """
+        return self._clip_preview if self._clip_preview is not None else self.session.clip()
+
+    def _half_planes(self, half_spaces):
+        """The clip's half-spaces on this slice in widget pixels: (a, b, e) with kept ``a x + b y <= e``."""
+        a0, ax, ay = self._world_affine()
+        return [(float(np.dot(h[:3], ax)), float(np.dot(h[:3], ay)), float(h[3] - np.dot(h[:3], a0)))
+                for h in half_spaces]
+
+    def clip_overlay(self) -> dict:
+        """What this view draws of the clip, in widget pixels: ``box`` {face: (end, end)} for the crop box's
+        edges on this slice (faces "x max", "x min", ..., "z min"), ``planes`` {index: (end, end)} for the
+        line each clip plane cuts across the image; empty without a clip or a scan.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from lvox.model.session import Session
+        >>> SliceView(Session(), "axial").clip_overlay()
+        {'box': {}, 'planes': {}}
+        """
+        out = {"box": {}, "planes": {}}
+        clip = self.shown_clip()
+        if clip is None or self._world_affine() is None:
+            return out
+        rect = self.image_rect()
+        if clip.box is not None:
+            big = max(self.width(), self.height()) * 4.0
+            points = [(-big, -big), (big, -big), (big, big), (-big, big)]
+            labels = [None] * 4
+            for face, (a, b, e) in zip(_BOX_FACES, self._half_planes(clip.box.half_spaces())):
+                points, labels = _clip_polygon(points, labels, a, b, e, face)
+            n = len(points)
+            for i in range(n):
+                if labels[i] is not None:
+                    p, q = points[i], points[(i + 1) % n]
+                    if math.hypot(q[0] - p[0], q[1] - p[1]) > 0.5:
+                        out["box"][labels[i]] = (QPointF(*p), QPointF(*q))
+        corners = [(rect.left(), rect.top()), (rect.right(), rect.top()), (rect.right(), rect.bottom()),
+                   (rect.left(), rect.bottom())]
+        for i, (a, b, e) in enumerate(self._half_planes([p.half_space() for p in clip.planes])):
+            if math.hypot(a, b) < 1e-9:
+                continue  # parallel to this slice
+            # The line a x + b y = e across the image: the kept side of the image, its edge on the line.
+            points, labels = _clip_polygon(corners, ["image"] * 4, a, b, e, "line")
+            ends = [(points[k], points[(k + 1) % len(points)]) for k, lab in enumerate(labels) if lab == "line"]
+            if ends:
+                out["planes"][i] = (QPointF(*ends[0][0]), QPointF(*ends[0][1]))
+        return out
+
+    def clip_item_at(self, pos):
+        """What a left press at ``pos`` grabs: ``("box", face)``, ``("plane", index)`` (the nearest within
+        :data:`CLIP_GRAB_PX`), or None.
+
+        Examples
+        --------
+        >>> from lvox.gui import qapp; app = qapp()
+        >>> from PySide6.QtCore import QPointF
+        >>> from lvox.model.session import Session
+        >>> SliceView(Session(), "axial").clip_item_at(QPointF(3, 3)) is None
+        True
+        """
+        overlay = self.clip_overlay()
+        best = None
+        for kind, items in (("box", overlay["box"]), ("plane", overlay["planes"])):
+            for key, (a, b) in items.items():
+                d = _segment_distance(pos, a, b)
+                if d <= CLIP_GRAB_PX and (best is None or d < best[0]):
+                    best = (d, (kind, key))
+        return None if best is None else best[1]
+
+    def _dragged_clip(self, pos):
+        """The clip with the grabbed face or plane moved by the drag from its press to ``pos``."""
+        (kind, key), start, clip = self._clip_drag
+        now = self._world_at(pos)
+        if clip is None or start is None or now is None:
+            return None
+        delta = now - start
+        data = clip.model_dump(mode="json", exclude_none=True)
+        if kind == "box":
+            face = _BOX_FACES.index(key)
+            axis, end = face // 2, ("max", "min")[face % 2]
+            lo, hi = data["box"]["min"], data["box"]["max"]
+            gap = float(min(self.geometry_.spacing))  # the box keeps at least a voxel's width
+            value = (lo if end == "min" else hi)[axis] + float(delta[axis])
+            if end == "max":
+                hi[axis] = max(value, lo[axis] + gap)
+            else:
+                lo[axis] = min(value, hi[axis] - gap)
+        else:
+            plane = data["planes"][key]
+            n = np.asarray(plane["normal"], float)
+            n = n / np.linalg.norm(n)
+            plane["point"] = (np.asarray(plane["point"], float) + n * float(n @ delta)).tolist()
+        from lvox.scene import Clip
+
+        return Clip.model_validate(data)
+
+    def _paint_clip_shade(self, p: QPainter, rect: QRectF) -> None:
+        """Darkens what the clip cuts away from this slice."""
+        clip = self.shown_clip()
+        if clip is None or self._world_affine() is None:
+            return
+        points = [(rect.left(), rect.top()), (rect.right(), rect.top()), (rect.right(), rect.bottom()),
+                  (rect.left(), rect.bottom())]
+        labels = [None] * 4
+        for a, b, e in self._half_planes(clip.half_spaces()):
+            points, labels = _clip_polygon(points, labels, a, b, e, None)
+        from PySide6.QtGui import QPainterPath, QPolygonF
+
+        shade = QPainterPath()
+        shade.addRect(rect)
+        if len(points) >= 3:
+            kept = QPainterPath()
+            kept.addPolygon(QPolygonF([QPointF(*q) for q in points]))
+            kept.closeSubpath()
+            shade = shade.subtracted(kept)
+        p.fillPath(shade, _CLIP_SHADE)
+
+    def _paint_clip_lines(self, p: QPainter) -> None:
+        """The crop box's edges (green) and the clip planes' lines (magenta, a tick towards the kept side)."""
+        overlay = self.clip_overlay()
+        if not overlay["box"] and not overlay["planes"]:
+            return
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        for color, segments in ((_CLIP_BOX_COLOR, overlay["box"].values()),
+                                (_CLIP_PLANE_COLOR, overlay["planes"].values())):
+            for a, b in segments:
+                p.setPen(QPen(_OUTLINE, 4))  # a dark outline keeps the line visible on bone
+                p.drawLine(a, b)
+                p.setPen(QPen(color, 2))
+                p.drawLine(a, b)
+        clip = self.shown_clip()
+        for i, (a, b) in overlay["planes"].items():
+            h = self._half_planes([clip.planes[i].half_space()])[0]
+            norm = math.hypot(h[0], h[1])
+            mid = QPointF((a.x() + b.x()) / 2, (a.y() + b.y()) / 2)
+            tip = QPointF(mid.x() - 12 * h[0] / norm, mid.y() - 12 * h[1] / norm)
+            p.setPen(QPen(_OUTLINE, 4))
+            p.drawLine(mid, tip)
+            p.setPen(QPen(_CLIP_PLANE_COLOR, 2))
+            p.drawLine(mid, tip)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, False)
 
     # ----------------------------------------------------------------------------- mouse
 
@@ -556,6 +783,9 @@ class SliceView(QWidget):
         if event.button() == Qt.MouseButton.LeftButton:
             self._press = (event.position(), self.session.window, self.session.level)
             self._dragged = False
+            hit = self.clip_item_at(event.position())
+            if hit is not None:
+                self._clip_drag = (hit, self._world_at(event.position()), self.session.clip())
 
     def mouseMoveEvent(self, event) -> None:  # noqa: N802
         pos = event.position()
@@ -567,6 +797,22 @@ class SliceView(QWidget):
         if self._measuring:
             self.ruler = (self.ruler[0], self._slice_point(pos, clamp=True))
             self.update()
+            return
+        if self._press is None:  # hovering: say what a press here would grab
+            hit = self.clip_item_at(pos)
+            if hit is None:
+                self.unsetCursor()
+            else:
+                a, b = self.clip_overlay()["box" if hit[0] == "box" else "planes"][hit[1]]
+                across = abs(b.x() - a.x()) >= abs(b.y() - a.y())
+                self.setCursor(Qt.CursorShape.SizeVerCursor if across else Qt.CursorShape.SizeHorCursor)
+        if self._press is not None and self._clip_drag is not None:
+            start = self._press[0]
+            if abs(pos.x() - start.x()) + abs(pos.y() - start.y()) > 3:
+                self._dragged = True
+            if self._dragged:
+                self._clip_preview = self._dragged_clip(pos)
+                self.update()
             return
         if self._press is not None:
             start, window, level = self._press
@@ -585,6 +831,14 @@ class SliceView(QWidget):
                 self.ruler = None
             self.update()
             return
+        if self._clip_drag is not None and self._dragged:
+            clip = self._dragged_clip(event.position())
+            self._clip_drag, self._clip_preview, self._press = None, None, None
+            self.update()
+            if clip is not None:
+                self.session.set_clip(clip)
+            return
+        self._clip_drag, self._clip_preview = None, None  # a click on an edge still moves the crosshair
         if self._press is not None and not self._dragged:
             ijk = self.voxel_at(event.position())
             if ijk is not None:

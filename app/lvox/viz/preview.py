@@ -26,9 +26,24 @@ MAX_PREVIEW_VOXELS = 256**3
 #: ray in preview voxels). A ray's cost is its samples (software OpenGL shades every one), so coarse
 #: frames, drawn during drags and edits, cast few rays with long steps; medium frames are a cheap first
 #: still; full frames are the final picture.
-#: Measured on the head CT (256x256x117 previewed) in a 493x400 view on two cores of llvmpipe: coarse
-#: 0.1 s (0.04 s of it the frame without the volume), medium 0.55 s, full 2.2 s.
-QUALITIES = {"coarse": (12_000, 4.0), "medium": (60_000, 1.5), "full": (None, 1.0)}
+#: Coarse frames are also drawn unshaded (a shaded sample reads six more voxels for its gradient: most
+#: of a shaded frame's cost) from a copy of the previewed volume averaged over COARSE_POOL^3 blocks
+#: (smooth, so that long steps skip less of a thin skin), its step in preview voxels all the same.
+#: Measured on the head CT (256x256x117 previewed) in a 453x400 view on two loaded cores of llvmpipe,
+#: interleaved: coarse 160 ms shaded from the previewed volume at a step of 4, 52 ms as now (``lvox
+#: bench gui``'s rotate-drag frame 143 -> 30 ms, medians of five runs each); medium 0.55 s, full 2.2 s
+#: (unloaded).
+QUALITIES = {"coarse": (12_000, 3.0), "medium": (60_000, 1.5), "full": (None, 1.0)}
+#: The coarse frames' volume: the previewed one averaged over blocks of this many voxels a side.
+COARSE_POOL = 2
+#: Previewed volumes of at most this many voxels are drawn coarse from their own voxels.
+COARSE_POOL_MIN_VOXELS = 64**3
+#: Coarse frames are unshaded: their colours times this, about what the full frame's lighting (ambient
+#: 0.3, diffuse 0.7) makes of them on average, so that the still does not darken the picture.
+COARSE_BRIGHTNESS = 0.6
+
+#: Most clipping planes VTK's GPU ray caster takes (its shader's ``in_clippingPlanes[49]``).
+MAX_MAPPER_PLANES = 8
 
 
 def image_sample_distance(quality: str, width: int, height: int) -> float:
@@ -58,6 +73,31 @@ def preview_stride(dims, max_voxels: int = MAX_PREVIEW_VOXELS) -> int:
     while int(np.prod([-(-d // k) for d in dims])) > max_voxels:
         k += 1
     return k
+
+
+def pooled(values: np.ndarray, k: int) -> np.ndarray:
+    """``values`` (a 3D array) averaged over k x k x k blocks (float32; the last block of an axis that
+    k does not divide repeats its edge voxels).
+
+    Examples
+    --------
+    >>> pooled(np.arange(8, dtype=np.float32).reshape(2, 2, 2), 2).tolist()
+    [[[3.5]]]
+    >>> pooled(np.zeros((3, 4, 5)), 2).shape
+    (2, 2, 3)
+    """
+    a = np.asarray(values, np.float32)
+    if k <= 1:
+        return np.ascontiguousarray(a)
+    for axis in range(a.ndim):  # one axis at a time, each pass on the smaller result of the last
+        v = np.moveaxis(a, axis, 0)
+        total = v[0::k].copy()
+        for j in range(1, k):
+            part = v[j::k]
+            total[: len(part)] += part
+            total[len(part):] += v[-1]  # the short last block: its edge again
+        a = np.moveaxis(total, 0, axis)
+    return np.ascontiguousarray(a * np.float32(1.0 / k**3))
 
 
 def opacity_points(tf, unit_distance: float, samples: int = 256) -> list[tuple[float, float]]:
@@ -101,6 +141,10 @@ class ScenePreview:
         self.volume_actor: vtkVolume | None = None
         self.opacity_function = vtkPiecewiseFunction()
         self.color_function = vtkColorTransferFunction()
+        #: The coarse frames' colours: :attr:`color_function` times COARSE_BRIGHTNESS (they are unshaded).
+        self.coarse_color_function = vtkColorTransferFunction()
+        #: quality kind ("coarse", "fine") -> (mapper, volume property) that the volume is drawn with.
+        self._volume_pipelines: dict = {}
         self.unit_distance = 1.0
         self.note = ""
         self._mesh_actors: list = []
@@ -170,6 +214,27 @@ class ScenePreview:
         actor.SetMapper(mapper)
         actor.SetProperty(prop)
         self.volume_actor = actor
+        # Coarse frames: the volume averaged over COARSE_POOL^3 blocks, unshaded (see QUALITIES).
+        # (Small scans, cheap anyway, keep their voxels.)
+        c = COARSE_POOL if hu.size > COARSE_POOL_MIN_VOXELS else 1
+        coarse = pooled(hu, c)
+        coarse_grid = pv.ImageData(dimensions=(coarse.shape[2], coarse.shape[1], coarse.shape[0]))
+        coarse_grid.point_data["hu"] = coarse.ravel(order="C")
+        coarse_grid.spacing = (spacing * c).tolist()
+        coarse_grid.direction_matrix = grid.direction_matrix
+        coarse_grid.origin = (m[:3, 3] + grid.direction_matrix @ (spacing * (c - 1) / 2.0)).tolist()
+        coarse_mapper = vtkOpenGLGPUVolumeRayCastMapper()
+        coarse_mapper.SetInputData(coarse_grid)
+        coarse_mapper.SetBlendModeToComposite()
+        coarse_mapper.SetAutoAdjustSampleDistances(False)
+        coarse_mapper.SetUseJittering(True)
+        coarse_prop = vtkVolumeProperty()
+        coarse_prop.SetScalarOpacity(self.opacity_function)
+        coarse_prop.SetColor(self.coarse_color_function)
+        coarse_prop.SetScalarOpacityUnitDistance(self.unit_distance)
+        coarse_prop.SetInterpolationTypeToLinear()
+        coarse_prop.ShadeOff()
+        self._volume_pipelines = {"fine": (mapper, prop), "coarse": (coarse_mapper, coarse_prop)}
         self.plotter.add_actor(actor, reset_camera=False, name="volume")
         self.note = (f"preview downsampled {k}x ({hu.shape[2]}x{hu.shape[1]}x{hu.shape[0]} of {nx}x{ny}x{nz} voxels)"
                      if k > 1 else "")
@@ -192,8 +257,10 @@ class ScenePreview:
         for hu, alpha in opacity_points(tf, self.unit_distance):
             self.opacity_function.AddPoint(hu, alpha)
         self.color_function.RemoveAllPoints()
+        self.coarse_color_function.RemoveAllPoints()
         for hu, r, g, b in tf.color:
             self.color_function.AddRGBPoint(hu, r, g, b)
+            self.coarse_color_function.AddRGBPoint(hu, *(COARSE_BRIGHTNESS * v for v in (r, g, b)))
 
     # ----------------------------------------------------------------------------- meshes, lights
 
@@ -321,6 +388,18 @@ class ScenePreview:
     def _frame_started(self, window, _event) -> None:
         # Set here, at the start of each frame, so that the view's current size counts.
         mapper = self.volume_actor.GetMapper() if self.volume_actor is not None else None
+        pipeline = self._volume_pipelines.get("coarse" if self.quality == "coarse" else "fine")
+        if mapper is not None and pipeline is not None and pipeline[0] is not mapper:
+            # The coarse and the fine mapper swap on the one actor; clipping planes set on the one
+            # that was on it (``volume_actor.GetMapper()``) go along (the two then share them).
+            planes = mapper.GetClippingPlanes()
+            if planes is not None:
+                pipeline[0].SetClippingPlanes(planes)
+            else:
+                pipeline[0].RemoveAllClippingPlanes()
+            self.volume_actor.SetMapper(pipeline[0])
+            self.volume_actor.SetProperty(pipeline[1])
+            mapper = pipeline[0]
         if mapper is not None:
             width, height = window.GetSize()
             mapper.SetImageSampleDistance(image_sample_distance(self.quality, width, height))
@@ -345,6 +424,64 @@ class ScenePreview:
         if self.volume_actor is not None:
             self.volume_actor.SetVisibility(bool(visible))
 
+    def set_clip(self, half_spaces, bounds=None) -> int:
+        """Cuts the previewed volume like the render: ``half_spaces`` are the clip's ``(nx, ny, nz, d)``
+        (keep ``n . x <= d``, n unit, world mm; see :meth:`lvox.scene.Clip.half_spaces`), set as the
+        mapper's clipping planes. VTK's ray caster takes at most :data:`MAX_MAPPER_PLANES`: beyond that,
+        half-spaces that cut nothing of ``bounds`` (the volume's (lo, hi)) are left out first. Returns
+        how many of them the preview could not show (0: all).
+
+        Examples
+        --------
+        >>> import numpy as np, pyvista as pv
+        >>> from lvox.volume import Volume
+        >>> from lvox.transfer import preset
+        >>> p = ScenePreview(pv.Plotter(off_screen=True, window_size=(64, 48)))
+        >>> p.set_volume(Volume.from_spacing(np.zeros((4, 4, 4), np.int16)), preset("bone"))
+        >>> p.set_clip([(1.0, 0.0, 0.0, 2.0)]), p.clipping_planes()
+        (0, [(1.0, 0.0, 0.0, 2.0)])
+        >>> p.plotter.close()
+        """
+        from vtkmodules.vtkCommonDataModel import vtkPlane, vtkPlaneCollection
+
+        self.clip_half_spaces = [tuple(float(v) for v in h) for h in half_spaces]
+        shown = list(self.clip_half_spaces)
+        if len(shown) > MAX_MAPPER_PLANES and bounds is not None:
+            corners = np.array(np.meshgrid(*zip(*bounds), indexing="ij")).reshape(3, -1).T
+            shown = [h for h in shown if (corners @ np.asarray(h[:3]) > h[3] + 1e-9).any()]
+        missing = max(0, len(shown) - MAX_MAPPER_PLANES)
+        planes = vtkPlaneCollection()  # one collection, never None, shared by every mapper of the volume
+        for nx, ny, nz, d in shown[:MAX_MAPPER_PLANES]:
+            plane = vtkPlane()  # VTK keeps the side its normal points to: -n
+            plane.SetNormal(-nx, -ny, -nz)
+            plane.SetOrigin(nx * d, ny * d, nz * d)
+            planes.AddItem(plane)
+        mappers = [self.volume_actor.GetMapper()] if self.volume_actor is not None else []
+        mappers += [pipeline[0] for pipeline in getattr(self, "_volume_pipelines", {}).values()]
+        for mapper in mappers:
+            if mapper is not None:
+                mapper.SetClippingPlanes(planes)
+        return missing
+
+    def clipping_planes(self) -> list[tuple[float, float, float, float]]:
+        """The volume mapper's clipping planes as half-spaces ``(nx, ny, nz, d)``: keep ``n . x <= d``.
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> ScenePreview(pv.Plotter(off_screen=True, window_size=(64, 48))).clipping_planes()
+        []
+        """
+        mapper = self.volume_actor.GetMapper() if self.volume_actor is not None else None
+        planes = mapper.GetClippingPlanes() if mapper is not None else None
+        out = []
+        for i in range(planes.GetNumberOfItems() if planes is not None else 0):
+            plane = planes.GetItem(i)
+            n = -np.asarray(plane.GetNormal(), float)
+            n = n / np.linalg.norm(n)
+            out.append((*(float(c) + 0.0 for c in n), float(n @ np.asarray(plane.GetOrigin(), float)) + 0.0))
+        return out
+
     def screenshot(self) -> np.ndarray:
         """The preview as an (H, W, 3) uint8 image.
 
@@ -354,3 +491,184 @@ class ScenePreview:
         'screenshot'
         """
         return np.asarray(self.plotter.screenshot(return_img=True))[..., :3]
+
+
+#: Colours of the clip handles (the slice views draw the crop box and the planes in the same ones).
+CLIP_BOX_COLOR, CLIP_PLANE_COLOR = (0.3, 0.9, 0.47), (1.0, 0.35, 0.86)
+
+
+class ClipWidgets:
+    """Draggable clip handles in a PyVista plotter with an interactor: a box widget for the crop box
+    (axis-aligned: rotation and scaling off; drag a face's handle to move that face, the centre's to move
+    the box) and a plane widget per clip plane (drag the plane to move it along its normal, the arrow to
+    turn it; the arrow points to the side kept). ``on_change(box, planes)`` is called when a drag ends
+    (``box``: (lo, hi) or None; ``planes``: [(point, normal)]); ``on_moving`` likewise on every move of
+    the drag (for a view-only update). Without an interactor (an off-screen plotter) there are no
+    widgets, and :meth:`set_clip` only remembers.
+
+    Examples
+    --------
+    >>> import pyvista as pv
+    >>> w = ClipWidgets(pv.Plotter(off_screen=True), print)
+    >>> w.set_clip(((0, 0, 0), (1, 1, 1)), [((0, 0, 0), (1, 0, 0))], ((0, 0, 0), (2, 2, 2)))
+    >>> w.box(), w.planes()
+    (((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)), [((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))])
+    """
+
+    def __init__(self, plotter, on_change, on_moving=None) -> None:
+        self.plotter, self.on_change, self.on_moving = plotter, on_change, on_moving
+        iren = getattr(plotter, "iren", None)
+        self.interactor = getattr(iren, "interactor", None) if iren is not None else None
+        self.box_widget = None
+        self.plane_widgets: list = []
+        self.visible = True
+        self._box, self._planes, self._bounds = None, [], None
+
+    # ----------------------------------------------------------------------------- model -> widgets
+
+    def set_clip(self, box, planes, bounds) -> None:
+        """Shows ``box`` ((lo, hi) or None) and ``planes`` ([(point, normal)]), the planes drawn across
+        ``bounds`` (the volume's (lo, hi)); widgets are made or dropped to match.
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> w = ClipWidgets(pv.Plotter(off_screen=True), print); w.set_clip(None, [], None); w.box() is None
+        True
+        """
+        as3 = lambda v: tuple(float(c) for c in v)  # noqa: E731
+        self._box = None if box is None else (as3(box[0]), as3(box[1]))
+        self._planes = [(as3(p), as3(n)) for p, n in planes]
+        self._bounds = None if bounds is None else (as3(bounds[0]), as3(bounds[1]))
+        if self.interactor is None:
+            return
+        if self._box is None:
+            self._drop(self.box_widget)
+            self.box_widget = None
+        else:
+            if self.box_widget is None:
+                self.box_widget = self._make_box()
+            rep = self.box_widget.GetRepresentation()
+            (x0, y0, z0), (x1, y1, z1) = self._box
+            rep.PlaceWidget([x0, x1, y0, y1, z0, z1])
+        while len(self.plane_widgets) > len(self._planes):
+            self._drop(self.plane_widgets.pop())
+        while len(self.plane_widgets) < len(self._planes):
+            self.plane_widgets.append(self._make_plane())
+        lo, hi = self._bounds if self._bounds is not None else ((-1.0,) * 3, (1.0,) * 3)
+        for widget, (point, normal) in zip(self.plane_widgets, self._planes):
+            rep = widget.GetRepresentation()
+            rep.PlaceWidget([lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]])
+            rep.SetNormal(*normal)
+            rep.SetOrigin(*point)
+        self.set_visible(self.visible)
+
+    def set_visible(self, visible: bool) -> None:
+        """Shows or hides the handles (the clip itself stays).
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> w = ClipWidgets(pv.Plotter(off_screen=True), print); w.set_visible(False); w.visible
+        False
+        """
+        self.visible = bool(visible)
+        for widget in ([self.box_widget] if self.box_widget is not None else []) + self.plane_widgets:
+            widget.SetEnabled(1 if self.visible else 0)
+
+    # ----------------------------------------------------------------------------- widgets -> model
+
+    def box(self):
+        """The crop box the handles show, (lo, hi) in world mm, or None.
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> ClipWidgets(pv.Plotter(off_screen=True), print).box() is None
+        True
+        """
+        if self.box_widget is None:
+            return self._box
+        from vtkmodules.vtkCommonDataModel import vtkPolyData
+
+        poly = vtkPolyData()
+        self.box_widget.GetRepresentation().GetPolyData(poly)
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+
+        pts = vtk_to_numpy(poly.GetPoints().GetData())[:8]
+        return tuple(float(v) for v in pts.min(0)), tuple(float(v) for v in pts.max(0))
+
+    def planes(self) -> list:
+        """The clip planes the handles show, [(point, normal)] in world mm.
+
+        Examples
+        --------
+        >>> import pyvista as pv
+        >>> ClipWidgets(pv.Plotter(off_screen=True), print).planes()
+        []
+        """
+        if self.interactor is None:
+            return list(self._planes)
+        out = []
+        for widget in self.plane_widgets:
+            rep = widget.GetRepresentation()
+            out.append((tuple(float(v) for v in rep.GetOrigin()), tuple(float(v) for v in rep.GetNormal())))
+        return out
+
+    def _moved(self, *_):
+        if self.on_moving is not None:
+            self.on_moving(self.box(), self.planes())
+
+    def _ended(self, *_):
+        self._box, self._planes = self.box(), self.planes()
+        self.on_change(self._box, self._planes)
+
+    def _observe(self, widget):
+        widget.AddObserver("InteractionEvent", self._moved)
+        widget.AddObserver("EndInteractionEvent", self._ended)
+
+    def _make_box(self):
+        from vtkmodules.vtkInteractionWidgets import vtkBoxRepresentation, vtkBoxWidget2
+
+        rep = vtkBoxRepresentation()
+        rep.SetPlaceFactor(1.0)
+        rep.GetOutlineProperty().SetColor(*CLIP_BOX_COLOR)
+        rep.GetOutlineProperty().SetLineWidth(2.0)
+        rep.GetFaceProperty().SetOpacity(0.0)
+        rep.GetSelectedFaceProperty().SetColor(*CLIP_BOX_COLOR)
+        rep.GetSelectedFaceProperty().SetOpacity(0.15)
+        rep.GetHandleProperty().SetColor(*CLIP_BOX_COLOR)
+        rep.SetInsideOut(False)
+        widget = vtkBoxWidget2()
+        widget.SetInteractor(self.interactor)
+        widget.SetRepresentation(rep)
+        widget.SetRotationEnabled(False)  # the crop box is axis-aligned in world space
+        widget.SetScalingEnabled(False)
+        self._observe(widget)
+        return widget
+
+    def _make_plane(self):
+        from vtkmodules.vtkInteractionWidgets import vtkImplicitPlaneRepresentation, vtkImplicitPlaneWidget2
+
+        rep = vtkImplicitPlaneRepresentation()
+        rep.SetPlaceFactor(1.0)
+        rep.SetDrawOutline(False)
+        rep.SetOutlineTranslation(False)
+        rep.SetScaleEnabled(False)
+        rep.SetConstrainToWidgetBounds(True)
+        rep.GetPlaneProperty().SetColor(*CLIP_PLANE_COLOR)
+        rep.GetPlaneProperty().SetOpacity(0.2)
+        rep.GetSelectedPlaneProperty().SetColor(*CLIP_PLANE_COLOR)
+        rep.GetSelectedPlaneProperty().SetOpacity(0.35)
+        rep.GetNormalProperty().SetColor(*CLIP_PLANE_COLOR)
+        rep.SetEdgeColor(*CLIP_PLANE_COLOR)
+        widget = vtkImplicitPlaneWidget2()
+        widget.SetInteractor(self.interactor)
+        widget.SetRepresentation(rep)
+        self._observe(widget)
+        return widget
+
+    def _drop(self, widget) -> None:
+        if widget is not None:
+            widget.SetEnabled(0)
+            widget.RemoveAllObservers()
