@@ -47,3 +47,31 @@ def _app_files_in_a_temporary_folder(tmp_path_factory):
         os.environ.pop("LVOX_CONFIG_DIR", None)
     else:
         os.environ["LVOX_CONFIG_DIR"] = old
+
+
+def assert_mc_agrees_with_mitsuba(scene, *, spp: int = 256, seeds: int = 4, max_depth: int = 2) -> None:
+    """lvox's ``mc`` and Mitsuba 3's volpath (scalar_rgb) on the same scene, ``seeds`` renders each: the
+    means agree within 1 % and 5 sigma, the pixels within both estimators' noise, each colour within 2 %.
+    Pixels brighter than 2 (a light's own, whose edge coverage is noise of another kind) are left out."""
+    import lvox
+    from lvox.bench.mitsuba_peer import render_mitsuba
+
+    def mean_and_variance(images):
+        x = np.stack(images)
+        return x.mean(axis=0), x.var(axis=0, ddof=1) / len(images)
+
+    ma, va = mean_and_variance([lvox.render(scene, "mc", spp=spp, max_depth=max_depth, seed=k).image
+                                for k in range(seeds)])
+    mb, vb = mean_and_variance([render_mitsuba(scene, spp=spp, max_depth=max_depth, seed=k, variant="scalar_rgb")
+                                for k in range(seeds)])
+    assert ma.shape == mb.shape
+    mask = (ma < 2) & (mb < 2)
+    rel = ma[mask].mean() / mb[mask].mean() - 1
+    sigma_rel = np.sqrt(va[mask].sum() + vb[mask].sum()) / mask.sum() / mb[mask].mean()
+    assert abs(rel) < 0.01, (rel, sigma_rel)
+    assert abs(rel) < 5 * sigma_rel + 1e-3, (rel, sigma_rel)
+    z = (ma - mb)[mask] / np.sqrt(va[mask] + vb[mask] + 1e-12)
+    assert np.abs(z).mean() < 1.0, np.abs(z).mean()
+    assert (np.abs(z) > 5).mean() < 0.01
+    for c in range(3):
+        assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)

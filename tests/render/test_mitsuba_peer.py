@@ -4,14 +4,15 @@ the same depth (direct light plus one bounce)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import lvox
 
+from conftest import assert_mc_agrees_with_mitsuba
+
 mi = pytest.importorskip("mitsuba", reason="Mitsuba 3 (PyPI 'mitsuba') is the external peer")
 
-from lvox.bench.mitsuba_peer import classification_commutes, render_mitsuba  # noqa: E402
+from lvox.bench.mitsuba_peer import classification_commutes  # noqa: E402
 
 
 def shared_scene(width=32, height=24):
@@ -19,10 +20,6 @@ def shared_scene(width=32, height=24):
 
     return mitsuba_shared(width, height)
 
-
-def _mean_and_variance(images):
-    x = np.stack(images)
-    return x.mean(axis=0), x.var(axis=0, ddof=1) / len(images)
 
 
 def test_shared_scene_classification_commutes():
@@ -35,26 +32,7 @@ def test_shared_scene_classification_commutes():
 
 
 def test_mc_agrees_with_mitsuba_volpath():
-    scene = shared_scene()
-    seeds = range(4)
-    ours = [lvox.render(scene, "mc", spp=256, max_depth=2, seed=k).image for k in seeds]
-    theirs = [render_mitsuba(scene, spp=256, max_depth=2, seed=k, variant="scalar_rgb") for k in seeds]
-    ma, va = _mean_and_variance(ours)
-    mb, vb = _mean_and_variance(theirs)
-    assert ma.shape == mb.shape
-    # The light's own pixels are excluded: their edge coverage is noise of a different kind.
-    mask = (ma < 2) & (mb < 2)
-    rel = ma[mask].mean() / mb[mask].mean() - 1
-    sigma_rel = np.sqrt(va[mask].sum() + vb[mask].sum()) / mask.sum() / mb[mask].mean()
-    assert abs(rel) < 0.01, (rel, sigma_rel)
-    assert abs(rel) < 5 * sigma_rel + 1e-3
-    # Per pixel: differences consistent with both estimators' noise.
-    z = (ma - mb)[mask] / np.sqrt(va[mask] + vb[mask] + 1e-12)
-    assert np.abs(z).mean() < 1.0
-    assert (np.abs(z) > 5).mean() < 0.01
-    # Same picture, not just the same mean: the colour channels agree too.
-    for c in range(3):
-        assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)
+    assert_mc_agrees_with_mitsuba(shared_scene())
 
 
 def sky_scene(width=32, height=24):
@@ -68,19 +46,4 @@ def sky_scene(width=32, height=24):
 
 
 def test_mc_agrees_with_mitsuba_under_an_environment_map():
-    scene = sky_scene()
-    seeds = range(4)
-    ours = [lvox.render(scene, "mc", spp=256, max_depth=2, seed=k).image for k in seeds]
-    theirs = [render_mitsuba(scene, spp=256, max_depth=2, seed=k, variant="scalar_rgb") for k in seeds]
-    ma, va = _mean_and_variance(ours)
-    mb, vb = _mean_and_variance(theirs)
-    assert ma.shape == mb.shape
-    rel = ma.mean() / mb.mean() - 1
-    sigma_rel = np.sqrt(va.sum() + vb.sum()) / ma.size / mb.mean()
-    assert abs(rel) < 0.01, (rel, sigma_rel)
-    assert abs(rel) < 5 * sigma_rel + 1e-3, (rel, sigma_rel)
-    z = (ma - mb) / np.sqrt(va + vb + 1e-12)
-    assert np.abs(z).mean() < 1.0
-    assert (np.abs(z) > 5).mean() < 0.01
-    for c in range(3):
-        assert ma[..., c].mean() == pytest.approx(mb[..., c].mean(), rel=0.02)
+    assert_mc_agrees_with_mitsuba(sky_scene())

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import lvox
+
+from conftest import assert_mc_agrees_with_mitsuba
 from lvox.errors import SceneError
 
 
@@ -165,32 +167,10 @@ def _gradient_scene(tmp_path, width=32, height=24):
     return lvox.Scene.from_dict(d)
 
 
-def _mean_and_variance(images):
-    x = np.stack(images)
-    return x.mean(axis=0), x.var(axis=0, ddof=1) / len(images)
-
 
 def test_mc_agrees_with_mitsuba_on_a_classified_grid(tmp_path):
     pytest.importorskip("mitsuba", reason="Mitsuba 3 (PyPI 'mitsuba') is the external peer")
-    from lvox.bench.mitsuba_peer import render_mitsuba
-
-    scene = _gradient_scene(tmp_path)
-    seeds = range(4)
-    ours = [lvox.render(scene, "mc", spp=256, max_depth=2, seed=k).image for k in seeds]
-    theirs = [render_mitsuba(scene, spp=256, max_depth=2, seed=k, variant="scalar_rgb") for k in seeds]
-    ma, va = _mean_and_variance(ours)
-    mb, vb = _mean_and_variance(theirs)
-    assert ma.shape == mb.shape
-    mask = (ma < 2) & (mb < 2)  # the light's own pixels are excluded (edge coverage noise)
-    rel = ma[mask].mean() / mb[mask].mean() - 1
-    sigma_rel = np.sqrt(va[mask].sum() + vb[mask].sum()) / mask.sum() / mb[mask].mean()
-    assert abs(rel) < 0.01, (rel, sigma_rel)
-    assert abs(rel) < 5 * sigma_rel + 1e-3
-    z = (ma - mb)[mask] / np.sqrt(va[mask] + vb[mask] + 1e-12)
-    assert np.abs(z).mean() < 1.0
-    assert (np.abs(z) > 5).mean() < 0.01
-    for c in range(3):
-        assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)
+    assert_mc_agrees_with_mitsuba(_gradient_scene(tmp_path))
 
 
 @pytest.mark.parametrize("tf, g, expected", [("identity", None, 0.0), (None, None, 0.0), ("identity", 0.4, 0.4)])

@@ -363,3 +363,52 @@ def _data_file(path: Path, name: str, field: str) -> Path:
     return data
 
 
+
+
+def classified_options(downsample, storage, kind: str, path) -> int:
+    """The block size of a pre-classified or colour volume's ``downsample``, after checking it and that
+    ``storage`` asks for nothing but float32 (such volumes are float32); errors name the file.
+
+    Examples
+    --------
+    >>> classified_options(2, None, "colour", "c.npz")
+    2
+    """
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
+    if storage not in (None, "float32"):
+        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
+    return int(downsample)
+
+
+def block_averaged_world(m, metadata: dict, f: int) -> np.ndarray:
+    """world_from_voxel after block-averaging by ``f`` (voxel 0 at the first block's centre); records
+    the factor in ``metadata``.
+
+    Examples
+    --------
+    >>> block_averaged_world(np.eye(4), {}, 2)[:3, 3].tolist()
+    [0.5, 0.5, 0.5]
+    """
+    m = np.array(m, float)
+    if f > 1:
+        metadata["downsample"] = f
+        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
+        m[:3, :3] *= f
+        m[:3, 3] = centre[:3]
+    return m
+
+
+def block_averaged_colour(rgb: np.ndarray, f: int) -> np.ndarray:
+    """An (nz, ny, nx, 3) colour grid averaged over f x f x f blocks, channel by channel.
+
+    Examples
+    --------
+    >>> block_averaged_colour(np.ones((2, 2, 2, 3), np.float32), 2).shape
+    (1, 1, 1, 3)
+    """
+    from lvox.io.memory import downsample_blocks
+
+    if f <= 1:
+        return rgb
+    return np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)

@@ -358,14 +358,15 @@ def load_nifti_classified(path, *, downsample: int = 1, storage: str | None = No
     >>> v.albedo[0, 0, 0].tolist(), round(float(v.hu[0, 0, 0]), 4), v.spacing.tolist()
     ([1.0, 0.0, 0.0], 0.2126, [2.0, 2.0, 2.0])
     """
-    from lvox.io.formats.nrrd import _check_options, _load_pair, _pair_albedo
+    from lvox.io.formats._common import classified_options
+    from lvox.io.formats.nrrd import _load_pair, _pair_albedo
 
     path = Path(path)
     kind = nifti_volume_kind(path)
     if kind == "hu":
         raise LoadError("NIfTI holds one scalar per voxel (HU), not a colour volume or the sigma_t of a "
                         "pre-classified pair", path=path)
-    f = _check_options(downsample, storage, kind, path)
+    f = classified_options(downsample, storage, kind, path)
     if kind == "colour":
         return _load_nifti_colour(path, memory_limit, f)
     return _load_pair(path, _pair_albedo(path, _NIFTI_SUFFIXES), _open_nifti_scalar, _load_nifti_colour, "NIfTI",

@@ -24,6 +24,9 @@ import numpy as np
 
 from lvox.errors import LoadError, LvoxWarning
 from lvox.io.formats._common import (
+    block_averaged_colour,
+    block_averaged_world,
+    classified_options,
     _check_counts,
     _check_deflated,
     _check_numbers,
@@ -493,25 +496,6 @@ def _nrrd_colour_axes(header: _NrrdHeader, sizes, path) -> list[int]:
     return [1, 2, 3]
 
 
-def _check_options(downsample, storage, kind: str, path) -> int:
-    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
-        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
-    if storage not in (None, "float32"):
-        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
-    return int(downsample)
-
-
-def _downsampled(m: np.ndarray, metadata: dict, f: int) -> np.ndarray:
-    """world_from_voxel after block-averaging by ``f`` (voxel 0 at the first block's centre)."""
-    m = np.array(m, float)
-    if f > 1:
-        metadata["downsample"] = f
-        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
-        m[:3, :3] *= f
-        m[:3, 3] = centre[:3]
-    return m
-
-
 def _read_colour(src: _Source, what: str, path, memory_limit, f: int) -> np.ndarray:
     """A colour source's voxels as float32 albedo (nz, ny, nx, 3), after the memory check."""
     from lvox.io.memory import check_memory
@@ -537,12 +521,10 @@ def _read_colour(src: _Source, what: str, path, memory_limit, f: int) -> np.ndar
 
 def _colour_volume(rgb: np.ndarray, m, metadata: dict, f: int, path):
     """A colour Volume from float albedo in [0, 1], block-averaged by ``f``."""
-    from lvox.io.memory import downsample_blocks
     from lvox.volume import Volume
 
-    m = _downsampled(m, metadata, f)
-    if f > 1:
-        rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+    m = block_averaged_world(m, metadata, f)
+    rgb = block_averaged_colour(rgb, f)
     try:
         return Volume.from_colour(rgb, m, metadata)
     except LoadError as e:
@@ -599,7 +581,7 @@ def _load_pair(path: Path, albedo_path: Path, open_scalar, load_colour, fmt: str
     metadata = {"source": str(path), "format": fmt.lower(), "kind": "classified", "file_shape": src.shape,
                 "stored_dtype": src.stored.name, "albedo_file": str(albedo_path),
                 **{k: v for k, v in src.metadata.items() if v is not None}}
-    m = _downsampled(src.world_from_voxel, metadata, f)
+    m = block_averaged_world(src.world_from_voxel, metadata, f)
     if f > 1:
         sigma, albedo = downsample_classified(sigma, albedo, f)
     try:
@@ -686,7 +668,7 @@ def load_nrrd_classified(path, *, downsample: int = 1, storage: str | None = Non
     if kind == "hu":
         raise LoadError("NRRD holds one scalar per voxel (HU), not a colour volume or the sigma_t of a "
                         "pre-classified pair", path=path)
-    f = _check_options(downsample, storage, kind, path)
+    f = classified_options(downsample, storage, kind, path)
     if kind == "colour":
         return _load_nrrd_colour(path, memory_limit, f)
     return _load_pair(path, _pair_albedo(path, _NRRD_SUFFIXES), _open_nrrd, _load_nrrd_colour, "NRRD", f,

@@ -22,6 +22,9 @@ import numpy as np
 
 from lvox.errors import LoadError
 from lvox.io.formats._common import (
+    block_averaged_colour,
+    block_averaged_world,
+    classified_options,
     _STEP_BYTES,
     _check_deflated,
     _check_dtype,
@@ -264,18 +267,14 @@ def load_npz_classified(path, *, downsample: int = 1, storage: str | None = None
     >>> v.classified, v.hu.dtype.name, v.albedo.shape, v.spacing.tolist()
     (True, 'float32', (2, 2, 2, 3), [2.0, 2.0, 2.0])
     """
-    from lvox.io.memory import check_memory, downsample_blocks
+    from lvox.io.memory import check_memory
     from lvox.volume import Volume, colour_to_albedo, downsample_classified
 
     path = Path(path)
     kind = npz_volume_kind(path)
     if kind == "hu":
         raise LoadError("archive holds a HU volume ('hu'), not a pre-classified or colour one", path=path)
-    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
-        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
-    if storage not in (None, "float32"):
-        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
-    f = int(downsample)
+    f = classified_options(downsample, storage, kind, path)
     scalar = "rgb" if kind == "colour" else None
     try:
         with _open_file(path) as fh, zipfile.ZipFile(fh) as z:
@@ -313,17 +312,11 @@ def load_npz_classified(path, *, downsample: int = 1, storage: str | None = None
         raise LoadError(f"cannot read the {scalar!r} array: {type(e).__name__}: {e}", path=path) from None
     metadata = {"source": str(path), "format": "npz", "kind": kind, "file_shape": grid,
                 "arrays": ", ".join(names)}
-    if f > 1:
-        metadata["downsample"] = f
-        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
-        m = m.copy()
-        m[:3, :3] *= f
-        m[:3, 3] = centre[:3]
+    m = block_averaged_world(m, metadata, f)
     try:
         if kind == "colour":
             rgb = colour_to_albedo(arrays["rgb"], "array 'rgb'")
-            if f > 1:
-                rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+            rgb = block_averaged_colour(rgb, f)
             return Volume.from_colour(rgb, m, metadata)
         sigma = np.asarray(arrays[names[0]], np.float32)
         albedo = np.asarray(arrays["albedo"], np.float32)

@@ -17,6 +17,9 @@ import numpy as np
 
 from lvox.errors import LoadError
 from lvox.io.formats._common import (
+    block_averaged_colour,
+    block_averaged_world,
+    classified_options,
     _check_counts,
     _check_dtype,
     _check_numbers,
@@ -184,7 +187,7 @@ def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None
     (False, (2, 2, 3), 1.0)
     """
     from lvox.io import _vtk
-    from lvox.io.memory import check_memory, downsample_blocks
+    from lvox.io.memory import check_memory
     from lvox.io.formats.numpy_files import _check_classified
     from lvox.volume import Volume, colour_to_albedo, downsample_classified
 
@@ -192,11 +195,7 @@ def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None
     kind = vti_volume_kind(path)
     if kind == "hu":
         raise LoadError("VTK image holds one scalar array (HU), not a pre-classified or colour volume", path=path)
-    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
-        raise LoadError(f"downsample must be a positive integer, got {downsample!r}", path=path)
-    if storage not in (None, "float32"):
-        raise LoadError(f"storage {storage!r} does not apply: a {kind} volume is float32", path=path)
-    f = int(downsample)
+    f = classified_options(downsample, storage, kind, path)
     _reader, header, names = _vti_arrays(path)
     shape = tuple(_check_counts(header.shape, "VTK image extent (nz, ny, nx)", path, "axis {}"))
     world = _check_world(np.asarray(header.world_from_voxel, float), path, "VTK image Origin, Spacing and Direction")
@@ -222,17 +221,11 @@ def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None
     m = world
     metadata = {"source": str(path), "format": "vti", "kind": kind, "file_shape": shape,
                 "association": header.association}
-    if f > 1:
-        metadata["downsample"] = f
-        centre = m @ np.array([(f - 1) / 2] * 3 + [1.0])
-        m = m.copy()
-        m[:3, :3] *= f
-        m[:3, 3] = centre[:3]
+    m = block_averaged_world(m, metadata, f)
     try:
         if kind == "colour":
             rgb = colour_to_albedo(array(header.array, 3), f"VTK image array {header.array!r}")
-            if f > 1:
-                rgb = np.stack([downsample_blocks(np.ascontiguousarray(rgb[..., c]), f)[0] for c in range(3)], axis=-1)
+            rgb = block_averaged_colour(rgb, f)
             metadata["arrays"] = header.array
             return Volume.from_colour(rgb, m, metadata)
         name = next(n for n in _VTI_SIGMA if n in names)
