@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="render the built-in demo scene")
     p.add_argument("--out", default="lvox-demo", help="output prefix: writes PREFIX.png and PREFIX.exr")
     p.add_argument("--save-scene", metavar="FILE", help="also write the demo scene as an editable scene file")
+    p.add_argument("--sky", action="store_true",
+                   help="light the room by the built-in sky (through its ceiling opening and open front) instead "
+                        "of its ceiling light")
     _add_render_options(p, None)
 
     p = sub.add_parser("info", help="describe a scene file (contents, sizes, memory estimate) or a data file or "
@@ -432,7 +435,7 @@ def _main(args) -> int:
     if args.command == "demo":
         from lvox.demo import demo_scene
 
-        return _render(demo_scene(), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
+        return _render(demo_scene(sky=args.sky), args, [Path(args.out + ".png"), Path(args.out + ".exr")],
                        save_scene=args.save_scene)
     if args.command == "gui":
         try:

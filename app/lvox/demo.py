@@ -7,18 +7,28 @@ from __future__ import annotations
 from lvox.scene import Scene
 
 
-def demo_scene() -> Scene:
-    """The demo scene as an lvox Scene (editable; save it with ``.save(path)``).
+#: The built-in sky over the demo room, its sun in front of the room and high, shining in.
+DEMO_SKY = {"type": "environment", "map": "builtin:sky", "rotate": [0.0, 200.0, 0.0]}
+
+
+def demo_scene(sky: bool = False) -> Scene:
+    """The demo scene as an lvox Scene (editable; save it with ``.save(path)``); ``sky``: lit by the
+    built-in sky (through the ceiling opening and the open front) instead of the ceiling light.
 
     Examples
     --------
     >>> s = demo_scene()
     >>> s.film.width, s.film.height, s.volumes[0].source.name
     (320, 240, 'shepp_logan_head')
+    >>> demo_scene(sky=True).lights[0].map
+    'builtin:sky'
     """
     from datasets_synthetic.scenes import demo_scene_dict
 
-    return Scene.from_dict(demo_scene_dict())
+    data = demo_scene_dict()
+    if sky:
+        data["lights"] = [dict(DEMO_SKY)]
+    return Scene.from_dict(data)
 
 
 def demo_head_close_up() -> Scene:

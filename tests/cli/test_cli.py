@@ -795,3 +795,14 @@ def test_progress_bar_draws_on_a_tty_without_force():
     bar(1.0)
     bar.close()
     assert "100%" in out.getvalue() and out.getvalue().endswith("\n")
+
+
+def test_the_demo_under_the_sky(tmp_path):
+    res = run_lvox(tmp_path, "demo", "--sky", "--out", "sky", "--width", "32", "--height", "24", "--spp", "1",
+                   "--save-scene", "sky.json")
+    assert res.returncode == 0, res.stderr
+    scene = json.loads((tmp_path / "sky.json").read_text())
+    assert [light["type"] for light in scene["lights"]] == ["environment"]
+    image, _ = read_image(tmp_path / "sky.exr")
+    # The room is lit by the sky alone (through the ceiling opening and the open front): not black.
+    assert np.isfinite(image).all() and image.mean() > 0.05
