@@ -75,3 +75,4 @@ def assert_mc_agrees_with_mitsuba(scene, *, spp: int = 256, seeds: int = 4, max_
     assert (np.abs(z) > 5).mean() < 0.01
     for c in range(3):
         assert ma[..., c][mask[..., c]].mean() == pytest.approx(mb[..., c][mask[..., c]].mean(), rel=0.02)
+

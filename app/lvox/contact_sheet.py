@@ -8,9 +8,12 @@ same on every machine, with or without fonts installed.
 
 Examples
 --------
+>>> from lvox.scene import Scene
+>>> scan = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, -200, 0], "look_at": [0, 0, 0], "up": [0, 0, 1]},
+...                         "volumes": [{"source": {"kind": "generator", "name": "homogeneous_box"}}]})
 >>> import tempfile, pathlib
 >>> with tempfile.TemporaryDirectory() as d:
-...     out = contact_sheet(None, pathlib.Path(d, "sheet.png"), width=16, height=12, spp=1, presets=["bone"])
+...     out = contact_sheet(scan, pathlib.Path(d, "sheet.png"), width=16, height=12, spp=1, presets=["bone"])
 ...     out.name
 'sheet.png'
 """
@@ -185,7 +188,10 @@ def render_tiles(scan, *, width: int = 192, height: int = 144, integrator: str =
 
     Examples
     --------
-    >>> [(name, image.shape) for name, image, _ in render_tiles(None, width=8, height=6, spp=1, presets=["lung"])]
+    >>> from lvox.scene import Scene
+    >>> scan = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, -200, 0], "look_at": [0, 0, 0], "up": [0, 0, 1]},
+    ...                         "volumes": [{"source": {"kind": "generator", "name": "homogeneous_box"}}]})
+    >>> [(name, image.shape) for name, image, _ in render_tiles(scan, width=8, height=6, spp=1, presets=["lung"])]
     [('lung', (6, 8, 3))]
     """
     import lvox
@@ -266,9 +272,12 @@ def contact_sheet(scan, out_png: str | os.PathLike, *, width: int = 192, height:
 
     Examples
     --------
+    >>> from lvox.scene import Scene
+    >>> scan = Scene.from_dict({"lvox_scene": 1, "camera": {"position": [0, -200, 0], "look_at": [0, 0, 0], "up": [0, 0, 1]},
+    ...                         "volumes": [{"source": {"kind": "generator", "name": "homogeneous_box"}}]})
     >>> import tempfile, pathlib
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     p = contact_sheet(None, pathlib.Path(d, "s.png"), width=8, height=6, spp=1, presets=["bone", "lung"])
+    ...     p = contact_sheet(scan, pathlib.Path(d, "s.png"), width=8, height=6, spp=1, presets=["bone", "lung"])
     ...     p.suffix
     '.png'
     """

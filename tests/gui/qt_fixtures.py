@@ -20,6 +20,14 @@ from lvox.gui.display import display_problem  # noqa: E402
 if display_problem():
     pytest.skip(f"the app's window tests need a display: {display_problem()}", allow_module_level=True)
 
+# The window tests use the Qt-composited 3D view (pyvistaqt's QOpenGLWidget). The app's native VTK
+# window holds an X connection of its own that outlives pytest-xvfb's server (stopped before the
+# interpreter exits), and Xlib ends such a process with a fatal I/O error; test_native_view.py runs
+# the native view in a process that exits before its server.
+import os  # noqa: E402
+
+os.environ.setdefault("LVOX_PREVIEW_WIDGET", "opengl")
+
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "build" / "test-artifacts" / "gui"
 HEAD_CT = ROOT.parent / "shared" / "data" / "vhf_head_ct"
@@ -72,6 +80,7 @@ def save_screenshot(widget, name: str) -> Path:
 
     image = grab(widget).toImage()
     assert image.save(str(path)), path
+    assert image_std(image) > 1.0, f"{path} is blank"
     return path
 
 

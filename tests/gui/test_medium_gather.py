@@ -106,7 +106,7 @@ def test_a_ct_pixel_shows_its_march_passed_lvoxels_and_gather(window, qtbot, hea
     assert f"pixel ({cx}, {cy}): medium from t=" in text
     assert (f"{len(steps)} lit steps of {march['steps_taken']}, {len(passed)} lvoxels passed, "
             f"gather at step {g['step']}") in text
-    assert g["note"] in text  # the cache or per-step gather, as the renderer does it there
+    assert g["note"] and g["note"] in text  # the cache or per-step gather, as the renderer does it there
 
     # A chosen step.
     g3 = preview.show_gather(cx, cy, step=3)

@@ -330,8 +330,10 @@ class PreviewPanel(QWidget):
         planes = [(p.point, p.normal) for p in clip.planes] if clip is not None else []
         self.clip_widgets.set_clip(box, planes if bounds is not None else [], bounds)
         if missing:
-            self.report_error(f"3D preview: VTK takes at most 8 clipping planes; {missing} of the clip's are not "
-                              "shown here (the render has them all)")
+            from lvox.viz.preview import MAX_MAPPER_PLANES
+
+            self.report_error(f"3D preview: VTK takes at most {MAX_MAPPER_PLANES} clipping planes; {missing} of the "
+                              "clip's are not shown here (the render has them all)")
         return True
 
     def clip_from_handles(self, box, planes) -> dict | None:
@@ -364,7 +366,10 @@ class PreviewPanel(QWidget):
         except ValueError:
             return  # a box collapsed for a moment: keep the last cut
         self.preview.set_clip(clip.half_spaces() if clip is not None else [], self.session.clip_bounds())
-        self.request_render(True)
+        # The widget draws the frame itself after this event (coarse: the drag is interaction); only
+        # the still waits for the pause. Drawing here too would draw every move twice.
+        self._full.stop()
+        self._still.start(PAUSE_MS)
 
     def _clip_dragged(self, box, planes) -> None:
         from lvox.errors import LvoxError

@@ -35,7 +35,7 @@ def grab(widget):
     >>> grab(QLabel("x")).isNull()
     False
     """
-    from PySide6.QtCore import QPoint
+    from PySide6.QtCore import QPoint, QRect
     from PySide6.QtGui import QPainter
     from PySide6.QtWidgets import QWidget
 
@@ -47,6 +47,8 @@ def grab(widget):
     if views:
         painter = QPainter(pixmap)
         for view in views:
-            painter.drawPixmap(view.mapTo(widget, QPoint(0, 0)), view.grab())
+            # Into the view's rectangle in logical pixels: its frame is in device pixels, and on a
+            # scaled screen (HiDPI) drawing it at its own size would cover the window.
+            painter.drawPixmap(QRect(view.mapTo(widget, QPoint(0, 0)), view.size()), view.grab())
         painter.end()
     return pixmap

@@ -16,6 +16,7 @@ from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QFontMetricsF, QPainter, QPen
 from PySide6.QtWidgets import QWidget
 
+from lvox.errors import LvoxError
 from lvox.gui.image_view import fit_rect
 from lvox.gui.qimage import to_qimage
 from lvox.model.windowing import auto_window, drag_window, window_to_uint8
@@ -836,7 +837,10 @@ class SliceView(QWidget):
             self._clip_drag, self._clip_preview, self._press = None, None, None
             self.update()
             if clip is not None:
-                self.session.set_clip(clip)
+                try:
+                    self.session.set_clip(clip)
+                except LvoxError as e:  # the model refuses it: say so, keep the last clip
+                    self.session.error.emit(str(e))
             return
         self._clip_drag, self._clip_preview = None, None  # a click on an edge still moves the crosshair
         if self._press is not None and not self._dragged:

@@ -84,7 +84,8 @@ def _native_class():
             self.reset_key_events()
             self._first_time = False  # BasePlotter draws only once this is False
 
-        def render(self) -> None:  # PyVista's name: draws a frame now (on the UI thread)
+        def render(self) -> None:
+            """Draws a frame now, on the UI thread (PyVista's name); nothing after close."""
             if getattr(self, "_closed", False):
                 return
             self._rendered = True
@@ -105,9 +106,11 @@ def _native_class():
             window.GetPixelData(0, 0, w - 1, h - 1, 0, data, 0)
             return np.ascontiguousarray(vtk_to_numpy(data).reshape(h, w, 3)[::-1])
 
-        def grab(self, *args):  # Qt's grab() would give black: Qt does not see this window's pixels
-            if self._pixmap_from_rgb is None or args:
-                return super().grab(*args)
+        def grab(self, *args, **kwargs):
+            """The view's last frame as a QPixmap (Qt's own grab() would be black: Qt does not see this
+            window's pixels); with a rectangle, Qt's grab of it."""
+            if self._pixmap_from_rgb is None or args or kwargs:
+                return super().grab(*args, **kwargs)
             return self._pixmap_from_rgb(self.frame_rgb())
 
         def resizeEvent(self, event):  # noqa: N802 - Qt's name; after close, there is no window to size
@@ -118,7 +121,8 @@ def _native_class():
             if not getattr(self, "_closed", True):
                 super().paintEvent(event)
 
-        def close(self) -> None:  # PyVista's close: the plotter, then the widget
+        def close(self) -> None:
+            """Closes the plotter, then the widget (PyVista's close); a second close does nothing."""
             if getattr(self, "_closed", True):
                 return
             BasePlotter.close(self)
