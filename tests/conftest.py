@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# Every test that makes the app's 3D view (the window tests, and the gui modules' docstring examples)
+# gets the Qt-composited one (pyvistaqt's QOpenGLWidget). The app's native VTK window keeps an X
+# connection of VTK's own that outlives pytest-xvfb's server, which stops before the interpreter
+# exits; Xlib then ends the run with a fatal I/O error or a crash. tests/gui/test_native_view.py
+# runs the native view in a child process that exits before its server.
+os.environ.setdefault("LVOX_PREVIEW_WIDGET", "opengl")
 
 
 @pytest.fixture

@@ -4,9 +4,11 @@ example runs (doctest)."""
 from __future__ import annotations
 
 import doctest
+import gc
 import importlib
 import inspect
 import pkgutil
+import sys
 
 import pytest
 
@@ -64,7 +66,14 @@ def test_docstring_examples_run(name):
     finder = doctest.DocTestFinder(exclude_empty=True)
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     tests = finder.find(module, name)
-    for test in tests:
-        runner.run(test)
+    try:
+        for test in tests:
+            runner.run(test)
+    finally:
+        # Examples' off-screen plotters hold X connections of VTK's own: closed now, while the test
+        # run's X server is still there (it stops before the interpreter exits).
+        if "pyvista" in sys.modules:
+            sys.modules["pyvista"].close_all()
+        gc.collect()
     result = runner.summarize(verbose=False)
     assert result.failed == 0, f"{result.failed} of {result.attempted} doctest examples failed in {name}"
