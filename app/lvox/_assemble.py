@@ -18,7 +18,7 @@ from lvox.io.load import load
 from lvox.io.mesh import load_mesh
 from lvox.io.raw import load_raw
 from lvox.mesh import Mesh
-from lvox.scene import FileSource, GeneratorSource, MeshEntry, RawSource, Scene, VolumeEntry
+from lvox.scene import IDENTITY_TF, FileSource, GeneratorSource, MeshEntry, RawSource, Scene, VolumeEntry
 from lvox.transfer import TransferFunction
 from lvox.volume import Volume, world_from_voxel_problem
 
@@ -129,7 +129,7 @@ def volume_transfer_function(scene: Scene, entry: VolumeEntry, vol: Volume, inde
     spec = entry.transfer_function
     default = type(entry).model_fields["transfer_function"].default
     given = "transfer_function" in entry.model_fields_set
-    if vol.classified and spec in ("identity", default):
+    if vol.classified and spec in (IDENTITY_TF, default):
         return TransferFunction.identity(float(vol.hu.max()) if vol.hu.size else 0.0)
     if isinstance(spec, str) and vol.classified:
         raise SceneError(f"{where}: the volume is pre-classified (its voxels hold sigma_t in 1/mm), so the HU preset "

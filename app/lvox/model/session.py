@@ -4,6 +4,7 @@ imports Qt. It saves as an ordinary lvox scene file and loads back identically."
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -53,15 +54,21 @@ def lighting_of(scene: Scene) -> str:
     >>> lighting_of(Scene(camera=Camera(position=(0, 0, 1), look_at=(0, 0, 0)), lights=[SKY_LIGHT]))
     'sky'
     """
+    for name, lights in _lighting_models().items():
+        if scene.lights == lights:
+            return name
+    return "custom"
+
+
+@functools.lru_cache(maxsize=1)
+def _lighting_models() -> dict:
+    """:data:`LIGHTINGS`' lights as validated scene models, made once (lighting_of runs at every scene change)."""
     from pydantic import TypeAdapter
 
     from lvox.scene import Light
 
     as_lights = TypeAdapter(list[Light])
-    for name, (wanted, _) in LIGHTINGS.items():
-        if scene.lights == as_lights.validate_python(wanted):
-            return name
-    return "custom"
+    return {name: as_lights.validate_python(wanted) for name, (wanted, _) in LIGHTINGS.items()}
 
 
 def _camera_in_front(lo, hi, *, distance: float, height: float) -> dict:

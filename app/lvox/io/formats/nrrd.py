@@ -548,9 +548,8 @@ def _pair_albedo(path: Path, suffixes) -> Path | None:
 
 def _load_pair(path: Path, albedo_path: Path, open_scalar, load_colour, fmt: str, f: int, memory_limit):
     """A pre-classified Volume from ``NAME.sigma_t.*`` (scalar floats) and ``NAME.albedo.*`` (a colour file)."""
-    from lvox.io.formats.numpy_files import _check_classified
+    from lvox.io.formats.numpy_files import classified_volume
     from lvox.io.memory import check_memory
-    from lvox.volume import Volume, downsample_classified
 
     if not albedo_path.is_file():
         raise LoadError(f"a pre-classified {fmt} volume is a pair: {albedo_path.name} (the albedo, 3 samples a voxel) "
@@ -577,16 +576,15 @@ def _load_pair(path: Path, albedo_path: Path, open_scalar, load_colour, fmt: str
                         f"{np.round(colour.world_from_voxel[:3], 6).tolist()} vs "
                         f"{np.round(src.world_from_voxel[:3], 6).tolist()}): the pair must share its header's "
                         "placement", path=path)
-    _check_classified(sigma, albedo, "sigma_t", f"{fmt} volume", path)
     metadata = {"source": str(path), "format": fmt.lower(), "kind": "classified", "file_shape": src.shape,
                 "stored_dtype": src.stored.name, "albedo_file": str(albedo_path),
                 **{k: v for k, v in src.metadata.items() if v is not None}}
     m = block_averaged_world(src.world_from_voxel, metadata, f)
-    if f > 1:
-        sigma, albedo = downsample_classified(sigma, albedo, f)
     try:
-        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+        return classified_volume(sigma, albedo, "sigma_t", f"{fmt} volume", m, metadata, f, path)
     except LoadError as e:
+        if e.path:
+            raise
         raise LoadError(e.message, path=path) from None
 
 

@@ -268,7 +268,7 @@ def load_npz_classified(path, *, downsample: int = 1, storage: str | None = None
     (True, 'float32', (2, 2, 2, 3), [2.0, 2.0, 2.0])
     """
     from lvox.io.memory import check_memory
-    from lvox.volume import Volume, colour_to_albedo, downsample_classified
+    from lvox.volume import Volume, colour_to_albedo
 
     path = Path(path)
     kind = npz_volume_kind(path)
@@ -318,16 +318,30 @@ def load_npz_classified(path, *, downsample: int = 1, storage: str | None = None
             rgb = colour_to_albedo(arrays["rgb"], "array 'rgb'")
             rgb = block_averaged_colour(rgb, f)
             return Volume.from_colour(rgb, m, metadata)
-        sigma = np.asarray(arrays[names[0]], np.float32)
-        albedo = np.asarray(arrays["albedo"], np.float32)
-        _check_classified(sigma, albedo, names[0], "array", path)
-        if f > 1:
-            sigma, albedo = downsample_classified(sigma, albedo, f)
-        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+        return classified_volume(arrays[names[0]], arrays["albedo"], names[0], "array", m, metadata, f, path)
     except LoadError as e:
         if e.path:
             raise
         raise LoadError(e.message, path=path) from None
+
+
+def classified_volume(sigma, albedo, name: str, what: str, world_from_voxel, metadata: dict, f: int, path):
+    """A pre-classified Volume from its sigma_t and albedo grids as read (``name``: the sigma_t array's,
+    ``what``: how the reader calls arrays, for errors), checked, then block-averaged by ``f``.
+
+    Examples
+    --------
+    >>> v = classified_volume(np.ones((2, 2, 2)), np.full((2, 2, 2, 3), 0.5), "sigma_t", "array", np.eye(4), {}, 2, "x")
+    >>> v.classified, v.hu.shape, v.albedo.shape
+    (True, (1, 1, 1), (1, 1, 1, 3))
+    """
+    from lvox.volume import Volume, downsample_classified
+
+    sigma, albedo = np.asarray(sigma, np.float32), np.asarray(albedo, np.float32)
+    _check_classified(sigma, albedo, name, what, path)
+    if f > 1:
+        sigma, albedo = downsample_classified(sigma, albedo, f)
+    return Volume(sigma, world_from_voxel, metadata, albedo=albedo, classified=True)
 
 
 def _check_classified(sigma: np.ndarray, albedo: np.ndarray, name: str, what: str, path) -> None:

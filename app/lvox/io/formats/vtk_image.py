@@ -188,8 +188,8 @@ def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None
     """
     from lvox.io import _vtk
     from lvox.io.memory import check_memory
-    from lvox.io.formats.numpy_files import _check_classified
-    from lvox.volume import Volume, colour_to_albedo, downsample_classified
+    from lvox.io.formats.numpy_files import classified_volume
+    from lvox.volume import Volume, colour_to_albedo
 
     path = Path(path)
     kind = vti_volume_kind(path)
@@ -233,12 +233,8 @@ def load_vti_classified(path, *, downsample: int = 1, storage: str | None = None
         for n, a in ((name, sigma), ("albedo", albedo)):
             if a.dtype.kind != "f":
                 raise LoadError(f"VTK image array {n!r} has type {a.dtype}; expected floats", path=path)
-        sigma, albedo = sigma.astype(np.float32), albedo.astype(np.float32)
-        _check_classified(sigma, albedo, name, "VTK image array", path)
         metadata["arrays"] = f"{name}, albedo"
-        if f > 1:
-            sigma, albedo = downsample_classified(sigma, albedo, f)
-        return Volume(sigma, m, metadata, albedo=albedo, classified=True)
+        return classified_volume(sigma, albedo, name, "VTK image array", m, metadata, f, path)
     except LoadError as e:
         if e.path:
             raise
