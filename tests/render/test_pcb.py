@@ -12,6 +12,10 @@ from lvox import _core
 
 from conftest import homogeneous_medium_scene
 
+#: The lvoxel sampler's own rule: these tests' films are a few pixels wide, where the default footprint
+#: (no lvoxel finer than 2 pixels) would leave a handful of lvoxels; they check the sampler, not the film.
+NO_FOOTPRINT = {"lvoxel_footprint": 0.0}
+
 
 def _quad(scene, corner, u, v, albedo=(0.8, 0.8, 0.8), emission=(0, 0, 0)):
     c = np.array(corner, np.float32)
@@ -35,7 +39,7 @@ def test_a_slab_of_lvoxels_transmits_exp_minus_sigma_t_d(rng):
     scene, _ = homogeneous_medium_scene(sigma_t=sigma_t, size=(16, 16, 16), spacing=(2.0, 2.0, 2.0))
     scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
     scene.build()
-    cloud = _core.PointCloud(scene, "pcbex", {}, 8, 8, seed=1)
+    cloud = _core.PointCloud(scene, "pcbex", NO_FOOTPRINT, 8, 8, seed=1)
     assert cloud.stats["lvoxels"] > 0 and cloud.stats["surfels"] == 0
     # The medium fills [-16, 16]^3; rays from outside cross it along oblique chords of known length.
     n = 200
@@ -69,7 +73,7 @@ def test_a_homogeneous_sphere_transmits_by_the_analytic_chord():
     scene.add_medium(hu, tf, w)
     scene.set_camera([0, 0, 200], [0, 0, 0], [0, 1, 0], 30)
     scene.build()
-    cloud = _core.PointCloud(scene, "pcbex", {"lvoxel_split": 0.05}, 8, 8, seed=2)
+    cloud = _core.PointCloud(scene, "pcbex", {**NO_FOOTPRINT, "lvoxel_split": 0.05}, 8, 8, seed=2)
     b = np.linspace(0, 16, 17) + 0.37  # off the lvoxel faces (a ray along a face sees one side's mean)
     o = np.stack([np.full_like(b, -60.0), b, np.zeros_like(b)], 1)
     d = np.tile([1.0, 0.0, 0.0], (len(b), 1))
@@ -136,7 +140,7 @@ def test_lvoxels_adapt_to_the_medium_and_skip_empty_space():
     scene.add_medium(hu, tf, np.eye(4))
     scene.set_camera([32, 32, 300], [32, 32, 32], [0, 1, 0], 30)
     scene.build()
-    cloud = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_min_size": 1}, 8, 8, seed=4)
+    cloud = _core.PointCloud(scene, "pcbex", {**NO_FOOTPRINT, "lvoxel_size": 8, "lvoxel_min_size": 1}, 8, 8, seed=4)
     lv = cloud.lvoxels()
     size = 2 * lv["half_size"]
     c = lv["center"]
@@ -178,7 +182,7 @@ def _block_scene(sigma: float, spacing=(1.0, 1.0, 1.0), n=16, noisy=False):
 def test_lvoxel_sizes_count_voxels_by_volume_on_anisotropic_scans():
     # Voxels of 1 x 1 x 4: an lvoxel of size 1 holds one voxel's volume (a cube of edge 4^(1/3)), not a
     # cube of the shortest edge (which made four lvoxels per voxel).
-    fixed = {"lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False}
+    fixed = {**NO_FOOTPRINT, "lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False}
     iso = _core.PointCloud(_block_scene(0.01), "pcbex", fixed, 8, 8, seed=1).stats["lvoxels"]
     aniso = _core.PointCloud(_block_scene(0.01, (1.0, 1.0, 4.0)), "pcbex", fixed, 8, 8, seed=1).stats["lvoxels"]
     voxels = 16**3
@@ -190,7 +194,7 @@ def test_optically_thin_cells_share_one_indirect_gather_and_thick_ones_do_not():
     # Noisy blocks and a tiny split threshold: every top cell (4 voxels) splits to single voxels. Where a
     # whole top cell is optically thin its lvoxels share one gather; in the dense block each has its own
     # (dense, not buried: at sigma_t 0.6 to 1.2 per voxel no margin of 4 voxels reaches optical depth 4).
-    fine = {"lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6}
+    fine = {**NO_FOOTPRINT, "lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6}
     one = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", {**fine, "lvoxel_size": 1.0}, 8, 8, seed=1).stats
     assert one["lvoxel_indirect_gathers"] == one["lvoxels"]  # top cells of one voxel: nothing to share
     shared = _core.PointCloud(_block_scene(0.02, noisy=True), "pcbex", fine, 8, 8, seed=1).stats
@@ -217,7 +221,7 @@ def test_a_dense_block_keeps_its_buried_core_whole_and_looks_the_same():
     scene.set_camera([16, 60, 70], [16, 16, 16], [0, 1, 0], 40)
     scene.add_point_light([16, 100, 10], [2e4] * 3)
     scene.build()
-    forced = {"lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6, "volume_direct": "cache"}
+    forced = {**NO_FOOTPRINT, "lvoxel_size": 4.0, "lvoxel_min_size": 1.0, "lvoxel_split": 1e-6, "volume_direct": "cache"}
     cloud = _core.PointCloud(scene, "pcbex", forced, 8, 8, seed=1).stats
     # The 4 x 4 x 4 inner top cells of the block stay whole, one lvoxel for 64.
     assert cloud["lvoxels_buried"] == 4**3
@@ -228,7 +232,7 @@ def test_a_dense_block_keeps_its_buried_core_whole_and_looks_the_same():
     depth = np.min(np.minimum(centre - 3.5, 27.5 - centre), axis=1)
     skin = (depth > 0) & (depth - half < 2.0)
     assert skin.sum() > 1000 and np.all(half[skin] == 0.5)
-    fixed = {"lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False, "volume_direct": "cache"}
+    fixed = {**NO_FOOTPRINT, "lvoxel_size": 1.0, "lvoxel_min_size": 1.0, "lvoxel_adaptive": False, "volume_direct": "cache"}
     every = _core.PointCloud(scene, "pcbex", fixed, 8, 8, seed=1).stats
     assert every["lvoxels"] == n**3 and every["lvoxels_buried"] == 0
     a = _core.render(scene, "pcbex", {**forced, "spp": 16}, 48, 48, seed=3, threads=2)["image"][..., :3]
@@ -447,7 +451,7 @@ def test_shared_lvoxel_gathers_agree_with_gathering_at_every_step():
     w[:3, 3] = [-30, -60, -30]
     scene.add_medium(hu, tf, w)
     scene.build()
-    common = {"spp": 4, "gather_samples": 32, "surfel_radius": 5.0, "gather_spacing": 1, "lvoxel_split": 0.05}
+    common = {**NO_FOOTPRINT, "spp": 4, "gather_samples": 32, "surfel_radius": 5.0, "gather_spacing": 1, "lvoxel_split": 0.05}
     stats = _core.PointCloud(scene, "pcbex", common, 24, 18, seed=2).stats
     assert stats["lvoxel_indirect_gathers"] * 32 < stats["lvoxels"]
     a = _core.render(scene, "pcbex", {**common, "volume_indirect": "gather"}, 24, 18, seed=2, threads=2)["image"]
@@ -655,7 +659,7 @@ def test_the_occupied_voxel_count_is_exact_on_odd_sizes_with_sparse_content():
     scene.add_medium(hu, tf, np.eye(4))
     scene.set_camera([18, 14, 200], [18, 14, 11], [0, 1, 0], 30)
     scene.build()
-    cloud = _core.PointCloud(scene, "pcbex", {}, 16, 12, seed=1)
+    cloud = _core.PointCloud(scene, "pcbex", NO_FOOTPRINT, 16, 12, seed=1)
     assert cloud.stats["occupied_voxels"] == int((hu == 500).sum())
     # Every occupied voxel lies in some lvoxel: isolated voxels in empty blocks are not culled.
     lv = cloud.lvoxels()

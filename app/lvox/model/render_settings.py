@@ -14,8 +14,9 @@ QUALITY: dict[str, dict[str, dict]] = {
                 "pcb": {"spp": 1, "gather_samples": 32},
                 "mc": {"spp": 8, "pass_spp": 1, "max_depth": 2},
                 "direct": {"spp": 2}},
-    # Final pcbex: no lvoxel finer than a pixel (a 512²-slice head CT at 320x240: 17.6 -> 10.3 s, FLIP 0.0096 -> 0.0089).
-    "final": {"pcbex": {"lvoxel_footprint": 1.0}, "pcb": {}, "mc": {"spp": 256, "pass_spp": 8, "max_depth": 2},
+    # Final pcbex: its defaults (among them no lvoxel finer than 2 pixels: a 512²-slice head CT at 320x240
+    # in 2.1 s against 3.8 s at 1 pixel, FLIP 0.0091 both).
+    "final": {"pcbex": {}, "pcb": {}, "mc": {"spp": 256, "pass_spp": 8, "max_depth": 2},
               "direct": {"spp": 16}},
 }
 
@@ -67,7 +68,7 @@ class RenderSettings:
         >>> r = RenderSettings.from_scene_settings("mc", "preview", 64, 48, {"spp": 4, "denoise": "oidn"})
         >>> r.denoise, r.overrides
         (True, {'spp': 4})
-        >>> RenderSettings.from_scene_settings("pcbex", "final", 64, 48, {"lvoxel_footprint": 1.0}).overrides
+        >>> RenderSettings.from_scene_settings("mc", "final", 64, 48, {"spp": 256, "max_depth": 2}).overrides
         {}
         """
         overrides = dict(settings)
@@ -90,8 +91,8 @@ class RenderSettings:
 
         Examples
         --------
-        >>> RenderSettings("pcbex", "final").settings()
-        {'lvoxel_footprint': 1.0}
+        >>> RenderSettings("mc", "final").settings()
+        {'spp': 256, 'pass_spp': 8, 'max_depth': 2}
         """
         return {**QUALITY[self.quality].get(self.integrator, {}), **(denoise_settings(self.quality) if self.denoise else {}),
                 **self.overrides}

@@ -56,7 +56,8 @@ SettingTable<PcbSettings> pcbex_table() {
              "the thesis' estimator (K_vol + Tr K_amb/(atten t^2)) N.w instead of the consistent one")
         .add("thesis_attenuation", &P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)",
              SettingRange::above(0.0))
-        .add("volume_direct", &P::volume_direct, "direct light in media: shadow rays, or the lvoxel cache",
+        .add("volume_direct", &P::volume_direct, "direct light in media: shadow rays, or the lvoxel cache (read through the tent filter; shadow rays "
+             "still in optically thick boxes and media with g != 0)",
              {"shadow", "cache"})
         .add("volume_indirect", &P::volume_indirect,
              "indirect light in media: gather at every march step (the thesis) or the lazily gathered lvoxel cache "
@@ -93,7 +94,8 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(1, 1024))
         .add("lvoxel_size", &P::lvoxel_size,
              "largest lvoxel edge [voxels: edges of a cube of one voxel's volume, so that anisotropic scans get one "
-             "lvoxel per voxel at size 1]; also the cells whose optically thin lvoxels share one indirect gather",
+             "lvoxel per voxel at size 1], or lvoxel_footprint's edge where larger; also the cells whose optically "
+             "thin lvoxels share one indirect gather",
              SettingRange::closed(0.5, 256.0))
         .add("lvoxel_footprint", &P::lvoxel_footprint,
              "no lvoxel finer than this many pixels of the film where the media come nearest the camera (rounded "
@@ -119,6 +121,11 @@ SettingTable<PcbSettings> pcbex_table() {
         .add("lvoxel_shadow_estimator", &P::lvoxel_shadow_estimator,
              "shadow rays of the lvoxels' cached direct light: march (as the camera's) or ratio tracking",
              {"march", "ratio"})
+        .add("cache_shadow_optical_step", &P::cache_shadow_optical_step,
+             "the most optical depth per step of the shadow marches of the cached light (surfels and lvoxels; the "
+             "camera's: shadow_optical_step); 2: against 0.5 the demo took 0.55 s less at its FLIP (0.0387), the "
+             "2 mm skin head 0.3 s less at 0.0071 / 0.0072 (gathers average many points' light)",
+             SettingRange::above(0.0))
         .add("lvoxel_light_samples", &P::lvoxel_light_samples,
              "area-light samples (and environment pairs) when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
              "average many lvoxels)",
@@ -263,7 +270,8 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
     for (const std::string *str :
          {&s.volume_direct, &s.volume_indirect, &s.surfel_sampler, &s.shadow_estimator, &s.lvoxel_shadow_estimator})
         h.string(*str);
-    for (float f : {s.cluster_cut, s.near_field, s.shadow_step_size, s.shadow_optical_step, s.min_transmittance,
+    for (float f : {s.cluster_cut, s.near_field, s.shadow_step_size, s.shadow_optical_step, s.cache_shadow_optical_step,
+                    s.min_transmittance,
                     s.surfel_radius, s.screen_footprint, s.view_pullback, s.view_fov, s.view_rate, s.lvoxel_size,
                     s.lvoxel_min_size, s.lvoxel_split, s.lvoxel_max_optical_size, s.step_size, s.optical_step})
         h.value(f);
@@ -296,8 +304,14 @@ void finish_cloud(PointCloud &cloud, const PreprocessContext &ctx, std::vector<s
 }
 }  // namespace
 
-DirectSettings PcbIntegrator::lvoxel_direct() const {
+DirectSettings PcbIntegrator::cached_direct() const {
     DirectSettings d = settings_.direct();
+    d.shadow_optical_step = settings_.cache_shadow_optical_step;
+    return d;
+}
+
+DirectSettings PcbIntegrator::lvoxel_direct() const {
+    DirectSettings d = cached_direct();
     d.shadow_estimator = settings_.lvoxel_shadow_estimator;
     return d;
 }
@@ -314,7 +328,7 @@ std::shared_ptr<PointCloud> PcbIntegrator::build_cloud(const Scene &scene, const
     // Surfels: placed, then lit (direct light with shadow rays through the media).
     auto t0 = std::chrono::steady_clock::now();
     cloud->surfels = sample_surfels(scene, surfel_settings_, ctx);
-    if (!ctx.cancelled()) light_surfels(scene, cloud->surfels, surfel_settings_, settings_.direct(), ctx);
+    if (!ctx.cancelled()) light_surfels(scene, cloud->surfels, surfel_settings_, cached_direct(), ctx);
     phases.emplace_back("surfel_sampling", seconds_since(t0));
     // Lvoxels (pcbex only): "traditional PCB" keeps the media out of the cloud.
     auto t1 = std::chrono::steady_clock::now();
@@ -378,10 +392,10 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
             cache.cloud = cloud_;
         }
     }
-    lvoxel_cell_edge_ = settings_.lvoxel_size * lvoxel_unit(scene);
+    lvoxel_cell_edge_ = lvoxel_cell_edge(scene, lvoxel_settings(scene, ctx));
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
-    const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 60, 1, 8);
+    const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 40, 1, 8);
     if (spacing > 1 && !ctx.cancelled()) {
         auto t3 = std::chrono::steady_clock::now();
         gather_cache_.build(scene, ctx_, spacing,
@@ -582,37 +596,39 @@ RGB PcbIntegrator::lvoxel_indirect(const Scene &scene, size_t i, RayCounters &co
 
 RGB PcbIntegrator::light_in_medium(const Scene &scene, const Ray &ray, const Vec3f &ps, float g, float weight,
                                    SphereSampler &sphere, PCG32 &rng, RayCounters &counters) const {
-    const bool cache = direct_cache_, indirect_cache = indirect_cache_;
-    RGB L(0.0f);
-    const Lvoxel *lv = (cache || indirect_cache) ? cloud_->octree.lvoxel_at(ps) : nullptr;
-    if (cache) {
-        if (lv) L = lv->S;
-    } else {
-        L = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
-    }
+    const bool direct_cache = direct_cache_, indirect_cache = indirect_cache_;
+    const Lvoxel *lv = (direct_cache || indirect_cache) ? cloud_->octree.lvoxel_at(ps) : nullptr;
     // The cache holds what an lvoxel gathers at its centre: right where the box is optically
     // thin, black inside a thick one (a box of bone that the split could not make thinner,
-    // whose lit skin is a fraction of it). Thick boxes are gathered where the ray scatters.
+    // whose lit skin is a fraction of it). Thick boxes are lit and gathered where the ray scatters.
     auto thin_box = [&](const Lvoxel *l) {
         return l && max_component(l->sigma_t) * 2.0f * l->half <= settings_.lvoxel_max_optical_size;
     };
+    // The caches are constant over a box (the indirect one over a whole cell where its lvoxels share
+    // one gather): they are read at a point jittered by a tent of that width per axis, which in the
+    // mean interpolates them trilinearly between neighbours (blocks showed on coarse scans). A point
+    // that falls outside the media, or into a thick box, reads its own box.
+    auto tent_jittered = [&](float width) -> const Lvoxel * {
+        auto tent = [&rng]() {
+            float u = rng.next_float();
+            return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
+        };
+        const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
+        const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
+        return thin_box(near) ? near : lv;
+    };
+    RGB L(0.0f);
+    if (direct_cache && std::fabs(g) < 1e-3f && thin_box(lv)) {  // cached as isotropic
+        L = (settings_.lvoxel_filter ? tent_jittered(2.0f * lv->half) : lv)->S;
+    } else {
+        L = direct_.direct_light(scene, ps, Vec3f(0.0f), -ray.d, false, g, rng, counters);
+    }
     if (indirect_cache && std::fabs(g) < 1e-3f && (thin_box(lv) || !lv)) {
         if (lv) {
-            // The cache is constant over a box (over a whole cell where its lvoxels share one
-            // gather): read it at a point jittered by a tent of that width per axis, which in
-            // the mean interpolates it trilinearly between neighbours (blocks showed on coarse
-            // scans). A point that falls outside the media, or into a thick box, reads its own.
             size_t i = size_t(lv - cloud_->lvoxels.data());
             if (settings_.lvoxel_filter) {
                 const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
-                const float width = shared ? lvoxel_cell_edge_ : 2.0f * lv->half;
-                auto tent = [&rng]() {
-                    float u = rng.next_float();
-                    return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u);
-                };
-                const float tx = tent(), ty = tent(), tz = tent();  // in this order: deterministic
-                const Lvoxel *near = cloud_->octree.lvoxel_at(ps + Vec3f(tx, ty, tz) * width);
-                if (thin_box(near)) i = size_t(near - cloud_->lvoxels.data());
+                i = size_t(tent_jittered(shared ? lvoxel_cell_edge_ : 2.0f * lv->half) - cloud_->lvoxels.data());
             }
             L += lvoxel_indirect(scene, i, counters);
         }

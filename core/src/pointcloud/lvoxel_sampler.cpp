@@ -32,16 +32,35 @@ bool majorant_empty(const GridMedium &m, const Bounds3f &vb) {
     return true;
 }
 
+// The voxel-space box of a world box in medium m (its corners' bounds).
+Bounds3f voxel_box(const GridMedium &m, const Bounds3f &box) {
+    Bounds3f vb;
+    for (int c = 0; c < 8; ++c) {
+        Vec3f corner((c & 1) ? box.hi.x : box.lo.x, (c & 2) ? box.hi.y : box.lo.y, (c & 4) ? box.hi.z : box.lo.z);
+        vb.expand(m.voxel_from_world().apply_point(corner));
+    }
+    return vb;
+}
+
+// Whether every active medium's majorant blocks over a world box are empty (or it lies outside them).
+bool majorant_empty_box(const Scene &scene, const Bounds3f &box) {
+    for (const GridMedium *m : scene.active_media()) {
+        const Bounds3f vb = voxel_box(*m, box);
+        const VoxelGrid &g = m->grid();
+        if (std::ceil(vb.hi.x) < 0 || std::ceil(vb.hi.y) < 0 || std::ceil(vb.hi.z) < 0 ||
+            std::floor(vb.lo.x) > g.nx() - 1 || std::floor(vb.lo.y) > g.ny() - 1 || std::floor(vb.lo.z) > g.nz() - 1)
+            continue;
+        if (!majorant_empty(*m, vb)) return false;
+    }
+    return true;
+}
+
 // Upper bound of sigma_t (all channels, all media) over a world box: the voxels whose trilinear
 // footprint reaches into it, classified through the transfer function's range maximum.
 float sigma_bound(const Scene &scene, const Bounds3f &box) {
     float bound = 0.0f;
     for (const GridMedium *m : scene.active_media()) {
-        Bounds3f vb;
-        for (int c = 0; c < 8; ++c) {
-            Vec3f corner((c & 1) ? box.hi.x : box.lo.x, (c & 2) ? box.hi.y : box.lo.y, (c & 4) ? box.hi.z : box.lo.z);
-            vb.expand(m->voxel_from_world().apply_point(corner));
-        }
+        const Bounds3f vb = voxel_box(*m, box);
         const VoxelGrid &g = m->grid();
         int i0 = int(std::floor(vb.lo.x)), i1 = int(std::ceil(vb.hi.x));
         int j0 = int(std::floor(vb.lo.y)), j1 = int(std::ceil(vb.hi.y));
@@ -131,13 +150,13 @@ Bounds3f media_domain(const Scene &scene) {
     return domain;
 }
 
-// The top-level cells (lvoxel_size edges) over the media's bounds, in x-fastest order.
+// The top-level cells (lvoxel_cell_edge) over the media's bounds, in x-fastest order.
 struct TopCells {
     Bounds3f domain;
     float edge = 0.0f;
     int nx = 0, ny = 0, nz = 0;
     TopCells(const Scene &scene, const LvoxelSettings &st) : domain(media_domain(scene)) {
-        edge = st.size * lvoxel_unit(scene);
+        edge = lvoxel_cell_edge(scene, st);
         Vec3f ext = domain.extent();
         nx = std::max(1, int(std::ceil(ext.x / edge)));
         ny = std::max(1, int(std::ceil(ext.y / edge)));
@@ -176,12 +195,19 @@ struct Sampler {
     void visit(const Bounds3f &box, uint64_t key, uint32_t cell, uint32_t path, std::vector<Lvoxel> &out) {
         if (kept.load(std::memory_order_relaxed) > limit) return;  // over budget: the caller throws
         ++cells;
-        float bound = sigma_bound(scene, box);
-        if (!(bound > 0.0f)) return;  // the transfer function makes all of it empty
         Vec3f e = box.extent();
         float edge = std::max(e.x, std::max(e.y, e.z));
+        const bool can_split = st.adaptive && edge > 1.5f * min_edge;
+        // A box that cannot split needs no bound of its variation: only whether it may hold medium,
+        // which the majorant blocks say at once (the sub-samples then find whether it does).
+        float bound = 0.0f;
+        if (can_split) {
+            bound = sigma_bound(scene, box);
+            if (!(bound > 0.0f)) return;  // the transfer function makes all of it empty
+        } else if (majorant_empty_box(scene, box)) {
+            return;
+        }
         const BoxMeans means = box_means(scene, box, key, st.samples);
-        bool can_split = st.adaptive && edge > 1.5f * min_edge;
         bool varies = edge * (std::max(bound, means.s_max) - means.s_min) > st.split_threshold;
         bool thick = edge * max_component(means.sigma_t) > st.max_optical_size;
         bool split = can_split && (varies || thick);
@@ -225,6 +251,10 @@ float lvoxel_unit(const Scene &scene) {
     return std::isfinite(voxel) ? voxel : scene.min_voxel_size();
 }
 
+float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &st) {
+    return std::max(st.size * lvoxel_unit(scene), st.min_world_edge);
+}
+
 float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
     if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return 0.0f;
     const Bounds3f domain = media_domain(scene);
@@ -249,8 +279,12 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     const size_t top_cells = top.count();
     if (top_cells > (size_t(1) << 31)) throw std::invalid_argument("lvoxel_size is too small for the volume's extent");
 
+    // The burial test's fine floor blocks, only where a top cell may split (the footprint rule can
+    // leave none that may; then a pass over every voxel would be wasted).
+    const float min_edge = std::max(st.min_size * voxel, st.min_world_edge);
+    const bool may_split = st.adaptive && top_edge > 1.5f * min_edge;
     std::vector<MajorantGrid> floors;
-    for (const GridMedium *m : scene.active_media()) {
+    for (const GridMedium *m : may_split ? scene.active_media() : std::vector<const GridMedium *>{}) {
         const size_t voxels = size_t(m->grid().nx()) * m->grid().ny() * m->grid().nz();
         ctx.check_budget(voxels / (kFloorBlock * kFloorBlock * kFloorBlock), 2 * sizeof(float),
                          "blocks bounding sigma_t for the lvoxels", "raise lvoxel_size");
@@ -272,7 +306,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::atomic<bool> overflow{false};
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
-        Sampler sampler{scene, st, floors, std::max(st.min_size * voxel, st.min_world_edge), voxel, kept, limit};
+        Sampler sampler{scene, st, floors, min_edge, voxel, kept, limit};
         sampler.origins = origins ? &part_origins[b / chunk] : nullptr;
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];

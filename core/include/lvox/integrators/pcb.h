@@ -46,6 +46,7 @@ struct PcbSettings {
     float shadow_step_size = 1.0f;
     std::string shadow_estimator = "march";
     float shadow_optical_step = 0.5f;
+    float cache_shadow_optical_step = 2.0f;
     float volume_light_threshold = 0.1f;
     int light_samples = 4;
     float min_transmittance = 1e-3f;
@@ -59,7 +60,7 @@ struct PcbSettings {
     int surfel_light_samples = 1;
     // Lvoxels (pcbex).
     std::string lvoxel_shadow_estimator = "march";
-    float lvoxel_footprint = 0.0f;  // pixels; 0: off (the app's final quality: 1)
+    float lvoxel_footprint = 2.0f;  // pixels; 0: off (the thesis)
     float lvoxel_size = 4.0f;  // voxels
     float lvoxel_min_size = 1.0f;
     bool lvoxel_adaptive = true;
@@ -158,6 +159,7 @@ class PcbIntegrator : public Integrator {
     uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const;
     // The lvoxel settings for this scene and film: the footprint's smallest edge added.
     LvoxelSettings lvoxel_settings(const Scene &scene, const PreprocessContext &ctx) const;
+    DirectSettings cached_direct() const;  // the direct light of the surfels' and lvoxels' caches
     DirectSettings lvoxel_direct() const;  // the direct light of the lvoxels' cache
     std::shared_ptr<PointCloud> build_cloud(const Scene &scene, const PreprocessContext &ctx,
                                             std::vector<std::pair<std::string, double>> &phases) const;

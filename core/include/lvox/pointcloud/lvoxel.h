@@ -68,6 +68,11 @@ struct LvoxelStats {
 // medium (at size 1 an lvoxel holds one voxel even where voxels are not cubes).
 float lvoxel_unit(const Scene &scene);
 
+// The edge of the top-level cells the sampler splits [world units]: lvoxel_size voxels, or the
+// footprint's edge where that is larger (a cell finer than the film can show would stay unsplit, and
+// the footprint rule would not thin the cloud out).
+float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &settings);
+
 // The world edge of `pixels` pixels of the film at the media's nearest point to the camera, rounded
 // down to a half-octave (2^(k/2)) so that a small orbit keeps it, and the cloud with it; 0 when
 // `pixels` is 0, or the camera is within the media's bounds. Lvoxels finer than a pixel cannot show.
