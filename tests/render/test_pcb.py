@@ -179,6 +179,39 @@ def _block_scene(sigma: float, spacing=(1.0, 1.0, 1.0), n=16, noisy=False):
     return scene
 
 
+def test_a_thick_lvoxel_caches_the_mean_light_of_its_volume_not_its_centres():
+    # One lvoxel over a homogeneous block 4 optical depths thick, lit from above by a directional light:
+    # its light falls off e-fold every 4 voxels, so the centre's light (e^-2) is far under the box's mean
+    # ((1 - e^-4) / 4); the cached light is the extinction-weighted mean of its octants' centres' light.
+    n, sigma, irradiance = 16, 0.25, 2.0
+    hu = np.full((n, n, n), 1000, np.int16)
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [1000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), sigma)
+    scene = _core.Scene()
+    scene.add_medium(hu, tf, np.eye(4))
+    scene.add_directional_light([0.0, -1.0, 0.0], [irradiance] * 3)
+    scene.set_camera([8, 8, 300], [8, 8, 8], [0, 1, 0], 30)
+    scene.build()
+    settings = {**NO_FOOTPRINT, "lvoxel_size": 16.0, "lvoxel_min_size": 16.0, "lvoxel_adaptive": False}
+    lv = _core.PointCloud(scene, "pcbex", settings, 8, 8, seed=1).lvoxels()
+    k = int(np.argmax(lv["half_size"].reshape(-1)))
+    centre, half = lv["center"][k], float(lv["half_size"].reshape(-1)[k])
+    assert 2 * half * lv["sigma_t"][k, 0] > 3.0  # optically thick
+    # The light at points of the box: the irradiance through the medium above them, times the
+    # isotropic phase function.
+    u = (np.arange(8) + 0.5) / 8 * 2 - 1
+    grid = np.stack(np.meshgrid(u, u, u, indexing="ij"), -1).reshape(-1, 3) * half + centre
+    inside = np.all((grid > -0.5) & (grid < n - 0.5), axis=1)
+    pts = grid[inside].astype(np.float32)
+    tr = scene.transmittance(pts, pts + np.float32([0, 60, 0]), step=0.05)[:, 0]
+    light = irradiance / (4 * np.pi) * tr
+    c = centre.astype(np.float32)[None]
+    at_centre = irradiance / (4 * np.pi) * scene.transmittance(c, c + np.float32([0, 60, 0]), step=0.05)[0, 0]
+    mean = light.mean()
+    cached = float(lv["light"][k, 0])
+    assert at_centre < 0.7 * mean  # the test is one the centre would fail
+    assert abs(cached - mean) < 0.4 * abs(at_centre - mean), (cached, mean, at_centre)
+
 def test_lvoxel_sizes_count_voxels_by_volume_on_anisotropic_scans():
     # Voxels of 1 x 1 x 4: an lvoxel of size 1 holds one voxel's volume (a cube of edge 4^(1/3)), not a
     # cube of the shortest edge (which made four lvoxels per voxel).

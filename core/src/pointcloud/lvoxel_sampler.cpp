@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 
 #include "lvox/parallel.h"
 #include "lvox/pointcloud/direct_cache.h"
@@ -111,6 +112,7 @@ MediumSample sample_point(const Scene &scene, const Vec3f &p) {
 struct BoxMeans {
     RGB sigma_t{0.0f}, sigma_s{0.0f};
     float s_min = kInfinity, s_max = 0.0f;
+    float octant_sigma[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // summed mean-channel sigma_t of each octant's draws
 };
 BoxMeans box_means(const Scene &scene, const Bounds3f &box, uint64_t key, int n) {
     PCG32 rng(mix64(key), mix64(key ^ kLvoxelSalt));
@@ -123,6 +125,7 @@ BoxMeans box_means(const Scene &scene, const Bounds3f &box, uint64_t key, int n)
                 0.5f * (float((o >> 2) & 1) + rng.next_float()));
         if (n < 8) u = Vec3f(rng.next_float(), rng.next_float(), rng.next_float());
         MediumSample ms = sample_point(scene, box.lo + e * u);
+        if (n >= 8) m.octant_sigma[o] += (ms.sigma_t.x + ms.sigma_t.y + ms.sigma_t.z) * (1.0f / 3.0f);
         sum_t += ms.sigma_t;
         sum_s += ms.albedo;
         float s = max_component(ms.sigma_t);
@@ -173,6 +176,14 @@ struct TopCells {
     static uint64_t key(uint64_t seed, size_t c) { return mix64(seed ^ kLvoxelSalt ^ mix64(c)); }
 };
 
+// A box this thick optically has its direct light cached as the extinction-weighted mean of its
+// eight octants' centres' light, not its centre's: across it the light falls off too much (a box
+// straddling the skin has a self-shadowed centre, or one in the air beside it).
+constexpr float kThickLight = 2.0f;
+struct OctantWeights {
+    float w[8];
+};
+
 // LvoxelOrigin::path: the depth in its low 4 bits, then 3 bits of octant per level.
 constexpr int kMaxOriginDepth = 9;
 
@@ -188,6 +199,7 @@ struct Sampler {
     size_t buried = 0;  // lvoxels kept whole because they are buried
 
     std::vector<LvoxelOrigin> *origins = nullptr;  // where each kept lvoxel came from (null: not recorded)
+    std::vector<std::pair<uint32_t, OctantWeights>> *thick_out = nullptr;  // kept thick lvoxels' octant weights
     bool origins_overflow = false;       // an lvoxel deeper than LvoxelOrigin::path can say
 
     // Depth-first: averages sub-samples over the box, splits it into octants while the optical
@@ -236,6 +248,11 @@ struct Sampler {
         lv.half = 0.5f * edge;
         lv.sigma_t = means.sigma_t;
         lv.sigma_s = means.sigma_s;
+        if (edge * max_component(means.sigma_t) > kThickLight && st.samples >= 8) {
+            OctantWeights w;
+            for (int o = 0; o < 8; ++o) w.w[o] = means.octant_sigma[o];
+            thick_out->push_back({uint32_t(out.size()), w});
+        }
         out.push_back(lv);
         if (origins) origins->push_back({cell, path});
         kept.fetch_add(1, std::memory_order_relaxed);
@@ -303,11 +320,13 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::vector<std::vector<uint32_t>> groups(parts.size());  // per part, indices local to it
     std::vector<size_t> visited(parts.size(), 0), buried(parts.size(), 0);
     std::vector<std::vector<LvoxelOrigin>> part_origins(origins ? parts.size() : 0);
+    std::vector<std::vector<std::pair<uint32_t, OctantWeights>>> part_thick(parts.size());
     std::atomic<bool> overflow{false};
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
         Sampler sampler{scene, st, floors, min_edge, voxel, kept, limit};
         sampler.origins = origins ? &part_origins[b / chunk] : nullptr;
+        sampler.thick_out = &part_thick[b / chunk];
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];
         for (size_t c = b; c < e; ++c) {
@@ -335,6 +354,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     ctx.check_budget(kept.load() > limit ? kept.load() : total, kLvoxelCloudBytes, "lvoxels or more",
                      "raise lvoxel_size and lvoxel_min_size");
     lvoxels.reserve(total);
+    std::unordered_map<uint32_t, OctantWeights> thick_weights;
     if (indirect_group) {
         indirect_group->clear();
         indirect_group->reserve(total);
@@ -343,6 +363,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         const uint32_t offset = uint32_t(lvoxels.size());
         if (indirect_group)
             for (uint32_t g : groups[p]) indirect_group->push_back(offset + g);
+        for (const auto &t : part_thick[p]) thick_weights.emplace(offset + t.first, t.second);
         lvoxels.insert(lvoxels.end(), parts[p].begin(), parts[p].end());
         if (origins) origins->insert(origins->end(), part_origins[p].begin(), part_origins[p].end());
     }
@@ -352,8 +373,24 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     cache_direct_light(lvoxels.size(), direct_settings, st.light_samples, kLvoxelSalt ^ 0x77ull, 256, ctx,
                        [&](size_t i, const DirectIntegrator &direct, PCG32 &rng, RayCounters &counters) {
                            Lvoxel &lv = lvoxels[i];
-                           lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f, rng,
-                                                      counters);
+                           auto it = thick_weights.find(uint32_t(i));
+                           if (it == thick_weights.end()) {
+                               lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f,
+                                                          rng, counters);
+                               return;
+                           }
+                           RGB sum(0.0f);
+                           float wsum = 0.0f;
+                           for (int o = 0; o < 8; ++o) {
+                               const float w = it->second.w[o];
+                               if (!(w > 0.0f)) continue;
+                               const Vec3f c = lv.center + Vec3f((o & 1) ? 0.5f : -0.5f, (o & 2) ? 0.5f : -0.5f,
+                                                                 (o & 4) ? 0.5f : -0.5f) * lv.half;
+                               sum += w * direct.direct_light(scene, c, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f, rng,
+                                                              counters);
+                               wsum += w;
+                           }
+                           lv.S = wsum > 0.0f ? sum * (1.0f / wsum) : RGB(0.0f);
                        });
 
     if (stats) {

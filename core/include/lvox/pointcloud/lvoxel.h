@@ -20,7 +20,9 @@ struct Lvoxel {
     float half = 0;     // half the box edge [world units]
     RGB sigma_t{0.0f};  // mean extinction over the box [1/world unit]
     RGB sigma_s{0.0f};  // mean scattering coefficient
-    RGB S{0.0f};        // cached direct in-scattered radiance: integral of phase * L_direct (isotropic)
+    // Cached direct in-scattered radiance, integral of phase * L_direct (isotropic): at the centre, or in
+    // a box over 2 optical depths thick the extinction-weighted mean of its eight octants' centres'.
+    RGB S{0.0f};
 
     Bounds3f box() const { return {center - Vec3f(half), center + Vec3f(half)}; }
     // Radiance scattered toward a ray's origin over a chord of length l through the box (before
