@@ -665,6 +665,29 @@ def test_no_lvoxel_is_finer_than_the_films_footprint():
             (fine.lvoxels()["sigma_t"][:, 0] * (2 * fine.lvoxels()["half_size"]) ** 3).sum() / 12**3, rel=0.05)
 
 
+def test_the_footprint_is_measured_to_the_nearest_medium_not_to_the_scans_box_of_air():
+    # The same block with 150 mm of air in front of it inside its grid (a CT's box around a head): the
+    # box's face is 50 mm from the camera, the medium still 200 mm; the footprint (2 mm) is the medium's.
+    base = _fine_block_far_away()
+    hu = np.full((648, 48, 48), -1000, np.int16)  # axis 0 is z: slices 48.. are the air toward the camera
+    hu[:48] = 400
+    hu[:48, :, 24:] = np.random.default_rng(1).integers(0, 3000, (48, 48, 24))
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [400, 0.5], [3000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
+    padded = _core.Scene()
+    w = np.diag([0.25, 0.25, 0.25, 1.0])
+    w[:3, 3] = [-6, -6, -6]
+    padded.add_medium(hu, tf, w)
+    padded.add_point_light([0, 100, 100], [1e4, 1e4, 1e4])
+    padded.set_camera([0, 0, 206], [0, 0, 0], [0, 1, 0], 30)
+    padded.build()
+    settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0}
+    a = _core.PointCloud(base, "pcbex", settings, 64, 48, seed=1).lvoxels()
+    b = _core.PointCloud(padded, "pcbex", settings, 64, 48, seed=1).lvoxels()
+    # At the box's face one pixel would be 0.56 mm (rounded: 0.5), and the split would go to it.
+    assert (2 * b["half_size"]).min() >= 2.0 / 1.5
+    assert len(b["half_size"]) == len(a["half_size"])
+
 def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
     settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0, "spp": 1, "gather_samples": 8}
     _core.clear_point_cloud_cache()
