@@ -212,6 +212,7 @@ def test_a_thick_lvoxel_caches_the_mean_light_of_its_volume_not_its_centres():
     assert at_centre < 0.7 * mean  # the test is one the centre would fail
     assert abs(cached - mean) < 0.4 * abs(at_centre - mean), (cached, mean, at_centre)
 
+
 def test_lvoxel_sizes_count_voxels_by_volume_on_anisotropic_scans():
     # Voxels of 1 x 1 x 4: an lvoxel of size 1 holds one voxel's volume (a cube of edge 4^(1/3)), not a
     # cube of the shortest edge (which made four lvoxels per voxel).
@@ -687,6 +688,7 @@ def test_the_footprint_is_measured_to_the_nearest_medium_not_to_the_scans_box_of
     # At the box's face one pixel would be 0.56 mm (rounded: 0.5), and the split would go to it.
     assert (2 * b["half_size"]).min() >= 2.0 / 1.5
     assert len(b["half_size"]) == len(a["half_size"])
+
 
 def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
     settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0, "spp": 1, "gather_samples": 8}

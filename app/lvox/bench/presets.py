@@ -66,17 +66,19 @@ def _ladders(mc_spps, gathers, pcb=True, extra=()):
 
 
 #: The thesis' own pcbex settings: one camera ray per pixel, a gather at every pixel, a fixed lvoxel
-#: grid, 16 sphere rays per march step, no far-field clusters.
+#: grid of lvoxel_size (no film footprint), 16 sphere rays per march step, no far-field clusters.
 THESIS_SETTINGS = {"spp": 1, "gather_spacing": 1, "volume_gather_samples": 16, "step_size": 1.0,
-                   "lvoxel_adaptive": False, "cluster_cut": 0.0}
+                   "lvoxel_adaptive": False, "lvoxel_footprint": 0.0, "cluster_cut": 0.0}
 
 
 def _quality_ladders(surfel_radii, lvoxel_sizes, cuts) -> list:
-    """pcbex ladders over surfel density, lvoxel size (a fixed grid, so the size is the size) and the
-    cut threshold, and pcb's over surfel density and the cut; every other setting at its default."""
+    """pcbex ladders over surfel density, lvoxel size (a fixed grid without the film footprint, so the size
+    is the size) and the cut threshold, and pcb's over surfel density and the cut; every other setting at
+    its default."""
     runs = [("pcbex surfel radius", "pcbex", {"surfel_radius": r}) for r in surfel_radii]
     runs += [("pcb surfel radius", "pcb", {"surfel_radius": r}) for r in surfel_radii]
-    runs += [("pcbex lvoxel size (fixed grid)", "pcbex", {"lvoxel_size": v, "lvoxel_adaptive": False})
+    runs += [("pcbex lvoxel size (fixed grid)", "pcbex", {"lvoxel_size": v, "lvoxel_adaptive": False,
+                                                                "lvoxel_footprint": 0.0})
              for v in lvoxel_sizes]
     runs += [("pcbex cluster cut", "pcbex", {"cluster_cut": c}) for c in cuts]
     runs += [("pcb cluster cut", "pcb", {"cluster_cut": c}) for c in cuts]

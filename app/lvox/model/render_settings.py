@@ -21,6 +21,12 @@ QUALITY: dict[str, dict[str, dict]] = {
 }
 
 
+#: What a quality preset set before and no longer does: a scene saved then still carries it, and it is
+#: read as the preset's, not as the user's override (final pcbex set lvoxel_footprint 1 until 2026-12-22,
+#: when the core's default became 2).
+FORMER_QUALITY: dict[str, dict[str, dict]] = {"final": {"pcbex": {"lvoxel_footprint": 1.0}}}
+
+
 def denoise_settings(quality: str) -> dict:
     """What the panel's "denoise" box adds at a quality: OIDN, with prefiltered guides for final renders
     (the better image when the time of three filter runs is small beside the render's).
@@ -70,13 +76,17 @@ class RenderSettings:
         (True, {'spp': 4})
         >>> RenderSettings.from_scene_settings("mc", "final", 64, 48, {"spp": 256, "max_depth": 2}).overrides
         {}
+        >>> RenderSettings.from_scene_settings("pcbex", "final", 64, 48, {"lvoxel_footprint": 1.0}).overrides
+        {}
         """
         overrides = dict(settings)
         denoise = overrides.pop("denoise", "none") == "oidn"
         if denoise and overrides.get("denoise_guides") == denoise_settings(quality)["denoise_guides"]:
             overrides.pop("denoise_guides")
         preset = QUALITY.get(quality, {}).get(integrator, {})
-        overrides = {k: v for k, v in overrides.items() if k not in preset or preset[k] != v}
+        former = FORMER_QUALITY.get(quality, {}).get(integrator, {})
+        overrides = {k: v for k, v in overrides.items()
+                     if (k not in preset or preset[k] != v) and not (k not in preset and former.get(k) == v)}
         return cls(integrator, quality, width, height, overrides, denoise)
 
     def __post_init__(self) -> None:

@@ -33,8 +33,10 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(1, 65536))
         .add("gather_spacing", &P::gather_spacing,
              "gather once per this many pixels per axis, interpolated on the surface between (1: every pixel, the "
-             "thesis; 0: by the film, one per 60 rows up to 8: 4 at 240 rows; 8 at 480, where the atrium reached its "
-             "error 4.9x sooner than mc, against 4.3x at 4)",
+             "thesis; 0: by the film, one per 40 rows up to 8: 6 at 240 rows, where against 4 the demo took 1.07 / 1.48 s "
+             "at FLIP 0.0403 / 0.0386 and the Cornell box 0.70 / 0.96 s at 0.0342 / 0.0323, 1.2x sooner to its error "
+             "(the atrium at 320x240 the same); 8 at 480, where the atrium reached its error 4.9x sooner than mc, "
+             "against 4.3x at 4)",
              SettingRange::closed(0, 64))
         .add("gather_refine", &P::gather_refine,
              "error-driven gather placement: a corner between coarse ones that agree within this fraction of their "
@@ -57,7 +59,7 @@ SettingTable<PcbSettings> pcbex_table() {
         .add("thesis_attenuation", &P::thesis_attenuation, "the thesis' atten factor (thesis_eq41 only)",
              SettingRange::above(0.0))
         .add("volume_direct", &P::volume_direct, "direct light in media: shadow rays, or the lvoxel cache (read through the tent filter; shadow rays "
-             "still in optically thick boxes and media with g != 0)",
+             "still in optically thick boxes, outside every lvoxel and in media with g != 0)",
              {"shadow", "cache"})
         .add("volume_indirect", &P::volume_indirect,
              "indirect light in media: gather at every march step (the thesis) or the lazily gathered lvoxel cache "
@@ -98,11 +100,12 @@ SettingTable<PcbSettings> pcbex_table() {
              "thin lvoxels share one indirect gather",
              SettingRange::closed(0.5, 256.0))
         .add("lvoxel_footprint", &P::lvoxel_footprint,
-             "no lvoxel finer than this many pixels of the film where the media come nearest the camera (rounded "
-             "down to half-octaves; 0: off, the thesis; the app's final quality: 1, with which its render of the "
-             "512^2-slice head CT at 320x240 went from 1.42 M to 0.40 M lvoxels, 17.6 to 10.3 s, FLIP 0.0096 to "
-             "0.0089, while the demo and the 2 mm head kept their images; 2 made the demo 1.5x faster at its FLIP but "
-             "raised the 2 mm skin head's from 0.0075 to 0.0101)",
+             "no lvoxel finer than this many pixels of the film where the media come nearest the camera (the "
+             "nearest majorant block that may hold medium; rounded down to half-octaves; the top cells grow to it; "
+             "0: off, the thesis); 2, by time to error at 320x240 (one process, medians of 3): against 0 the demo "
+             "1.31 / 2.12 s at FLIP 0.0386 / 0.0387, the 2 mm bone head 0.47 / 0.95 s at 0.0072 / 0.0058, the skin "
+             "head 0.64 / 1.66 s at 0.0105 / 0.0074 (mc's time to error the same); the 512^2-slice head 2.1 s against "
+             "3.8 s at 1 pixel and 7.4 s at 0, FLIP 0.0091 / 0.0091 / 0.0096",
              SettingRange::closed(0.0, 64.0))
         .add("lvoxel_min_size", &P::lvoxel_min_size,
              "smallest lvoxel edge of the adaptive split [voxels], at most lvoxel_size", SettingRange::closed(0.25, 256.0))
@@ -115,7 +118,7 @@ SettingTable<PcbSettings> pcbex_table() {
              "not cached (their centre is self-shadowed)",
              SettingRange::above(0.0))
         .add("lvoxel_filter", &P::lvoxel_filter,
-             "read the lvoxels' cached indirect light through a tent of the box's width (trilinear in the mean); true: "
+             "read the lvoxels' cached light (indirect; direct with volume_direct = cache) through a tent of the box's width (trilinear in the mean); true: "
              "the thesis head at 64^3 lost its blocks (FLIP 0.065 to 0.058), demo and bone head unchanged, the skin "
              "head 0.0064 to 0.0075 at 2 spp (the jitter's noise)")
         .add("lvoxel_shadow_estimator", &P::lvoxel_shadow_estimator,
@@ -123,9 +126,10 @@ SettingTable<PcbSettings> pcbex_table() {
              {"march", "ratio"})
         .add("cache_shadow_optical_step", &P::cache_shadow_optical_step,
              "the most optical depth per step of the shadow marches of the cached light (surfels and lvoxels; the "
-             "camera's: shadow_optical_step); 2: against 0.5 the demo took 0.55 s less at its FLIP (0.0387), the "
-             "2 mm skin head 0.3 s less at 0.0071 / 0.0072 (gathers average many points' light)",
-             SettingRange::above(0.0))
+             "camera's: shadow_optical_step); 2: against 0.5 the demo took 2.02 / 2.42 s at FLIP 0.0387 both, the "
+             "2 mm bone head 0.79 / 0.96 s at 0.0058 / 0.0056, the skin head 1.45 / 1.71 s at 0.0074 / 0.0071 "
+             "(gathers average many points' light; 4 lost accuracy on the heads; 0: by length only)",
+             SettingRange::closed(0.0, 100.0))
         .add("lvoxel_light_samples", &P::lvoxel_light_samples,
              "area-light samples (and environment pairs) when caching an lvoxel's light; 1: 4 cost the demo 1.1 s for no change (gathers "
              "average many lvoxels)",
@@ -279,7 +283,7 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
                   s.light_samples, int(s.lvoxel_adaptive)})
         h.value(i);
     // The lvoxels' smallest edge follows the film's footprint (rounded: a small orbit keeps it).
-    if (with_lvoxels_) h.value(lvoxel_footprint_edge(scene, ctx.height, s.lvoxel_footprint));
+    if (with_lvoxels_) h.value(footprint_edge_);
     // The view sampler and the footprint-following radius place surfels by the camera and film.
     if (s.surfel_sampler == "view" || s.screen_footprint > 0.0f) {
         h.value(scene.camera().position());
@@ -318,7 +322,7 @@ DirectSettings PcbIntegrator::lvoxel_direct() const {
 
 LvoxelSettings PcbIntegrator::lvoxel_settings(const Scene &scene, const PreprocessContext &ctx) const {
     LvoxelSettings s = settings_.lvoxels();
-    s.min_world_edge = lvoxel_footprint_edge(scene, ctx.height, settings_.lvoxel_footprint);
+    s.min_world_edge = footprint_edge_;
     return s;
 }
 
@@ -364,6 +368,8 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     ctx_ = ctx;
     ctx_.cancel = nullptr;  // only preprocessing may poll it; sample() never does
     std::vector<std::pair<std::string, double>> phases;
+    // Once per render: it scans the majorant blocks (the cloud's key and its lvoxels both read it).
+    footprint_edge_ = with_lvoxels_ ? lvoxel_footprint_edge(scene, ctx.height, settings_.lvoxel_footprint) : 0.0f;
     // pcb's cloud holds surfels alone, lit through the media's extinction: their albedo is not in it.
     const uint64_t key = cloud_key(scene, ctx, with_lvoxels_);
     const uint64_t extinction_key = with_lvoxels_ ? cloud_key(scene, ctx, false) : key;
@@ -392,7 +398,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
             cache.cloud = cloud_;
         }
     }
-    lvoxel_cell_edge_ = lvoxel_cell_edge(scene, lvoxel_settings(scene, ctx));
+    if (with_lvoxels_) lvoxel_cell_edge_ = lvoxel_cell_edge(scene, lvoxel_settings(scene, ctx));
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
     const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 40, 1, 8);

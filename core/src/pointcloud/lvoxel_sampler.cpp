@@ -4,7 +4,6 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
-#include <unordered_map>
 
 #include "lvox/parallel.h"
 #include "lvox/pointcloud/direct_cache.h"
@@ -112,7 +111,7 @@ MediumSample sample_point(const Scene &scene, const Vec3f &p) {
 struct BoxMeans {
     RGB sigma_t{0.0f}, sigma_s{0.0f};
     float s_min = kInfinity, s_max = 0.0f;
-    float octant_sigma[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // summed mean-channel sigma_t of each octant's draws
+    float octant_sigma[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // mean-channel sigma_t of each octant's draws, averaged
 };
 BoxMeans box_means(const Scene &scene, const Bounds3f &box, uint64_t key, int n) {
     PCG32 rng(mix64(key), mix64(key ^ kLvoxelSalt));
@@ -134,6 +133,8 @@ BoxMeans box_means(const Scene &scene, const Bounds3f &box, uint64_t key, int n)
     }
     m.sigma_t = sum_t * (1.0f / float(n));
     m.sigma_s = sum_s * (1.0f / float(n));
+    if (n >= 8)
+        for (int o = 0; o < 8; ++o) m.octant_sigma[o] /= float(n / 8 + (o < n % 8 ? 1 : 0));
     return m;
 }
 
@@ -176,10 +177,10 @@ struct TopCells {
     static uint64_t key(uint64_t seed, size_t c) { return mix64(seed ^ kLvoxelSalt ^ mix64(c)); }
 };
 
-// A box this thick optically has its direct light cached as the extinction-weighted mean of its
-// eight octants' centres' light, not its centre's: across it the light falls off too much (a box
-// straddling the skin has a self-shadowed centre, or one in the air beside it).
-constexpr float kThickLight = 2.0f;
+// An optically thick box (over max_optical_size: what the renderer does not read the caches of, but
+// gathers see) has its direct light cached as the extinction-weighted mean of its eight octants'
+// centres' light, not its centre's: across it the light falls off too much (a box straddling the
+// skin has a self-shadowed centre, or one in the air beside it).
 struct OctantWeights {
     float w[8];
 };
@@ -248,7 +249,7 @@ struct Sampler {
         lv.half = 0.5f * edge;
         lv.sigma_t = means.sigma_t;
         lv.sigma_s = means.sigma_s;
-        if (edge * max_component(means.sigma_t) > kThickLight && st.samples >= 8) {
+        if (edge * max_component(means.sigma_t) > st.max_optical_size && st.samples >= 8) {
             OctantWeights w;
             for (int o = 0; o < 8; ++o) w.w[o] = means.octant_sigma[o];
             thick_out->push_back({uint32_t(out.size()), w});
@@ -286,8 +287,11 @@ float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
             for (int j = 0; j < g.by(); ++j)
                 for (int i = 0; i < g.bx(); ++i) {
                     if (!(g.at(i, j, k) > 0.0f)) continue;
+                    // The block's voxels, to the grid's last (a partial block ends there).
+                    const VoxelGrid &grid = m->grid();
                     const Vec3f lo(float(i) * B - 0.5f, float(j) * B - 0.5f, float(k) * B - 0.5f);
-                    const Vec3f hi = lo + Vec3f(B);
+                    const Vec3f hi(std::min(lo.x + B, float(grid.nx()) - 0.5f), std::min(lo.y + B, float(grid.ny()) - 0.5f),
+                                   std::min(lo.z + B, float(grid.nz()) - 0.5f));
                     Bounds3f world;
                     for (int c = 0; c < 8; ++c)
                         world.expand(m->world_from_voxel().apply_point(
@@ -374,7 +378,15 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     ctx.check_budget(kept.load() > limit ? kept.load() : total, kLvoxelCloudBytes, "lvoxels or more",
                      "raise lvoxel_size and lvoxel_min_size");
     lvoxels.reserve(total);
-    std::unordered_map<uint32_t, OctantWeights> thick_weights;
+    // The thick lvoxels' octant weights, by ascending index (each part's are ascending, and parts are joined in order).
+    size_t thick_total = 0;
+    for (const auto &t : part_thick) thick_total += t.size();
+    ctx.check_budget(thick_total, sizeof(uint32_t) + sizeof(OctantWeights), "thick lvoxels' octant weights",
+                     "raise lvoxel_max_optical_size");
+    std::vector<uint32_t> thick_index;
+    std::vector<OctantWeights> thick_weights;
+    thick_index.reserve(thick_total);
+    thick_weights.reserve(thick_total);
     if (indirect_group) {
         indirect_group->clear();
         indirect_group->reserve(total);
@@ -383,7 +395,11 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         const uint32_t offset = uint32_t(lvoxels.size());
         if (indirect_group)
             for (uint32_t g : groups[p]) indirect_group->push_back(offset + g);
-        for (const auto &t : part_thick[p]) thick_weights.emplace(offset + t.first, t.second);
+        for (const auto &t : part_thick[p]) {
+            thick_index.push_back(offset + t.first);
+            thick_weights.push_back(t.second);
+        }
+        std::vector<std::pair<uint32_t, OctantWeights>>().swap(part_thick[p]);
         lvoxels.insert(lvoxels.end(), parts[p].begin(), parts[p].end());
         if (origins) origins->insert(origins->end(), part_origins[p].begin(), part_origins[p].end());
     }
@@ -393,8 +409,8 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     cache_direct_light(lvoxels.size(), direct_settings, st.light_samples, kLvoxelSalt ^ 0x77ull, 256, ctx,
                        [&](size_t i, const DirectIntegrator &direct, PCG32 &rng, RayCounters &counters) {
                            Lvoxel &lv = lvoxels[i];
-                           auto it = thick_weights.find(uint32_t(i));
-                           if (it == thick_weights.end()) {
+                           auto it = std::lower_bound(thick_index.begin(), thick_index.end(), uint32_t(i));
+                           if (it == thick_index.end() || *it != uint32_t(i)) {
                                lv.S = direct.direct_light(scene, lv.center, Vec3f(0.0f), Vec3f(0, 0, 1), false, 0.0f,
                                                           rng, counters);
                                return;
@@ -402,7 +418,7 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
                            RGB sum(0.0f);
                            float wsum = 0.0f;
                            for (int o = 0; o < 8; ++o) {
-                               const float w = it->second.w[o];
+                               const float w = thick_weights[size_t(it - thick_index.begin())].w[o];
                                if (!(w > 0.0f)) continue;
                                const Vec3f c = lv.center + Vec3f((o & 1) ? 0.5f : -0.5f, (o & 2) ? 0.5f : -0.5f,
                                                                  (o & 4) ? 0.5f : -0.5f) * lv.half;

@@ -23,8 +23,8 @@
 namespace lvox {
 
 // Each setting's doc, range and the reason for its default: pcb_settings_table() in pcb.cpp. The
-// defaults were chosen by time to equal error over the race preset (demo, Mitsuba Cornell box,
-// atrium + bunny, head CT), 2026-12-16.
+// defaults were chosen by time to equal error over the race preset's scenes (demo, Mitsuba Cornell
+// box, atrium + bunny, head CT alone, the 512^2-slice head), 2026-12-16 and 2026-12-22.
 struct PcbSettings {
     int spp = 2;
     int pass_spp = 1;
@@ -154,7 +154,8 @@ class PcbIntegrator : public Integrator {
     GatherCache gather_cache_;
     RayCounters cache_counters_;
     bool ready_ = false;
-    float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_size voxels)
+    float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_cell_edge)
+    float footprint_edge_ = 0.0f;    // lvoxel_footprint_edge for this render's scene and film (pcbex)
     // `with_albedo` false: the key of what a recolour keeps (Scene::extinction_hash).
     uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const;
     // The lvoxel settings for this scene and film: the footprint's smallest edge added.

@@ -21,7 +21,8 @@ struct Lvoxel {
     RGB sigma_t{0.0f};  // mean extinction over the box [1/world unit]
     RGB sigma_s{0.0f};  // mean scattering coefficient
     // Cached direct in-scattered radiance, integral of phase * L_direct (isotropic): at the centre, or in
-    // a box over 2 optical depths thick the extinction-weighted mean of its eight octants' centres'.
+    // a box optically thicker than max_optical_size (with 8 or more sub-samples) the extinction-weighted
+    // mean of its eight octants' centres'.
     RGB S{0.0f};
 
     Bounds3f box() const { return {center - Vec3f(half), center + Vec3f(half)}; }
@@ -49,14 +50,14 @@ struct LvoxelOrigin {
 };
 
 struct LvoxelSettings {
-    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium]
+    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium], or min_world_edge
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
     bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
     int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
     float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
     int light_samples = 4;    // area-light samples when caching the direct light
-    float min_world_edge = 0.0f;  // no split below this edge [world units] either (lvoxel_footprint_edge)
+    float min_world_edge = 0.0f;  // no split below this edge, top cells no smaller [world units] (lvoxel_footprint_edge)
     // Validated as pcbex's settings (pcb_settings_table in pcb.cpp), where their ranges are declared.
 };
 
@@ -83,7 +84,7 @@ float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels);
 
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
 // `indirect_group`, when given, gets for each lvoxel the one whose gathered indirect light it shares:
-// the lvoxels of a top-level cell (lvoxel_size) that is optically thin as a whole (max sigma_t x edge
+// the lvoxels of a top-level cell (lvoxel_cell_edge) that is optically thin as a whole (max sigma_t x edge
 // <= max_optical_size) share the gather of the one nearest the cell's centre (there indirect light
 // varies over more than the cell, and 1-voxel lvoxels gathering each for itself spent half the demo's
 // render time); in thicker cells, where it falls off within a few voxels, every lvoxel is its own.
