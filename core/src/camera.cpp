@@ -5,7 +5,7 @@
 namespace lvox {
 
 PinholeCamera::PinholeCamera(const Vec3f &position, const Vec3f &look_at, const Vec3f &up, float fov_y_degrees)
-    : position_(position) {
+    : position_(position), look_at_(look_at) {
     Vec3f f = look_at - position;
     if (!(length(f) > 0.0f)) throw std::invalid_argument("camera look_at equals its position");
     if (!(fov_y_degrees > 0.0f && fov_y_degrees < 180.0f))

@@ -231,7 +231,8 @@ def test_point_cloud_beyond_the_budget_is_refused_before_it_is_built(monkeypatch
     scene = Scene.from_dict(_scene(volumes__0__source__params={"size": [48, 48, 48], "spacing": [1, 1, 1], "hu": 500},
                                    volumes__0__transfer_function="bone"))
     with pytest.raises(MemoryLimitError, match=r"pcbex: the point cloud needs \d+ lvoxels .* raise lvoxel_size"):
-        lvox.render(scene, "pcbex", spp=1, lvoxel_size=0.5, lvoxel_min_size=0.25, lvoxel_max_optical_size=0.01)
+        lvox.render(scene, "pcbex", spp=1, lvoxel_size=0.5, lvoxel_min_size=0.25, lvoxel_max_optical_size=0.01,
+                    lvoxel_footprint=0.0)
     # The same scene with the default cloud fits and renders.
     assert np.isfinite(lvox.render(scene, "pcbex", spp=1).image).all()
 

@@ -695,7 +695,8 @@ def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
     _core.clear_point_cloud_cache()
     first = _core.render(_fine_block_far_away(), "pcbex", settings, 32, 24, seed=1, threads=2)
     assert first["stats"]["integrator"]["point_cloud_reused"] == 0
-    for position, reused in [([10.0, 0.0, 205.8], 1), ([0.0, 0.0, 60.0], 0)]:
+    # A small orbit, a quarter turn about the look-at point (a turntable's frame), and a zoom.
+    for position, reused in [([10.0, 0.0, 205.8], 1), ([206.0, 0.0, 0.0], 1), ([0.0, 0.0, 60.0], 0)]:
         scene = _fine_block_far_away()
         scene.set_camera(position, [0, 0, 0], [0, 1, 0], 30)
         scene.build()

@@ -30,13 +30,14 @@ class PinholeCamera {
         return true;
     }
     const Vec3f &position() const { return position_; }
+    const Vec3f &look_at() const { return look_at_; }  // what an orbit turns about
     const Vec3f &forward() const { return forward_; }
     const Vec3f &up() const { return up_; }
     float tan_half_fov() const { return tan_half_fov_; }
     float fov_y_degrees() const { return 2.0f * std::atan(tan_half_fov_) * 180.0f / kPi; }
 
   private:
-    Vec3f position_, forward_{0, 0, -1}, right_{1, 0, 0}, up_{0, 1, 0};
+    Vec3f position_, look_at_{0, 0, -1}, forward_{0, 0, -1}, right_{1, 0, 0}, up_{0, 1, 0};
     float tan_half_fov_ = 0.5f;
 };
 

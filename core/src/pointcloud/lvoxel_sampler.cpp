@@ -275,34 +275,34 @@ float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &st) {
 
 float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
     if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return 0.0f;
-    // The distance to the nearest majorant block that may hold medium: the media's bounds would put
-    // it at the corner of a scan's box of air (the head CT in the atrium: 214 mm against ~300 mm to
-    // the face).
-    const Vec3f &eye = scene.camera().position();
-    float distance = kInfinity;
+    // The nearest the medium can come to the camera, as the camera's distance to its look-at point less
+    // the farthest that medium reaches from it (of the majorant blocks that may hold any): an orbit about
+    // the look-at point (the app's, a turntable's) keeps it exactly, and so the cloud; the media's bounds
+    // would put it at the corner of a scan's box of air.
+    const Vec3f &eye = scene.camera().position(), &pivot = scene.camera().look_at();
+    float reach = -1.0f;
     for (const GridMedium *m : scene.active_media()) {
         const MajorantGrid &g = m->majorant();
+        const VoxelGrid &grid = m->grid();
         const float B = float(g.block_size());
         for (int k = 0; k < g.bz(); ++k)
             for (int j = 0; j < g.by(); ++j)
                 for (int i = 0; i < g.bx(); ++i) {
                     if (!(g.at(i, j, k) > 0.0f)) continue;
                     // The block's voxels, to the grid's last (a partial block ends there).
-                    const VoxelGrid &grid = m->grid();
                     const Vec3f lo(float(i) * B - 0.5f, float(j) * B - 0.5f, float(k) * B - 0.5f);
                     const Vec3f hi(std::min(lo.x + B, float(grid.nx()) - 0.5f), std::min(lo.y + B, float(grid.ny()) - 0.5f),
                                    std::min(lo.z + B, float(grid.nz()) - 0.5f));
-                    Bounds3f world;
-                    for (int c = 0; c < 8; ++c)
-                        world.expand(m->world_from_voxel().apply_point(
-                            Vec3f((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z)));
-                    const Vec3f nearest(std::clamp(eye.x, world.lo.x, world.hi.x),
-                                        std::clamp(eye.y, world.lo.y, world.hi.y),
-                                        std::clamp(eye.z, world.lo.z, world.hi.z));
-                    distance = std::min(distance, length(nearest - eye));
+                    for (int c = 0; c < 8; ++c) {
+                        const Vec3f corner = m->world_from_voxel().apply_point(
+                            Vec3f((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z));
+                        reach = std::max(reach, length(corner - pivot));
+                    }
                 }
     }
-    if (!std::isfinite(distance)) return 0.0f;  // nothing may scatter: no lvoxels either way
+    if (reach < 0.0f) return 0.0f;  // nothing may scatter: no lvoxels either way
+    const float distance = length(eye - pivot) - reach;
+    if (!(distance > 0.0f)) return 0.0f;  // the camera may be within the medium
     const float edge = pixels * 2.0f * distance * scene.camera().tan_half_fov() / float(film_height);
     if (!(edge > 0.0f) || !std::isfinite(edge)) return 0.0f;
     return std::exp2(0.5f * std::floor(2.0f * std::log2(edge)));

@@ -76,9 +76,10 @@ float lvoxel_unit(const Scene &scene);
 // the footprint rule would not thin the cloud out).
 float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &settings);
 
-// The world edge of `pixels` pixels of the film at the media's nearest point to the camera (of the
-// majorant blocks that may hold medium), rounded down to a half-octave (2^(k/2)) so that a small orbit
-// keeps it, and the cloud with it; 0 when `pixels` is 0, or the camera is within such a block.
+// The world edge of `pixels` pixels of the film as near as the media can come to the camera (its
+// distance to its look-at point less the farthest that a majorant block that may hold medium reaches
+// from that point: an orbit keeps it), rounded down to a half-octave (2^(k/2)) so that a small dolly
+// keeps it too, and the cloud with it; 0 when `pixels` is 0, or the camera may be within the media.
 // Lvoxels finer than a pixel cannot show.
 float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels);
 
