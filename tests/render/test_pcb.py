@@ -630,11 +630,14 @@ def test_a_bad_volume_estimator_is_refused_naming_the_choices():
 
 # ----------------------------------------------------------------------------- lvoxels and the film
 
-def _fine_block_far_away():
-    hu = np.full((48, 48, 48), 400, np.int16)
+def _fine_block_far_away(air_slices: int = 0):
+    """A 12 mm block of 0.25 mm voxels 200 mm in front of the camera; ``air_slices`` more slices of air in its
+    grid on the camera's side (axis 0 is z)."""
+    hu = np.full((48 + air_slices, 48, 48), -1000, np.int16)
+    hu[:48] = 400
     tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [400, 0.5], [3000, 1.0]], np.float32),
                                 np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
-    hu[:, :, 24:] = np.random.default_rng(1).integers(0, 3000, (48, 48, 24))  # varies: split to the finest
+    hu[:48, :, 24:] = np.random.default_rng(1).integers(0, 3000, (48, 48, 24))  # varies: split to the finest
     scene = _core.Scene()
     w = np.diag([0.25, 0.25, 0.25, 1.0])  # 0.25 mm voxels: a 12 mm block
     w[:3, 3] = [-6, -6, -6]
@@ -669,19 +672,7 @@ def test_no_lvoxel_is_finer_than_the_films_footprint():
 def test_the_footprint_is_measured_to_the_nearest_medium_not_to_the_scans_box_of_air():
     # The same block with 150 mm of air in front of it inside its grid (a CT's box around a head): the
     # box's face is 50 mm from the camera, the medium still 200 mm; the footprint (2 mm) is the medium's.
-    base = _fine_block_far_away()
-    hu = np.full((648, 48, 48), -1000, np.int16)  # axis 0 is z: slices 48.. are the air toward the camera
-    hu[:48] = 400
-    hu[:48, :, 24:] = np.random.default_rng(1).integers(0, 3000, (48, 48, 24))
-    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [400, 0.5], [3000, 1.0]], np.float32),
-                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
-    padded = _core.Scene()
-    w = np.diag([0.25, 0.25, 0.25, 1.0])
-    w[:3, 3] = [-6, -6, -6]
-    padded.add_medium(hu, tf, w)
-    padded.add_point_light([0, 100, 100], [1e4, 1e4, 1e4])
-    padded.set_camera([0, 0, 206], [0, 0, 0], [0, 1, 0], 30)
-    padded.build()
+    base, padded = _fine_block_far_away(), _fine_block_far_away(air_slices=600)
     settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0}
     a = _core.PointCloud(base, "pcbex", settings, 64, 48, seed=1).lvoxels()
     b = _core.PointCloud(padded, "pcbex", settings, 64, 48, seed=1).lvoxels()

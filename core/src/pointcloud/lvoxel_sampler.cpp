@@ -42,15 +42,17 @@ Bounds3f voxel_box(const GridMedium &m, const Bounds3f &box) {
     return vb;
 }
 
+// Whether a voxel-space box misses grid g's voxels (and the trilinear footprints of them) altogether.
+bool outside_grid(const VoxelGrid &g, const Bounds3f &vb) {
+    return std::ceil(vb.hi.x) < 0 || std::ceil(vb.hi.y) < 0 || std::ceil(vb.hi.z) < 0 ||
+           std::floor(vb.lo.x) > g.nx() - 1 || std::floor(vb.lo.y) > g.ny() - 1 || std::floor(vb.lo.z) > g.nz() - 1;
+}
+
 // Whether every active medium's majorant blocks over a world box are empty (or it lies outside them).
 bool majorant_empty_box(const Scene &scene, const Bounds3f &box) {
     for (const GridMedium *m : scene.active_media()) {
         const Bounds3f vb = voxel_box(*m, box);
-        const VoxelGrid &g = m->grid();
-        if (std::ceil(vb.hi.x) < 0 || std::ceil(vb.hi.y) < 0 || std::ceil(vb.hi.z) < 0 ||
-            std::floor(vb.lo.x) > g.nx() - 1 || std::floor(vb.lo.y) > g.ny() - 1 || std::floor(vb.lo.z) > g.nz() - 1)
-            continue;
-        if (!majorant_empty(*m, vb)) return false;
+        if (!outside_grid(m->grid(), vb) && !majorant_empty(*m, vb)) return false;
     }
     return true;
 }
@@ -65,8 +67,7 @@ float sigma_bound(const Scene &scene, const Bounds3f &box) {
         int i0 = int(std::floor(vb.lo.x)), i1 = int(std::ceil(vb.hi.x));
         int j0 = int(std::floor(vb.lo.y)), j1 = int(std::ceil(vb.hi.y));
         int k0 = int(std::floor(vb.lo.z)), k1 = int(std::ceil(vb.hi.z));
-        if (i1 < 0 || j1 < 0 || k1 < 0 || i0 > g.nx() - 1 || j0 > g.ny() - 1 || k0 > g.nz() - 1) continue;
-        if (majorant_empty(*m, vb)) continue;
+        if (outside_grid(g, vb) || majorant_empty(*m, vb)) continue;
         float vmin, vmax;
         g.range(i0, i1, j0, j1, k0, k1, vmin, vmax);
         if (!(vmax >= vmin)) continue;
