@@ -5,6 +5,7 @@ everything in the world."""
 from __future__ import annotations
 
 import contextlib
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -32,6 +33,8 @@ class Assembled:
     meshes: list[Mesh] = field(default_factory=list)
     load_seconds: float = 0.0
     build_seconds: float = 0.0
+    media_reused: int = 0        # media found beside their cached scans, unchanged
+    media_reclassified: int = 0  # media re-classified from a kept one (a transfer-function edit)
 
 
 @contextlib.contextmanager
@@ -71,8 +74,6 @@ def load_meshes(scene: Scene, entry: MeshEntry, index: int) -> list[Mesh]:
 
 def load_volume(scene: Scene, entry: VolumeEntry, index: int) -> Volume:
     """The volume of one entry with its final world_from_voxel."""
-    import json
-
     from lvox.volume_cache import VOLUMES, files_signature
 
     where = f"volumes[{index}] ({entry.name!r})"
@@ -163,6 +164,29 @@ def _unit(v) -> list[float]:
     return (a / np.linalg.norm(a)).tolist()
 
 
+def _medium(vol: Volume, tf: TransferFunction, g: float, clip: list) -> tuple["_core.Medium", str]:
+    """The core's medium of a placed volume and how it was had (``"reused"``, ``"reclassified"`` or
+    ``"built"``). It is kept beside the cached scan: the same transfer function, phase g, clip and
+    placement find it again (a camera-only change re-assembles the scene around it); another transfer
+    function alone re-classifies it and, when only its colours changed, keeps its majorant grid."""
+    from lvox.volume_cache import VOLUMES
+
+    # The medium references its arrays, so the albedo's id cannot be reused while the key is kept.
+    placement = (g, json.dumps(clip), np.asarray(vol.world_from_voxel, float).tobytes(),
+                 None if vol.albedo is None else id(vol.albedo))
+    how = ["reused"]
+
+    def make(previous):
+        if previous is not None and previous[0] == placement:
+            how[0] = "reclassified"
+            return placement, previous[1].with_transfer_function(tf.to_core())
+        how[0] = "built"
+        return placement, _core.Medium(vol.hu, tf.to_core(), vol.world_from_voxel, g, clip=clip, albedo=vol.albedo)
+
+    medium = VOLUMES.derived(vol, (placement, tf.model_dump_json()), make)[1]
+    return medium, how[0]
+
+
 def assemble(scene: Scene) -> Assembled:
     """Loads every input of ``scene`` and builds the core scene (BVH, majorant grids).
 
@@ -189,9 +213,12 @@ def assemble(scene: Scene) -> Assembled:
         g = scene.phase_g(entry, tf)
         # Classification (the transfer function's table and the majorant grid) is build work.
         classify_start = time.perf_counter()
+        clip = entry.clip.half_spaces() if entry.clip else []
         with _core_call(scene, f"volumes[{i}] ({entry.name!r})"):
-            core.add_medium(vol.hu, tf.to_core(), vol.world_from_voxel, float(g),
-                            clip=entry.clip.half_spaces() if entry.clip else [], albedo=vol.albedo)
+            medium, how = _medium(vol, tf, float(g), clip)
+            core.add_medium(medium)
+        out.media_reused += how == "reused"
+        out.media_reclassified += how == "reclassified"
         out.build_seconds += time.perf_counter() - classify_start
         out.volumes.append(vol)
     for i, light in enumerate(scene.lights):

@@ -273,6 +273,8 @@ def render(scene, integrator: str | None = None, *, width: int | None = None, he
         "emissive_triangles": scene_stats["emissive_triangles"],
         "degenerate_triangles_skipped": scene_stats["degenerate_triangles_skipped"],
         "media": scene_stats["media"],
+        "media_reused": assembled.media_reused,
+        "media_reclassified": assembled.media_reclassified,
         "voxels": int(sum(v.hu.size for v in assembled.volumes)),
         "lights": len(scene.lights),
         "bvh_nodes": scene_stats["bvh_nodes"],

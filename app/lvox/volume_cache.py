@@ -64,6 +64,7 @@ class VolumeCache:
     def __init__(self, capacity: int = 2):
         self.capacity = capacity
         self._items: OrderedDict = OrderedDict()
+        self._derived: dict = {}  # volume key -> (what it was made for, what was made)
         self._lock = threading.Lock()
 
     def get(self, key, load: Callable[[], Volume]) -> Volume:
@@ -89,7 +90,8 @@ class VolumeCache:
                     self._items[key] = found
                     self._items.move_to_end(key)
                     while len(self._items) > self.capacity:
-                        self._items.popitem(last=False)
+                        evicted, _ = self._items.popitem(last=False)
+                        self._derived.pop(evicted, None)
         if not isinstance(found, Volume):
             return found
         out = copy.copy(found)
@@ -107,6 +109,38 @@ class VolumeCache:
         """
         with self._lock:
             self._items.clear()
+            self._derived.clear()
+
+    def derived(self, volume: Volume, key, make: Callable[[object], object]):
+        """What ``make`` builds from ``volume`` for ``key`` (the core's medium for a transfer function and
+        a placement), kept beside the cached volume whose voxels ``volume`` shares: the same key finds it
+        again; another key calls ``make(previous)``, ``previous`` being what was kept for the key before
+        (``None`` if nothing: a cheap edit may start from it), and keeps the new one instead. It leaves
+        with the volume. A volume not in the cache (never read through it, or since forgotten) gets
+        ``make(None)`` each time.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from lvox.volume import Volume
+        >>> cache = VolumeCache()
+        >>> v = cache.get(("generator", "box", "{}"), lambda: Volume.from_spacing(np.zeros((2, 2, 2), np.int16)))
+        >>> cache.derived(v, "tf a", lambda before: [1]) is cache.derived(v, "tf a", lambda before: [2])
+        True
+        >>> cache.derived(v, "tf b", lambda before: before + [3])
+        [1, 3]
+        """
+        with self._lock:
+            owner = next((k for k, found in self._items.items() if found.hu is volume.hu), None)
+            kept = self._derived.get(owner) if owner is not None else None
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        value = make(None if kept is None else kept[1])
+        if owner is not None:
+            with self._lock:
+                if owner in self._items:
+                    self._derived[owner] = (key, value)
+        return value
 
 
 #: The process-wide cache that scene assembly reads through.

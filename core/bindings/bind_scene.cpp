@@ -116,6 +116,52 @@ std::vector<Vec3f> directions(const Points &dirs) {
     return out;
 }
 
+// A CT volume classified by its transfer function, with its majorant grid: built once, held by any
+// number of scenes (a camera-only change assembles a new scene around the same medium).
+struct MediumHandle {
+    std::shared_ptr<const GridMedium> medium;
+};
+
+MediumHandle make_medium(py::array voxels, std::shared_ptr<TransferFunction> tf,
+                         const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel,
+                         float phase_g, int majorant_block, const std::vector<std::array<float, 4>> &clip,
+                         const py::object &albedo) {
+    if (voxels.ndim() != 3) throw py::value_error("voxels must be a 3D array (nz, ny, nx)");
+    std::vector<ClipPlane> planes;
+    for (const auto &c : clip) planes.push_back({Vec3f(c[0], c[1], c[2]), c[3]});
+    VoxelType type;
+    if (py::isinstance<py::array_t<int16_t>>(voxels)) type = VoxelType::Int16;
+    else if (py::isinstance<py::array_t<float>>(voxels)) type = VoxelType::Float32;
+    else throw py::value_error("voxels must be int16 or float32");
+    if (!(voxels.flags() & py::array::c_style)) throw py::value_error("voxels must be C-contiguous");
+    int nz = int(voxels.shape(0)), ny = int(voxels.shape(1)), nx = int(voxels.shape(2));
+    Transform t = to_transform(world_from_voxel, "world_from_voxel");
+    AlbedoGrid albedo_grid;
+    if (!albedo.is_none()) {
+        // float32, C order: other types are converted (a copy), float32 C arrays referenced.
+        auto a = FloatArray::ensure(albedo);
+        if (!a) throw py::value_error("albedo must be a float array of shape (nz, ny, nx, 3)");
+        if (a.ndim() != 4 || a.shape(3) != 3 || a.shape(0) != nz || a.shape(1) != ny || a.shape(2) != nx) {
+            std::string got = "(";
+            for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
+            throw py::value_error("albedo must have shape (nz, ny, nx, 3) = (" + std::to_string(nz) + ", " +
+                                  std::to_string(ny) + ", " + std::to_string(nx) + ", 3), the voxels' "
+                                  "dimensions, got " + got + (a.ndim() == 1 ? ",)" : ")"));
+        }
+        albedo_grid.data = a.data();
+        albedo_grid.nx = nx, albedo_grid.ny = ny, albedo_grid.nz = nz;
+        albedo_grid.owner = keep_alive(a);
+    }
+    const void *data = voxels.data();
+    auto owner = keep_alive(voxels);
+    return invalid_as_value_error([&] {
+        VoxelGrid grid(type, data, nx, ny, nz, owner);
+        ReleasedGil release;
+        return MediumHandle{std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes,
+                                                         std::move(albedo_grid))};
+    });
+}
+
 void bind_environment_light(py::module_ &m) {
     py::class_<EnvironmentLight, std::shared_ptr<EnvironmentLight>>(
         m, "EnvironmentLight",
@@ -220,6 +266,28 @@ void bind_scene(py::module_ &m) {
         .def("max_sigma_t", &TransferFunction::max_sigma_t, py::arg("hu0"), py::arg("hu1"),
              "Upper bound of sigma_t over [hu0, hu1] (what the majorant grid uses).");
 
+    py::class_<MediumHandle>(m, "Medium",
+                             "A CT volume as a medium: the array is referenced, not copied, and the majorant grid is "
+                             "built from it now (do not change the array afterwards). `clip`: world half-spaces (nx, ny, "
+                             "nz, d) keeping n . x <= d; the medium is empty outside their intersection. `albedo`: an "
+                             "optional (nz, ny, nx, 3) array of per-voxel RGB albedo in [0, 1], interpolated like the "
+                             "voxels, in place of the transfer function's albedo (sigma_t still comes from the transfer "
+                             "function). Scenes hold it by reference: one medium can be added to several scenes.")
+        .def(py::init(&make_medium), py::arg("voxels"), py::arg("transfer_function").none(false),
+             py::arg("world_from_voxel"), py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8,
+             py::arg("clip") = std::vector<std::array<float, 4>>{}, py::arg("albedo") = py::none())
+        .def(
+            "with_transfer_function",
+            [](const MediumHandle &h, std::shared_ptr<TransferFunction> tf) {
+                ReleasedGil release;
+                return MediumHandle{h.medium->with_transfer_function(*tf)};
+            },
+            py::arg("transfer_function").none(false),
+            "The same voxels, placement, phase g and clip under another transfer function; the majorant grid is "
+            "shared when the extinction is the same (a colour-only edit), else built anew.")
+        .def_property_readonly("majorant_bytes", [](const MediumHandle &h) { return h.medium->majorant().bytes(); },
+                               "Bytes of its majorant grid (what it holds beyond the voxels it references)");
+
     py::class_<Scene, std::shared_ptr<Scene>>(m, "Scene", "A scene as the core renders it.")
         .def(py::init<>())
         .def(
@@ -297,54 +365,27 @@ void bind_scene(py::module_ &m) {
             [](Scene &s, py::array voxels, std::shared_ptr<TransferFunction> tf,
                const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel, float phase_g,
                int majorant_block, const std::vector<std::array<float, 4>> &clip, const py::object &albedo) {
-                if (voxels.ndim() != 3) throw py::value_error("voxels must be a 3D array (nz, ny, nx)");
-                std::vector<ClipPlane> planes;
-                for (const auto &c : clip) planes.push_back({Vec3f(c[0], c[1], c[2]), c[3]});
-                VoxelType type;
-                if (py::isinstance<py::array_t<int16_t>>(voxels)) type = VoxelType::Int16;
-                else if (py::isinstance<py::array_t<float>>(voxels)) type = VoxelType::Float32;
-                else throw py::value_error("voxels must be int16 or float32");
-                if (!(voxels.flags() & py::array::c_style)) throw py::value_error("voxels must be C-contiguous");
-                int nz = int(voxels.shape(0)), ny = int(voxels.shape(1)), nx = int(voxels.shape(2));
-                Transform t = to_transform(world_from_voxel, "world_from_voxel");
-                AlbedoGrid albedo_grid;
-                if (!albedo.is_none()) {
-                    // float32, C order: other types are converted (a copy), float32 C arrays referenced.
-                    auto a = FloatArray::ensure(albedo);
-                    if (!a) throw py::value_error("albedo must be a float array of shape (nz, ny, nx, 3)");
-                    if (a.ndim() != 4 || a.shape(3) != 3 || a.shape(0) != nz || a.shape(1) != ny || a.shape(2) != nx) {
-                        std::string got = "(";
-                        for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
-                        throw py::value_error("albedo must have shape (nz, ny, nx, 3) = (" + std::to_string(nz) + ", " +
-                                              std::to_string(ny) + ", " + std::to_string(nx) + ", 3), the voxels' "
-                                              "dimensions, got " + got + (a.ndim() == 1 ? ",)" : ")"));
-                    }
-                    albedo_grid.data = a.data();
-                    albedo_grid.nx = nx, albedo_grid.ny = ny, albedo_grid.nz = nz;
-                    albedo_grid.owner = keep_alive(a);
-                }
-                const void *data = voxels.data();
-                auto owner = keep_alive(voxels);
+                MediumHandle h = make_medium(std::move(voxels), std::move(tf), world_from_voxel, phase_g, majorant_block,
+                                             clip, albedo);
                 return invalid_as_value_error([&] {
-                    VoxelGrid grid(type, data, nx, ny, nz, owner);
-                    std::shared_ptr<const GridMedium> medium;
-                    {
-                        ReleasedGil release;
-                        medium = std::make_shared<GridMedium>(std::move(grid), *tf, t, phase_g, majorant_block, planes,
-                                                              std::move(albedo_grid));
-                    }
-                    s.add_medium(medium);
+                    s.add_medium(h.medium);
                     return s.media().size() - 1;
                 });
             },
             py::arg("voxels"), py::arg("transfer_function").none(false), py::arg("world_from_voxel"),
             py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8, py::arg("clip") = std::vector<std::array<float, 4>>{},
             py::arg("albedo") = py::none(),
-            "Adds a CT volume as a medium and returns its index. The array is referenced, not copied, and "
-            "the majorant grid is built from it now: do not change the array afterwards. `clip`: world half-spaces "
-            "(nx, ny, nz, d) keeping n . x <= d; the medium is empty outside their intersection. `albedo`: an "
-            "optional (nz, ny, nx, 3) array of per-voxel RGB albedo in [0, 1], interpolated like the voxels, in "
-            "place of the transfer function's albedo (sigma_t still comes from the transfer function).")
+            "Adds a CT volume as a medium and returns its index: add_medium(Medium(...)) in one call (see Medium).")
+        .def(
+            "add_medium",
+            [](Scene &s, const MediumHandle &h) {
+                return invalid_as_value_error([&] {
+                    s.add_medium(h.medium);
+                    return s.media().size() - 1;
+                });
+            },
+            py::arg("medium"),
+            "Adds a medium built before (other scenes may hold it too) and returns its index.")
         .def(
             "set_camera",
             [](Scene &s, const std::vector<float> &position, const std::vector<float> &look_at,

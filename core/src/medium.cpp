@@ -88,7 +88,7 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
             if (!(albedo_.data[i] >= 0.0f && albedo_.data[i] <= 1.0f))
                 throw std::invalid_argument("the albedo grid has values that are not finite numbers in [0, 1]");
     }
-    majorant_ = MajorantGrid(grid_, tf_, majorant_block);
+    majorant_ = std::make_shared<const MajorantGrid>(grid_, tf_, majorant_block);
 
     Bounds3f vb = grid_.voxel_bounds();
     sample_bounds_ = vb;
@@ -106,8 +106,19 @@ GridMedium::GridMedium(VoxelGrid grid, TransferFunction tf, const Transform &wor
     voxel_volume_edge_ = std::cbrt(std::fabs(dot(a, cross(b, c))));
 }
 
+std::shared_ptr<const GridMedium> GridMedium::with_transfer_function(TransferFunction tf) const {
+    ContentHasher before, after;
+    tf_.hash_extinction(before);
+    tf.hash_extinction(after);
+    auto out = std::make_shared<GridMedium>(*this);
+    out->tf_ = std::move(tf);
+    if (before.digest() != after.digest())
+        out->majorant_ = std::make_shared<const MajorantGrid>(grid_, out->tf_, majorant_->block_size());
+    return out;
+}
+
 float GridMedium::sigma_t_floor(const Bounds3f &world_box, const MajorantGrid *floors) const {
-    const MajorantGrid &blocks = floors ? *floors : majorant_;
+    const MajorantGrid &blocks = floors ? *floors : *majorant_;
     Bounds3f vb;
     for (int c = 0; c < 8; ++c) {
         Vec3f corner((c & 1) ? world_box.hi.x : world_box.lo.x, (c & 2) ? world_box.hi.y : world_box.lo.y,

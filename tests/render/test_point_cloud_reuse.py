@@ -30,11 +30,19 @@ def _scene(dx: float = 0.0, density: float = 0.02, width: int = 48, height: int 
                                            "color": [[0, *color]], "density_scale": density}}]})
 
 
+def _forget_everything():
+    """What a fresh process has: no point cloud, no scan read, no medium classified."""
+    from lvox.volume_cache import VOLUMES
+
+    _core.clear_point_cloud_cache()
+    VOLUMES.clear()
+
+
 @pytest.fixture(autouse=True)
 def _empty_cache():
-    _core.clear_point_cloud_cache()
+    _forget_everything()
     yield
-    _core.clear_point_cloud_cache()
+    _forget_everything()
 
 
 @pytest.mark.parametrize("integrator", ["pcbex", "pcb"])
@@ -46,9 +54,10 @@ def test_a_camera_only_change_reuses_the_cloud_and_gives_a_fresh_clouds_image(in
     reused = lvox.render(moved, integrator, seed=3, **settings)
     assert reused.stats["point_cloud"]["point_cloud_reused"] == 1
     assert "lvoxel_sampling" not in reused.stats["phase_seconds"]
-    _core.clear_point_cloud_cache()
+    assert reused.stats["media_reused"] == 1  # the scan's medium and majorant grid too
+    _forget_everything()
     fresh = lvox.render(moved, integrator, seed=3, **settings)
-    assert fresh.stats["point_cloud"]["point_cloud_reused"] == 0
+    assert fresh.stats["point_cloud"]["point_cloud_reused"] == 0 and fresh.stats["media_reused"] == 0
     assert np.array_equal(reused.image, fresh.image)
     assert reused.stats["point_cloud"]["surfels"] == fresh.stats["point_cloud"]["surfels"]
     # The camera-sample settings do not shape the cloud either.
@@ -84,9 +93,10 @@ def test_a_colour_only_edit_recolours_the_cloud_and_gives_a_fresh_clouds_image()
     assert pc["point_cloud_recoloured"] == 1 and pc["point_cloud_reused"] == 0
     assert "lvoxel_recolour" in recoloured.stats["phase_seconds"]
     assert "lvoxel_sampling" not in recoloured.stats["phase_seconds"]
-    _core.clear_point_cloud_cache()
+    assert recoloured.stats["media_reclassified"] == 1
+    _forget_everything()
     fresh = lvox.render(red, "pcbex", **settings)
-    assert fresh.stats["point_cloud"]["point_cloud_recoloured"] == 0
+    assert fresh.stats["point_cloud"]["point_cloud_recoloured"] == 0 and fresh.stats["media_reclassified"] == 0
     assert np.array_equal(recoloured.image, fresh.image)
     # The colour shows: where the medium's light changed, it lost blue (albedo 0.7 -> 0.2) and kept red.
     changed = np.abs(recoloured.image[..., :3] - first.image[..., :3]).max(axis=-1) > 0.01
@@ -97,6 +107,38 @@ def test_a_colour_only_edit_recolours_the_cloud_and_gives_a_fresh_clouds_image()
     thicker = lvox.render(_scene(density=0.03, color=(0.95, 0.3, 0.2)), "pcbex", **settings)
     assert thicker.stats["point_cloud"]["point_cloud_recoloured"] == 0
     assert "lvoxel_sampling" in thicker.stats["phase_seconds"]
+
+
+@pytest.mark.parametrize("integrator", ["mc", "pcbex"])
+def test_a_medium_reclassified_after_an_opacity_edit_renders_as_a_fresh_one(integrator):
+    settings = {"seed": 3, "spp": 2, **({"gather_samples": 16} if integrator == "pcbex" else {})}
+    lvox.render(_scene(), integrator, **settings)
+    thicker = _scene(density=0.05)
+    edited = lvox.render(thicker, integrator, **settings)
+    assert edited.stats["media_reclassified"] == 1 and edited.stats["media_reused"] == 0
+    _forget_everything()
+    fresh = lvox.render(thicker, integrator, **settings)
+    assert fresh.stats["media_reclassified"] == 0
+    assert np.array_equal(edited.image, fresh.image)
+    # A camera-only change of the edited scene finds the edited medium.
+    moved = Scene.from_dict({**thicker.to_dict(), "camera": {"position": [30.0, 150.0, 420.0],
+                                                             "look_at": [0.0, 90.0, 0.0], "fov_y": 45.0}})
+    assert lvox.render(moved, integrator, **settings).stats["media_reused"] == 1
+
+
+def test_a_kept_medium_leaves_with_its_scan():
+    from lvox.volume import Volume
+    from lvox.volume_cache import VolumeCache
+
+    cache = VolumeCache(capacity=1)
+    a = cache.get("a", lambda: Volume.from_spacing(np.zeros((2, 2, 2), np.int16)))
+    kept = cache.derived(a, "tf", lambda previous: object())
+    assert cache.derived(a, "tf", lambda previous: 1 / 0) is kept
+    cache.get("b", lambda: Volume.from_spacing(np.ones((2, 2, 2), np.int16)))  # evicts "a"
+    assert cache.derived(a, "tf", lambda previous: previous) is None  # made afresh, nothing kept before
+    assert cache._derived == {}  # and not kept for a scan the cache no longer holds
+    outside = Volume.from_spacing(np.zeros((2, 2, 2), np.int16))  # never read through the cache
+    assert cache.derived(outside, "tf", lambda previous: [previous]) == [None]
 
 
 def test_pcbs_cloud_of_surfels_survives_a_colour_only_edit():

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "lvox/majorant_grid.h"
@@ -20,6 +21,25 @@ constexpr float kGuideGradientStep = 2.0f;
 struct ClipPlane {
     Vec3f n;
     float d;
+};
+
+// A 64-bit digest of bytes, computed on first use and kept: hashing a scan's voxels is a pass over
+// every byte, paid once per medium however many renders ask. Thread-safe. Copies share it (a copy of
+// a medium references the same bytes).
+class LazyDigest {
+  public:
+    template <typename F>
+    uint64_t get(F &&compute) const {
+        std::call_once(state_->once, [&] { state_->value = compute(); });
+        return state_->value;
+    }
+
+  private:
+    struct State {
+        std::once_flag once;
+        uint64_t value = 0;
+    };
+    std::shared_ptr<State> state_ = std::make_shared<State>();
 };
 
 // Per-voxel RGB single-scattering albedo beside a medium's scalar grid: float32, (nz, ny, nx, 3) with
@@ -56,7 +76,11 @@ class GridMedium {
     const TransferFunction &transfer_function() const { return tf_; }
     // The per-voxel albedo (empty when the transfer function gives it).
     const AlbedoGrid &albedo_grid() const { return albedo_; }
-    const MajorantGrid &majorant() const { return majorant_; }
+    const MajorantGrid &majorant() const { return *majorant_; }
+    // The same medium classified by another transfer function (an edit of it in the app). The voxels
+    // and their digest are shared; so is the majorant grid, a pass over every voxel, when the new
+    // function's extinction is the old one's (a colour-only edit), else it is built anew.
+    std::shared_ptr<const GridMedium> with_transfer_function(TransferFunction tf) const;
     const Transform &world_from_voxel() const { return world_from_voxel_; }
     const Transform &voxel_from_world() const { return voxel_from_world_; }
     float phase_g() const { return g_; }
@@ -118,20 +142,28 @@ class GridMedium {
         return t0 < t1;
     }
     bool clipped() const { return !clip_.empty(); }
-    size_t bytes() const { return grid_.bytes() + majorant_.bytes() + tf_.bytes() + albedo_.bytes(); }
+    size_t bytes() const { return grid_.bytes() + majorant_->bytes() + tf_.bytes() + albedo_.bytes(); }
     // `with_albedo` false: all but the albedo (Scene::extinction_hash), which is the albedo grid's
     // values where there is one (the transfer function's albedo is unused then), else the table's.
     void hash(ContentHasher &h, bool with_albedo = true) const {
-        grid_.hash(h);
+        h.value(voxels_digest_.get([&] {
+            ContentHasher v;
+            grid_.hash(v);
+            return v.digest();
+        }));
         tf_.hash_extinction(h);
         if (with_albedo) {
             h.value(!albedo_.empty());
             if (albedo_.empty()) tf_.hash_albedo(h);
-            else h.bytes(albedo_.data, albedo_.bytes());
+            else h.value(albedo_digest_.get([&] {
+                ContentHasher a;
+                a.bytes(albedo_.data, albedo_.bytes());
+                return a.digest();
+            }));
         }
         h.value(world_from_voxel_.m);
         h.value(g_);
-        h.value(majorant_.block_size());
+        h.value(majorant_->block_size());
         for (const ClipPlane &c : clip_) {
             h.value(c.n.x), h.value(c.n.y), h.value(c.n.z), h.value(c.d);
         }
@@ -142,13 +174,14 @@ class GridMedium {
     TransferFunction tf_;
     Transform world_from_voxel_, voxel_from_world_;
     float g_ = 0.0f;
-    MajorantGrid majorant_;
+    std::shared_ptr<const MajorantGrid> majorant_;  // shared by the copies that with_transfer_function makes
     Bounds3f world_bounds_;
     Bounds3f sample_bounds_;
     float min_voxel_size_ = 1.0f;
     float voxel_volume_edge_ = 1.0f;
     std::vector<ClipPlane> clip_;  // voxel space
     AlbedoGrid albedo_;
+    LazyDigest voxels_digest_, albedo_digest_;  // of the grid's and the albedo grid's bytes
 };
 
 // Henyey-Greenstein phase function; g = 0 is isotropic. cos_theta is between the propagation
