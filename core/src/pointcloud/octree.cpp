@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "lvox/parallel.h"
 
@@ -217,6 +220,9 @@ void PointOctree::build(const std::vector<Surfel> &surfels, const std::vector<Lv
     nodes_.clear();
     hot_.clear();
     items_.clear();
+    leaf_items_.clear();
+    child_boxes_.clear();
+    child_boxes_of_.clear();
     depth_ = 0;
     const size_t n = surfels.size() + lvoxels.size();
     if (n == 0) return;
@@ -326,6 +332,36 @@ void PointOctree::make_traversal_nodes() {
         // Leaves are cheap to trace exactly, and their few surfels say little about coverage.
         h.clusterable = i != 0 && !n.leaf && (!n.has_surfels || n.flatness > kMinFlatness);
     }
+    child_boxes_.clear();
+    child_boxes_of_.assign(nodes_.size(), UINT32_MAX);
+    for (size_t i = 0; i < nodes_.size(); ++i) {
+        const OctreeNode &n = nodes_[i];
+        if (n.leaf) continue;
+        child_boxes_of_[i] = uint32_t(child_boxes_.size());
+        ChildBoxes cb{};
+        for (uint32_t k = 0; k < n.count; ++k)
+            for (int a = 0; a < 3; ++a) {
+                cb.lo[a][k] = nodes_[n.first + k].bounds.lo[a];
+                cb.hi[a][k] = nodes_[n.first + k].bounds.hi[a];
+            }
+        child_boxes_.push_back(cb);
+    }
+    leaf_items_.resize(items_.size());
+    for (size_t i = 0; i < items_.size(); ++i) {
+        const uint32_t item = items_[i];
+        LeafItem &li = leaf_items_[i];
+        li.item = item;
+        if (item & kLvoxelBit) {
+            const Lvoxel &lv = (*lvoxels_)[item & ~kLvoxelBit];
+            li.p = lv.center;
+            li.extent = lv.half;
+        } else {
+            const Surfel &sf = (*surfels_)[item];
+            li.p = sf.p;
+            li.extent = sf.radius;
+            li.n = sf.n;
+        }
+    }
 }
 
 CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters &counters) const {
@@ -432,30 +468,55 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
         }
         if (node.leaf) {
             for (uint32_t i = node.first; i < node.first + node.count; ++i) {
-                uint32_t item = items_[i];
-                if (item & kLvoxelBit) {
+                const LeafItem &it = leaf_items_[i];
+                if (it.item & kLvoxelBit) {
                     if (!q.lvoxels) continue;
-                    uint32_t li = item & ~kLvoxelBit;
-                    if (intersect_lvoxel((*lvoxels_)[li].box(), ray, inv_d, t_opaque, t0, t1))
-                        pending.push({t0, t1, li, false});
+                    const Bounds3f box{it.p - Vec3f(it.extent), it.p + Vec3f(it.extent)};  // Lvoxel::box()
+                    if (intersect_lvoxel(box, ray, inv_d, t_opaque, t0, t1))
+                        pending.push({t0, t1, it.item & ~kLvoxelBit, false});
                     continue;
                 }
-                const Surfel &s = (*surfels_)[item];
-                float denom = dot(ray.d, s.n);
+                float denom = dot(ray.d, it.n);
                 if (std::fabs(denom) < 1e-8f) continue;
-                float t = dot(s.p - ray.o, s.n) / denom;
+                float t = dot(it.p - ray.o, it.n) / denom;
                 if (!(t > q.surfel_tmin && t < t_opaque)) continue;
-                Vec3f off = ray.o + ray.d * t - s.p;
-                if (dot(off, off) >= s.radius * s.radius) continue;
+                Vec3f off = ray.o + ray.d * t - it.p;
+                if (dot(off, off) >= it.extent * it.extent) continue;
                 t_opaque = t;
-                surfel_hit = item;
+                surfel_hit = it.item;
                 surfel_front = denom < 0.0f;
             }
             continue;
         }
+#if defined(__SSE2__)
+        // The slab test of Bounds3f::intersect on four children at once; min/max take their operands in
+        // the order that keeps its NaN rule (a NaN slab keeps the old bound), and as the bounds only
+        // tighten axis by axis, testing once at the end equals its early exits.
+        const ChildBoxes &cb = child_boxes_[child_boxes_of_[vis.node]];
+        for (uint32_t k = 0; k < node.count; k += 4) {
+            __m128 tmin = _mm_setzero_ps(), tmax = _mm_set1_ps(t_opaque);
+            for (int a = 0; a < 3; ++a) {
+                const __m128 o = _mm_set1_ps(ray.o[a]), inv = _mm_set1_ps(inv_d[a]);
+                const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.lo[a][k]), o), inv);
+                const __m128 tf = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.hi[a][k]), o), inv);
+                const __m128 near = _mm_min_ps(tf, tn), far = _mm_max_ps(tn, tf);  // the swap
+                tmin = _mm_max_ps(near, tmin);
+                tmax = _mm_min_ps(far, tmax);
+            }
+            const uint32_t lanes = std::min<uint32_t>(4, node.count - k);
+            int hits = ~_mm_movemask_ps(_mm_cmpgt_ps(tmin, tmax)) & ((1 << lanes) - 1);
+            if (!hits) continue;
+            alignas(16) float lo[4], hi[4];
+            _mm_store_ps(lo, tmin);
+            _mm_store_ps(hi, tmax);
+            for (uint32_t l = 0; l < lanes; ++l)
+                if (hits & (1 << l)) visits.push({lo[l], hi[l], node.first + k + l});
+        }
+#else
         for (uint32_t ci = node.first; ci < node.first + node.count; ++ci) {
             if (hot_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, t1, ci});
         }
+#endif
     }
     // Whatever still waits lies in front of the opaque hit (or the ray left the cloud).
     while (!pending.empty() && !done) composite(pending.pop());

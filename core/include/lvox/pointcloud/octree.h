@@ -49,6 +49,24 @@ struct TraversalNode {
     uint8_t clusterable = 0;  // an inner node whose aggregate may stand for it (flat or volume-only)
 };
 
+// The bounds of an inner node's children (up to 8), axis by axis, so that traversal tests four at a
+// time (SSE2, the x86-64 baseline): lane for lane the scalar slab test, with the same results and
+// the children pushed in the same order.
+struct ChildBoxes {
+    alignas(16) float lo[3][8];
+    alignas(16) float hi[3][8];
+};
+
+// What traversal tests of a leaf's element, stored in leaf order (32 bytes): a leaf's items are
+// contiguous here, where the surfels and lvoxels themselves lie in the samplers' order (each item was a
+// cache miss of its own). The element itself is read only once the ray hits it.
+struct LeafItem {
+    Vec3f p;             // surfel centre, or lvoxel centre
+    float extent = 0;    // surfel disc radius, or lvoxel half edge
+    Vec3f n;             // surfel normal (unused for lvoxels)
+    uint32_t item = 0;   // index into the surfels, or into the lvoxels with kLvoxelBit set
+};
+
 // How one gather ray is cast.
 struct CloudQuery {
     float surfel_tmin = 0.0f;       // surfels nearer than this are skipped (the near field was traced exactly)
@@ -84,7 +102,8 @@ class PointOctree {
     size_t node_count() const { return nodes_.size(); }
     size_t bytes() const {
         return nodes_.capacity() * sizeof(OctreeNode) + hot_.capacity() * sizeof(TraversalNode) +
-               items_.capacity() * sizeof(uint32_t);
+               items_.capacity() * sizeof(uint32_t) + leaf_items_.capacity() * sizeof(LeafItem) +
+               child_boxes_.capacity() * sizeof(ChildBoxes) + child_boxes_of_.capacity() * sizeof(uint32_t);
     }
     int depth() const { return depth_; }
     const std::vector<OctreeNode> &nodes() const { return nodes_; }
@@ -97,6 +116,9 @@ class PointOctree {
     std::vector<OctreeNode> nodes_;
     std::vector<TraversalNode> hot_;
     std::vector<uint32_t> items_;
+    std::vector<LeafItem> leaf_items_;  // items_ with what traversal tests of each
+    std::vector<ChildBoxes> child_boxes_;
+    std::vector<uint32_t> child_boxes_of_;  // per node: its children's entry in child_boxes_ (inner nodes)
     void make_traversal_nodes();
     int depth_ = 0;
 };
