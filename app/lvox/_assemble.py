@@ -174,17 +174,19 @@ def _medium(vol: Volume, tf: TransferFunction, g: float, clip: list) -> tuple["_
     # The medium references its arrays, so the albedo's id cannot be reused while the key is kept.
     placement = (g, json.dumps(clip), np.asarray(vol.world_from_voxel, float).tobytes(),
                  None if vol.albedo is None else id(vol.albedo))
-    how = ["reused"]
+    how = "reused"
 
-    def make(previous):
-        if previous is not None and previous[0] == placement:
-            how[0] = "reclassified"
-            return placement, previous[1].with_transfer_function(tf.to_core())
-        how[0] = "built"
+    def make(kept):
+        nonlocal how
+        same_place = next((medium for place, medium in kept if place == placement), None)
+        if same_place is not None:
+            how = "reclassified"
+            return placement, same_place.with_transfer_function(tf.to_core())
+        how = "built"
         return placement, _core.Medium(vol.hu, tf.to_core(), vol.world_from_voxel, g, clip=clip, albedo=vol.albedo)
 
     medium = VOLUMES.derived(vol, (placement, tf.model_dump_json()), make)[1]
-    return medium, how[0]
+    return medium, how
 
 
 def assemble(scene: Scene) -> Assembled:

@@ -111,13 +111,14 @@ class VolumeCache:
             self._items.clear()
             self._derived.clear()
 
-    def derived(self, volume: Volume, key, make: Callable[[object], object]):
+    def derived(self, volume: Volume, key, make: Callable[[list], object], *, slots: int = 4):
         """What ``make`` builds from ``volume`` for ``key`` (the core's medium for a transfer function and
         a placement), kept beside the cached volume whose voxels ``volume`` shares: the same key finds it
-        again; another key calls ``make(previous)``, ``previous`` being what was kept for the key before
-        (``None`` if nothing: a cheap edit may start from it), and keeps the new one instead. It leaves
-        with the volume. A volume not in the cache (never read through it, or since forgotten) gets
-        ``make(None)`` each time.
+        again; another key calls ``make(kept)``, ``kept`` being what is kept for this volume's other keys,
+        most recent first (a cheap edit may start from one), and keeps the new one too. Each volume keeps
+        its ``slots`` most recent (a scene may place one scan twice, as bone and as skin), and they leave
+        with it. A volume not in the cache (never read through it, or since forgotten) gets ``make([])``
+        each time.
 
         Examples
         --------
@@ -125,21 +126,26 @@ class VolumeCache:
         >>> from lvox.volume import Volume
         >>> cache = VolumeCache()
         >>> v = cache.get(("generator", "box", "{}"), lambda: Volume.from_spacing(np.zeros((2, 2, 2), np.int16)))
-        >>> cache.derived(v, "tf a", lambda before: [1]) is cache.derived(v, "tf a", lambda before: [2])
+        >>> cache.derived(v, "tf a", lambda kept: [1]) is cache.derived(v, "tf a", lambda kept: [2])
         True
-        >>> cache.derived(v, "tf b", lambda before: before + [3])
+        >>> cache.derived(v, "tf b", lambda kept: kept[0] + [3])
         [1, 3]
         """
         with self._lock:
             owner = next((k for k, found in self._items.items() if found.hu is volume.hu), None)
             kept = self._derived.get(owner) if owner is not None else None
-        if kept is not None and kept[0] == key:
-            return kept[1]
-        value = make(None if kept is None else kept[1])
-        if owner is not None:
-            with self._lock:
-                if owner in self._items:
-                    self._derived[owner] = (key, value)
+            if kept is not None and key in kept:
+                kept.move_to_end(key)
+                return kept[key]
+            others = list(reversed(kept.values())) if kept is not None else []
+        value = make(others)
+        with self._lock:
+            found = self._items.get(owner) if owner is not None else None
+            if found is not None and found.hu is volume.hu:  # still that very scan (not evicted and read again)
+                kept = self._derived.setdefault(owner, OrderedDict())
+                kept[key] = value
+                while len(kept) > slots:
+                    kept.popitem(last=False)
         return value
 
 

@@ -127,3 +127,58 @@ TEST(PointOctree, AFarFlatClusterOfAClosedWallLetsNoLightThrough) {
     EXPECT_LT(sum_T / rays, 0.02);
     EXPECT_NEAR(sum_L / rays, 1.0, 0.02);
 }
+
+// The four-wide child test is the scalar slab test lane for lane, bit for bit: on boxes and rays that
+// hit the NaN rule (an origin on a slab plane with a zero direction, +0 and -0), flat boxes, infinite
+// inverse directions, every child count and a clipped tmax.
+TEST(PointOctree, TheFourWideChildTestIsTheScalarSlabTest) {
+    uint64_t state = 12345;
+    auto uniform = [&] {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return float(state >> 40) / float(1 << 24);
+    };
+    const float grid[] = {-1.0f, 0.0f, 0.5f, 1.0f, 2.0f};  // box corners and origins fall on these planes
+    auto pick = [&] { return grid[int(uniform() * 5) % 5]; };
+    const float dirs[] = {0.0f, -0.0f, 1.0f, -1.0f, 0.3f, -2.5f};
+    int hits_seen = 0, misses_seen = 0;
+    for (int trial = 0; trial < 4000; ++trial) {
+        ChildBoxes cb{};
+        Bounds3f boxes[8];
+        const uint32_t count = 1 + uint32_t(trial % 8);
+        for (uint32_t c = 0; c < count; ++c) {
+            for (int a = 0; a < 3; ++a) {
+                float x = uniform() < 0.5f ? pick() : 3.0f * uniform() - 1.0f;
+                float w = uniform() < 0.2f ? 0.0f : 3.0f * uniform();  // some flat boxes
+                boxes[c].lo[a] = cb.lo[a][c] = x;
+                boxes[c].hi[a] = cb.hi[a][c] = x + w;
+            }
+        }
+        Vec3f o, d;
+        for (int a = 0; a < 3; ++a) {
+            o[a] = uniform() < 0.5f ? pick() : 4.0f * uniform() - 2.0f;
+            d[a] = uniform() < 0.5f ? dirs[int(uniform() * 6) % 6] : 2.0f * uniform() - 1.0f;
+        }
+        if (d.x == 0.0f && d.y == 0.0f && d.z == 0.0f) d.x = 1.0f;
+        const Vec3f inv_d = safe_inverse(d);
+        const float tmax = uniform() < 0.3f ? 0.7f : kInfinity;
+        for (uint32_t k = 0; k < count; k += 4) {
+            float t0[4], t1[4];
+            const int hits = intersect_four_children(cb, k, count, o, inv_d, tmax, t0, t1);
+            for (uint32_t l = 0; l < 4; ++l) {
+                float s0 = 0.0f, s1 = 0.0f;
+                const bool scalar = k + l < count && boxes[k + l].intersect(o, inv_d, 0.0f, tmax, s0, s1);
+                ASSERT_EQ(bool(hits & (1 << l)), scalar) << "trial " << trial << " child " << k + l;
+                if (!scalar) {
+                    misses_seen += k + l < count;
+                    continue;
+                }
+                ++hits_seen;
+                EXPECT_EQ(std::signbit(t0[l]), std::signbit(s0));
+                EXPECT_EQ(t0[l], s0);
+                EXPECT_EQ(t1[l], s1);
+            }
+        }
+    }
+    EXPECT_GT(hits_seen, 500);  // both outcomes are exercised
+    EXPECT_GT(misses_seen, 1000);
+}

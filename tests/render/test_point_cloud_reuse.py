@@ -132,13 +132,43 @@ def test_a_kept_medium_leaves_with_its_scan():
 
     cache = VolumeCache(capacity=1)
     a = cache.get("a", lambda: Volume.from_spacing(np.zeros((2, 2, 2), np.int16)))
-    kept = cache.derived(a, "tf", lambda previous: object())
-    assert cache.derived(a, "tf", lambda previous: 1 / 0) is kept
+    kept = cache.derived(a, "tf", lambda others: object())
+    assert cache.derived(a, "tf", lambda others: 1 / 0) is kept
+    assert cache.derived(a, "tf 2", lambda others: others) == [kept]  # an edit sees what is kept
     cache.get("b", lambda: Volume.from_spacing(np.ones((2, 2, 2), np.int16)))  # evicts "a"
-    assert cache.derived(a, "tf", lambda previous: previous) is None  # made afresh, nothing kept before
+    assert cache.derived(a, "tf", lambda others: others) == []  # made afresh, nothing kept before
     assert cache._derived == {}  # and not kept for a scan the cache no longer holds
     outside = Volume.from_spacing(np.zeros((2, 2, 2), np.int16))  # never read through the cache
-    assert cache.derived(outside, "tf", lambda previous: [previous]) == [None]
+    assert cache.derived(outside, "tf", lambda others: [others]) == [[]]
+
+
+def _placed_twice(dy: float = 0.0, camera_x: float = 0.0) -> Scene:
+    d = _scene(dx=camera_x).to_dict()
+    second = {**d["volumes"][0], "name": "fog 2", "transform": {"translate": [60.0, 90.0 + dy, 0.0]}}
+    d["volumes"].append(second)
+    return Scene.from_dict(d)
+
+
+def test_one_scan_placed_twice_keeps_both_media():
+    lvox.render(_placed_twice(), "mc", seed=3, spp=1)
+    moved = lvox.render(_placed_twice(camera_x=30.0), "mc", seed=3, spp=1)
+    assert moved.stats["media_reused"] == 2
+
+
+@pytest.mark.parametrize("change", ["transform", "clip"])
+def test_a_moved_or_clipped_volume_gets_a_new_medium_and_a_fresh_image(change):
+    lvox.render(_placed_twice(), "mc", seed=3, spp=2)
+    d = _placed_twice().to_dict()
+    if change == "transform":
+        d["volumes"][1]["transform"] = {"translate": [60.0, 70.0, 0.0]}
+    else:
+        d["volumes"][1]["clip"] = {"planes": [{"point": [60.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}]}
+    edited_scene = Scene.from_dict(d)
+    edited = lvox.render(edited_scene, "mc", seed=3, spp=2)
+    assert edited.stats["media_reused"] == 1 and edited.stats["media_reclassified"] == 0  # the other entry's
+    _forget_everything()
+    fresh = lvox.render(edited_scene, "mc", seed=3, spp=2)
+    assert np.array_equal(edited.image, fresh.image)
 
 
 def test_pcbs_cloud_of_surfels_survives_a_colour_only_edit():

@@ -2,9 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 #include "lvox/parallel.h"
 
@@ -488,35 +485,13 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
             }
             continue;
         }
-#if defined(__SSE2__)
-        // The slab test of Bounds3f::intersect on four children at once; min/max take their operands in
-        // the order that keeps its NaN rule (a NaN slab keeps the old bound), and as the bounds only
-        // tighten axis by axis, testing once at the end equals its early exits.
         const ChildBoxes &cb = child_boxes_[child_boxes_of_[vis.node]];
         for (uint32_t k = 0; k < node.count; k += 4) {
-            __m128 tmin = _mm_setzero_ps(), tmax = _mm_set1_ps(t_opaque);
-            for (int a = 0; a < 3; ++a) {
-                const __m128 o = _mm_set1_ps(ray.o[a]), inv = _mm_set1_ps(inv_d[a]);
-                const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.lo[a][k]), o), inv);
-                const __m128 tf = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.hi[a][k]), o), inv);
-                const __m128 near = _mm_min_ps(tf, tn), far = _mm_max_ps(tn, tf);  // the swap
-                tmin = _mm_max_ps(near, tmin);
-                tmax = _mm_min_ps(far, tmax);
-            }
-            const uint32_t lanes = std::min<uint32_t>(4, node.count - k);
-            int hits = ~_mm_movemask_ps(_mm_cmpgt_ps(tmin, tmax)) & ((1 << lanes) - 1);
-            if (!hits) continue;
-            alignas(16) float lo[4], hi[4];
-            _mm_store_ps(lo, tmin);
-            _mm_store_ps(hi, tmax);
-            for (uint32_t l = 0; l < lanes; ++l)
-                if (hits & (1 << l)) visits.push({lo[l], hi[l], node.first + k + l});
+            float lo[4], hi[4];
+            const int hits = intersect_four_children(cb, k, node.count, ray.o, inv_d, t_opaque, lo, hi);
+            for (int l = 0; hits >> l; ++l)
+                if (hits & (1 << l)) visits.push({lo[l], hi[l], node.first + k + uint32_t(l)});
         }
-#else
-        for (uint32_t ci = node.first; ci < node.first + node.count; ++ci) {
-            if (hot_[ci].bounds.intersect(ray.o, inv_d, 0.0f, t_opaque, t0, t1)) visits.push({t0, t1, ci});
-        }
-#endif
     }
     // Whatever still waits lies in front of the opaque hit (or the ray left the cloud).
     while (!pending.empty() && !done) composite(pending.pop());

@@ -17,7 +17,11 @@
 //    a dense cluster that its lvoxels would have stopped on average.
 #pragma once
 
+#include <algorithm>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "lvox/integrator.h"
 #include "lvox/pointcloud/lvoxel.h"
@@ -50,12 +54,41 @@ struct TraversalNode {
 };
 
 // The bounds of an inner node's children (up to 8), axis by axis, so that traversal tests four at a
-// time (SSE2, the x86-64 baseline): lane for lane the scalar slab test, with the same results and
-// the children pushed in the same order.
+// time (SSE2, the x86-64 baseline).
 struct ChildBoxes {
     alignas(16) float lo[3][8];
     alignas(16) float hi[3][8];
 };
+
+// A ray against children k..k+3 (k = 0 or 4) of `count`: bit l set when child k + l is hit, with its
+// entry and exit distances in t0[l], t1[l]; lane for lane Bounds3f::intersect(o, inv_d, 0, tmax), the
+// same results (its NaN rule included: min/max take their operands in the order that keeps the old
+// bound for a NaN slab; as the bounds only tighten axis by axis, one test at the end equals its early
+// exits). Lanes past `count` are clear.
+inline int intersect_four_children(const ChildBoxes &cb, uint32_t k, uint32_t count, const Vec3f &o,
+                                   const Vec3f &inv_d, float tmax, float t0[4], float t1[4]) {
+    const uint32_t lanes = count > k ? std::min<uint32_t>(4, count - k) : 0;
+#if defined(__SSE2__)
+    __m128 lo = _mm_setzero_ps(), hi = _mm_set1_ps(tmax);
+    for (int a = 0; a < 3; ++a) {
+        const __m128 oa = _mm_set1_ps(o[a]), inv = _mm_set1_ps(inv_d[a]);
+        const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.lo[a][k]), oa), inv);
+        const __m128 tf = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.hi[a][k]), oa), inv);
+        lo = _mm_max_ps(_mm_min_ps(tf, tn), lo);  // the swap, then the tighter entry
+        hi = _mm_min_ps(_mm_max_ps(tn, tf), hi);
+    }
+    _mm_storeu_ps(t0, lo);
+    _mm_storeu_ps(t1, hi);
+    return ~_mm_movemask_ps(_mm_cmpgt_ps(lo, hi)) & ((1 << lanes) - 1);
+#else
+    int hits = 0;
+    for (uint32_t l = 0; l < lanes; ++l) {
+        Bounds3f b{{cb.lo[0][k + l], cb.lo[1][k + l], cb.lo[2][k + l]}, {cb.hi[0][k + l], cb.hi[1][k + l], cb.hi[2][k + l]}};
+        if (b.intersect(o, inv_d, 0.0f, tmax, t0[l], t1[l])) hits |= 1 << l;
+    }
+    return hits;
+#endif
+}
 
 // What traversal tests of a leaf's element, stored in leaf order (32 bytes): a leaf's items are
 // contiguous here, where the surfels and lvoxels themselves lie in the samplers' order (each item was a
@@ -66,6 +99,7 @@ struct LeafItem {
     Vec3f n;             // surfel normal (unused for lvoxels)
     uint32_t item = 0;   // index into the surfels, or into the lvoxels with kLvoxelBit set
 };
+static_assert(sizeof(LeafItem) == 32, "a leaf of 8 items in 4 cache lines");
 
 // How one gather ray is cast.
 struct CloudQuery {
