@@ -142,15 +142,15 @@ TEST(PointOctree, TheFourWideChildTestIsTheScalarSlabTest) {
     const float dirs[] = {0.0f, -0.0f, 1.0f, -1.0f, 0.3f, -2.5f};
     int hits_seen = 0, misses_seen = 0;
     for (int trial = 0; trial < 4000; ++trial) {
-        ChildBoxes cb{};
+        ChildBoxes blocks[2] = {};
         Bounds3f boxes[8];
         const uint32_t count = 1 + uint32_t(trial % 8);
         for (uint32_t c = 0; c < count; ++c) {
             for (int a = 0; a < 3; ++a) {
                 float x = uniform() < 0.5f ? pick() : 3.0f * uniform() - 1.0f;
                 float w = uniform() < 0.2f ? 0.0f : 3.0f * uniform();  // some flat boxes
-                boxes[c].lo[a] = cb.lo[a][c] = x;
-                boxes[c].hi[a] = cb.hi[a][c] = x + w;
+                boxes[c].lo[a] = blocks[c / 4].lo[a][c % 4] = x;
+                boxes[c].hi[a] = blocks[c / 4].hi[a][c % 4] = x + w;
             }
         }
         Vec3f o, d;
@@ -163,7 +163,7 @@ TEST(PointOctree, TheFourWideChildTestIsTheScalarSlabTest) {
         const float tmax = uniform() < 0.3f ? 0.7f : kInfinity;
         for (uint32_t k = 0; k < count; k += 4) {
             float t0[4], t1[4];
-            const int hits = intersect_four_children(cb, k, count, o, inv_d, tmax, t0, t1);
+            const int hits = intersect_four_children(blocks[k / 4], std::min<uint32_t>(4, count - k), o, inv_d, tmax, t0, t1);
             for (uint32_t l = 0; l < 4; ++l) {
                 float s0 = 0.0f, s1 = 0.0f;
                 const bool scalar = k + l < count && boxes[k + l].intersect(o, inv_d, 0.0f, tmax, s0, s1);

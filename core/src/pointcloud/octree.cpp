@@ -335,13 +335,15 @@ void PointOctree::make_traversal_nodes() {
         const OctreeNode &n = nodes_[i];
         if (n.leaf) continue;
         child_boxes_of_[i] = uint32_t(child_boxes_.size());
-        ChildBoxes cb{};
-        for (uint32_t k = 0; k < n.count; ++k)
-            for (int a = 0; a < 3; ++a) {
-                cb.lo[a][k] = nodes_[n.first + k].bounds.lo[a];
-                cb.hi[a][k] = nodes_[n.first + k].bounds.hi[a];
-            }
-        child_boxes_.push_back(cb);
+        for (uint32_t k = 0; k < n.count; k += 4) {
+            ChildBoxes cb{};
+            for (uint32_t l = 0; l < 4 && k + l < n.count; ++l)
+                for (int a = 0; a < 3; ++a) {
+                    cb.lo[a][l] = nodes_[n.first + k + l].bounds.lo[a];
+                    cb.hi[a][l] = nodes_[n.first + k + l].bounds.hi[a];
+                }
+            child_boxes_.push_back(cb);
+        }
     }
     leaf_items_.resize(items_.size());
     for (size_t i = 0; i < items_.size(); ++i) {
@@ -359,6 +361,8 @@ void PointOctree::make_traversal_nodes() {
             li.n = sf.n;
         }
     }
+    items_.clear();  // held by leaf_items_ now
+    items_.shrink_to_fit();
 }
 
 CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters &counters) const {
@@ -485,10 +489,11 @@ CloudResult PointOctree::trace(const Ray &ray, const CloudQuery &q, RayCounters 
             }
             continue;
         }
-        const ChildBoxes &cb = child_boxes_[child_boxes_of_[vis.node]];
-        for (uint32_t k = 0; k < node.count; k += 4) {
+        const ChildBoxes *cb = &child_boxes_[child_boxes_of_[vis.node]];
+        for (uint32_t k = 0; k < node.count; k += 4, ++cb) {
             float lo[4], hi[4];
-            const int hits = intersect_four_children(cb, k, node.count, ray.o, inv_d, t_opaque, lo, hi);
+            const int hits = intersect_four_children(*cb, std::min<uint32_t>(4, node.count - k), ray.o, inv_d, t_opaque,
+                                                     lo, hi);
             for (int l = 0; hits >> l; ++l)
                 if (hits & (1 << l)) visits.push({lo[l], hi[l], node.first + k + uint32_t(l)});
         }
@@ -519,7 +524,7 @@ const Lvoxel *PointOctree::lvoxel_at(const Vec3f &p) const {
         const TraversalNode &node = hot_[stack[--top]];
         if (node.leaf) {
             for (uint32_t i = node.first; i < node.first + node.count; ++i) {
-                uint32_t item = items_[i];
+                uint32_t item = leaf_items_[i].item;
                 if (!(item & kLvoxelBit)) continue;
                 const Lvoxel &lv = (*lvoxels_)[item & ~kLvoxelBit];
                 if (lv.box().contains(p)) return &lv;

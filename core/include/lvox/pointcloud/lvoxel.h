@@ -39,8 +39,9 @@ struct Lvoxel {
     }
 };
 
-// An lvoxel's bytes in a point cloud: itself, its share of the octree, its cached indirect light, group and origin.
-constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 28;
+// An lvoxel's bytes in a point cloud: itself, its share of the octree (its 32-byte leaf item included), its
+// cached indirect light, group and origin.
+constexpr size_t kLvoxelCloudBytes = 3 * sizeof(Lvoxel) + 28 + 32;
 
 // Where an lvoxel came from: its top-level cell and the octants of the sampler's descent to it (the
 // depth in the low 4 bits, then 3 bits per level), from which its box and sub-samples can be redrawn.

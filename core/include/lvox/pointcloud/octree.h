@@ -53,27 +53,26 @@ struct TraversalNode {
     uint8_t clusterable = 0;  // an inner node whose aggregate may stand for it (flat or volume-only)
 };
 
-// The bounds of an inner node's children (up to 8), axis by axis, so that traversal tests four at a
-// time (SSE2, the x86-64 baseline).
+// The bounds of four of an inner node's children, axis by axis, so that traversal tests four at a
+// time (SSE2, the x86-64 baseline); a node of more than four children has two blocks.
 struct ChildBoxes {
-    alignas(16) float lo[3][8];
-    alignas(16) float hi[3][8];
+    alignas(16) float lo[3][4];
+    alignas(16) float hi[3][4];
 };
 
-// A ray against children k..k+3 (k = 0 or 4) of `count`: bit l set when child k + l is hit, with its
-// entry and exit distances in t0[l], t1[l]; lane for lane Bounds3f::intersect(o, inv_d, 0, tmax), the
-// same results (its NaN rule included: min/max take their operands in the order that keeps the old
-// bound for a NaN slab; as the bounds only tighten axis by axis, one test at the end equals its early
-// exits). Lanes past `count` are clear.
-inline int intersect_four_children(const ChildBoxes &cb, uint32_t k, uint32_t count, const Vec3f &o,
-                                   const Vec3f &inv_d, float tmax, float t0[4], float t1[4]) {
-    const uint32_t lanes = count > k ? std::min<uint32_t>(4, count - k) : 0;
+// A ray against the four children of a block, of which `lanes` (1 to 4) are real: bit l set when child
+// l is hit, with its entry and exit distances in t0[l], t1[l]; lane for lane Bounds3f::intersect(o,
+// inv_d, 0, tmax), the same results (its NaN rule included: min/max take their operands in the order
+// that keeps the old bound for a NaN slab; as the bounds only tighten axis by axis, one test at the end
+// equals its early exits). Lanes from `lanes` on are clear.
+inline int intersect_four_children(const ChildBoxes &cb, uint32_t lanes, const Vec3f &o, const Vec3f &inv_d,
+                                   float tmax, float t0[4], float t1[4]) {
 #if defined(__SSE2__)
     __m128 lo = _mm_setzero_ps(), hi = _mm_set1_ps(tmax);
     for (int a = 0; a < 3; ++a) {
         const __m128 oa = _mm_set1_ps(o[a]), inv = _mm_set1_ps(inv_d[a]);
-        const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.lo[a][k]), oa), inv);
-        const __m128 tf = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(&cb.hi[a][k]), oa), inv);
+        const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(cb.lo[a]), oa), inv);
+        const __m128 tf = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(cb.hi[a]), oa), inv);
         lo = _mm_max_ps(_mm_min_ps(tf, tn), lo);  // the swap, then the tighter entry
         hi = _mm_min_ps(_mm_max_ps(tn, tf), hi);
     }
@@ -83,7 +82,7 @@ inline int intersect_four_children(const ChildBoxes &cb, uint32_t k, uint32_t co
 #else
     int hits = 0;
     for (uint32_t l = 0; l < lanes; ++l) {
-        Bounds3f b{{cb.lo[0][k + l], cb.lo[1][k + l], cb.lo[2][k + l]}, {cb.hi[0][k + l], cb.hi[1][k + l], cb.hi[2][k + l]}};
+        Bounds3f b{{cb.lo[0][l], cb.lo[1][l], cb.lo[2][l]}, {cb.hi[0][l], cb.hi[1][l], cb.hi[2][l]}};
         if (b.intersect(o, inv_d, 0.0f, tmax, t0[l], t1[l])) hits |= 1 << l;
     }
     return hits;
@@ -136,12 +135,11 @@ class PointOctree {
     size_t node_count() const { return nodes_.size(); }
     size_t bytes() const {
         return nodes_.capacity() * sizeof(OctreeNode) + hot_.capacity() * sizeof(TraversalNode) +
-               items_.capacity() * sizeof(uint32_t) + leaf_items_.capacity() * sizeof(LeafItem) +
-               child_boxes_.capacity() * sizeof(ChildBoxes) + child_boxes_of_.capacity() * sizeof(uint32_t);
+               leaf_items_.capacity() * sizeof(LeafItem) + child_boxes_.capacity() * sizeof(ChildBoxes) +
+               child_boxes_of_.capacity() * sizeof(uint32_t);
     }
     int depth() const { return depth_; }
     const std::vector<OctreeNode> &nodes() const { return nodes_; }
-    const std::vector<uint32_t> &items() const { return items_; }
     static constexpr uint32_t kLvoxelBit = 0x80000000u;  // set on items that index lvoxels
 
   private:
@@ -149,10 +147,10 @@ class PointOctree {
     const std::vector<Lvoxel> *lvoxels_ = nullptr;
     std::vector<OctreeNode> nodes_;
     std::vector<TraversalNode> hot_;
-    std::vector<uint32_t> items_;
-    std::vector<LeafItem> leaf_items_;  // items_ with what traversal tests of each
+    std::vector<uint32_t> items_;       // the leaves' items while building (then in leaf_items_)
+    std::vector<LeafItem> leaf_items_;  // the leaves' items, with what traversal tests of each
     std::vector<ChildBoxes> child_boxes_;
-    std::vector<uint32_t> child_boxes_of_;  // per node: its children's entry in child_boxes_ (inner nodes)
+    std::vector<uint32_t> child_boxes_of_;  // per node: its children's first block in child_boxes_ (inner nodes)
     void make_traversal_nodes();
     int depth_ = 0;
 };

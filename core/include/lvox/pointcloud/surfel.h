@@ -44,8 +44,9 @@ struct SurfelSettings {
 // between stratified neighbours.
 constexpr float kSurfelCover = 1.5f;
 // A surfel's bytes in a point cloud: itself and its share of the octree (measured: ~136 B a point in all
-// on the demo, so three times the surfel bounds it).
-constexpr size_t kSurfelCloudBytes = 3 * sizeof(Surfel);
+// on the demo, so three times the surfel bounded it; ~179 B since the octree keeps a 32-byte leaf item
+// of each element, hence the 32 more).
+constexpr size_t kSurfelCloudBytes = 3 * sizeof(Surfel) + 32;
 
 // The radius the uniform sampler aims for at point p (the near field is scaled by it too).
 float surfel_target_radius(const Scene &scene, const SurfelSettings &settings, const PreprocessContext &ctx,
