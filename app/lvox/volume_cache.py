@@ -64,7 +64,7 @@ class VolumeCache:
     def __init__(self, capacity: int = 2):
         self.capacity = capacity
         self._items: OrderedDict = OrderedDict()
-        self._derived: dict = {}  # volume key -> (what it was made for, what was made)
+        self._derived: dict = {}  # volume key -> OrderedDict of what was made from it, by what for
         self._lock = threading.Lock()
 
     def get(self, key, load: Callable[[], Volume]) -> Volume:

@@ -162,6 +162,14 @@ MediumHandle make_medium(py::array voxels, std::shared_ptr<TransferFunction> tf,
     });
 }
 
+// Adds a medium to a scene; returns its index.
+size_t add_medium(Scene &s, const MediumHandle &h) {
+    return invalid_as_value_error([&] {
+        s.add_medium(h.medium);
+        return s.media().size() - 1;
+    });
+}
+
 void bind_environment_light(py::module_ &m) {
     py::class_<EnvironmentLight, std::shared_ptr<EnvironmentLight>>(
         m, "EnvironmentLight",
@@ -284,9 +292,7 @@ void bind_scene(py::module_ &m) {
             },
             py::arg("transfer_function").none(false),
             "The same voxels, placement, phase g and clip under another transfer function; the majorant grid is "
-            "shared when the extinction is the same (a colour-only edit), else built anew.")
-        .def_property_readonly("majorant_bytes", [](const MediumHandle &h) { return h.medium->majorant().bytes(); },
-                               "Bytes of its majorant grid (what it holds beyond the voxels it references)");
+            "shared when the extinction is the same (a colour-only edit), else built anew.");
 
     py::class_<Scene, std::shared_ptr<Scene>>(m, "Scene", "A scene as the core renders it.")
         .def(py::init<>())
@@ -365,12 +371,8 @@ void bind_scene(py::module_ &m) {
             [](Scene &s, py::array voxels, std::shared_ptr<TransferFunction> tf,
                const py::array_t<double, py::array::c_style | py::array::forcecast> &world_from_voxel, float phase_g,
                int majorant_block, const std::vector<std::array<float, 4>> &clip, const py::object &albedo) {
-                MediumHandle h = make_medium(std::move(voxels), std::move(tf), world_from_voxel, phase_g, majorant_block,
-                                             clip, albedo);
-                return invalid_as_value_error([&] {
-                    s.add_medium(h.medium);
-                    return s.media().size() - 1;
-                });
+                return add_medium(s, make_medium(std::move(voxels), std::move(tf), world_from_voxel, phase_g,
+                                                 majorant_block, clip, albedo));
             },
             py::arg("voxels"), py::arg("transfer_function").none(false), py::arg("world_from_voxel"),
             py::arg("phase_g") = 0.0f, py::arg("majorant_block") = 8, py::arg("clip") = std::vector<std::array<float, 4>>{},
@@ -378,12 +380,7 @@ void bind_scene(py::module_ &m) {
             "Adds a CT volume as a medium and returns its index: add_medium(Medium(...)) in one call (see Medium).")
         .def(
             "add_medium",
-            [](Scene &s, const MediumHandle &h) {
-                return invalid_as_value_error([&] {
-                    s.add_medium(h.medium);
-                    return s.media().size() - 1;
-                });
-            },
+            [](Scene &s, const MediumHandle &h) { return add_medium(s, h); },
             py::arg("medium"),
             "Adds a medium built before (other scenes may hold it too) and returns its index.")
         .def(

@@ -24,18 +24,14 @@ struct ClipPlane {
 };
 
 // A 64-bit digest (of a grid's bytes), computed on first use and kept: hashing a scan's voxels is a
-// pass over every byte, paid once per medium however many renders ask. Thread-safe. Copies and moves
-// share it (a copy of a medium references the same bytes), so none is ever left without a state.
+// pass over every byte, paid once per medium however many renders ask. Thread-safe. Copies share it (a
+// copy of a medium references the same bytes); the declared copies leave no implicit moves, so a move
+// copies too and none is ever left without a state.
 class LazyDigest {
   public:
     LazyDigest() = default;
     LazyDigest(const LazyDigest &) = default;
-    LazyDigest(LazyDigest &&other) noexcept : state_(other.state_) {}
     LazyDigest &operator=(const LazyDigest &) = default;
-    LazyDigest &operator=(LazyDigest &&other) noexcept {
-        state_ = other.state_;
-        return *this;
-    }
     template <typename F>
     uint64_t get(F &&compute) const {
         std::call_once(state_->once, [&] { state_->value = compute(); });

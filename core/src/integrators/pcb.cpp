@@ -100,9 +100,12 @@ SettingTable<PcbSettings> pcbex_table() {
              "thin lvoxels share one indirect gather",
              SettingRange::closed(0.5, 256.0))
         .add("lvoxel_footprint", &P::lvoxel_footprint,
-             "no lvoxel finer than this many pixels of the film where the media come nearest the camera (the "
-             "nearest majorant block that may hold medium; rounded down to half-octaves; the top cells grow to it; "
-             "0: off, the thesis); 2, by time to error at 320x240 (one process, medians of 3): against 0 the demo "
+             "no lvoxel finer than this many pixels of the film as near as the media can come to the camera (its "
+             "distance to its look-at point less the farthest a majorant block that may hold medium reaches from it, "
+             "so an orbit keeps the cloud; finer than needed where the medium reaches far from that point: the "
+             "512^2-slice head in the atrium gets 1.42 M lvoxels, 0.40 M by its nearest block; rounded down to "
+             "half-octaves; the top cells grow to it; 0: off, the thesis); 2, by time to error at 320x240 (one "
+             "process, medians of 3, measured to the nearest block): against 0 the demo "
              "1.31 / 2.12 s at FLIP 0.0386 / 0.0387, the 2 mm bone head 0.47 / 0.95 s at 0.0072 / 0.0058, the skin "
              "head 0.64 / 1.66 s at 0.0105 / 0.0074 (mc's time to error the same); the 512^2-slice head 2.1 s against "
              "3.8 s at 1 pixel and 7.4 s at 0, FLIP 0.0091 / 0.0091 / 0.0096",
