@@ -98,6 +98,7 @@ if(LVOX_BUILD_TESTS)
     tests/dda_test.cpp
     tests/environment_light_test.cpp
     tests/geometry_test.cpp
+    tests/lvoxel_footprint_test.cpp
     tests/medium_reuse_test.cpp
     tests/octree_test.cpp
     tests/rng_test.cpp

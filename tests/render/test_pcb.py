@@ -681,6 +681,45 @@ def test_the_footprint_is_measured_to_the_nearest_medium_not_to_the_scans_box_of
     assert len(b["half_size"]) == len(a["half_size"])
 
 
+def _block_with_a_stalk_toward(camera):
+    """A 12 mm block of 0.5 mm voxels about the look-at point (the origin) and a 2 mm stalk from it 96 mm along
+    +z, the camera 206 mm from the origin at ``camera``; the content random (it varies: the sampler splits all
+    it may)."""
+    rng = np.random.default_rng(3)
+    hu = np.full((204, 24, 24), -1000, np.int16)  # z from -6 to 96 mm
+    hu[:24] = rng.integers(400, 3000, (24, 24, 24))
+    hu[24:, 10:14, 10:14] = rng.integers(400, 3000, (180, 4, 4))
+    tf = _core.TransferFunction(np.array([[-1000, 0.0], [0, 0.0], [400, 0.5], [3000, 1.0]], np.float32),
+                                np.array([[0, 0.9, 0.9, 0.9]], np.float32), 2.0)
+    scene = _core.Scene()
+    w = np.diag([0.5, 0.5, 0.5, 1.0])
+    w[:3, 3] = [-5.75, -5.75, -5.75]
+    scene.add_medium(hu, tf, w)
+    scene.add_point_light([0, 100, 100], [1e4, 1e4, 1e4])
+    scene.set_camera(camera, [0, 0, 0], [0, 1, 0] if camera[1] == 0 else [1, 0, 0], 30)
+    scene.build()
+    return scene
+
+
+def test_each_box_has_its_own_footprint_so_a_scan_reaching_toward_the_camera_keeps_its_core_coarse():
+    # One pixel at 206 mm (rounded down to an eighth of an octave: 197.4) less the block's farthest corner
+    # (10.4 mm): 2 * 187 * tan(15 deg) / 48 = 2.09 mm, so the block's lvoxels are 2 mm. The stalk's tip
+    # comes within 197.4 - 96 = 101 mm of the orbiting camera: there 1.1 mm, and lvoxels of 1 mm.
+    settings = {"lvoxel_size": 2, "lvoxel_footprint": 1.0}
+    cloud = _core.PointCloud(_block_with_a_stalk_toward([0.0, 0.0, 206.0]), "pcbex", settings, 64, 48, seed=1)
+    lv = cloud.lvoxels()
+    edge, z = 2 * lv["half_size"], lv["center"][:, 2]
+    core, tip = edge[np.abs(z) < 4], edge[z > 88]
+    assert len(core) > 100 and len(tip) > 20
+    assert core.min() == pytest.approx(2.0) and core.max() == pytest.approx(2.0)
+    assert tip.max() == pytest.approx(1.0)
+    # A single footprint for the whole film, the nearest the medium comes, would make the core's lvoxels
+    # 1 mm too; and the rule is the same from any side of the orbit: the camera above sees the same cloud.
+    side = _core.PointCloud(_block_with_a_stalk_toward([0.0, 206.0, 0.0]), "pcbex", settings, 64, 48, seed=1)
+    for field in ("center", "half_size", "sigma_t", "light"):
+        assert np.array_equal(side.lvoxels()[field], lv[field]), field
+
+
 def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
     settings = {"lvoxel_size": 8, "lvoxel_footprint": 1.0, "spp": 1, "gather_samples": 8}
     _core.clear_point_cloud_cache()

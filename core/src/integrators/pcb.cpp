@@ -100,11 +100,12 @@ SettingTable<PcbSettings> pcbex_table() {
              "thin lvoxels share one indirect gather",
              SettingRange::closed(0.5, 256.0))
         .add("lvoxel_footprint", &P::lvoxel_footprint,
-             "no lvoxel finer than this many pixels of the film as near as the media can come to the camera (its "
-             "distance to its look-at point less the farthest a majorant block that may hold medium reaches from it, "
-             "so an orbit keeps the cloud; finer than needed where the medium reaches far from that point: the "
-             "512^2-slice head in the atrium gets 1.42 M lvoxels, 0.40 M by its nearest block; rounded down to "
-             "half-octaves; the top cells grow to it; 0: off, the thesis); 2, by time to error at 320x240 (one "
+             "no lvoxel finer than this many pixels of the film where the camera can come nearest to it while "
+             "orbiting its look-at point (so an orbit keeps the cloud; each box by its own distance, so a scan that "
+             "reaches toward the camera keeps its core coarse: the 512^2-slice head in the atrium 0.40 M lvoxels, "
+             "1.42 M by the nearest any medium comes; the camera's distance rounded down to an eighth of an octave); "
+             "the top cells grow to the coarsest, and split where a box allows less; 0: off, the thesis); 2, by time "
+             "to error at 320x240 (one "
              "process, medians of 3, measured to the nearest block): against 0 the demo "
              "1.31 / 2.12 s at FLIP 0.0386 / 0.0387, the 2 mm bone head 0.47 / 0.95 s at 0.0072 / 0.0058, the skin "
              "head 0.64 / 1.66 s at 0.0105 / 0.0074 (mc's time to error the same); the 512^2-slice head 2.1 s against "
@@ -285,8 +286,11 @@ uint64_t PcbIntegrator::cloud_key(const Scene &scene, const PreprocessContext &c
     for (int i : {s.volume_gather_samples, s.surfel_light_samples, s.lvoxel_samples, s.lvoxel_light_samples,
                   s.light_samples, int(s.lvoxel_adaptive)})
         h.value(i);
-    // The lvoxels' smallest edge follows the film's footprint (rounded: a small orbit keeps it).
-    if (with_lvoxels_) h.value(footprint_edge_);
+    // The lvoxels' edges follow the film's footprint about the look-at point (an orbit keeps it).
+    if (with_lvoxels_) {
+        h.value(footprint_.pivot);
+        for (float f : {footprint_.radius, footprint_.slope, footprint_.top_edge, footprint_.min_edge}) h.value(f);
+    }
     // The view sampler and the footprint-following radius place surfels by the camera and film.
     if (s.surfel_sampler == "view" || s.screen_footprint > 0.0f) {
         h.value(scene.camera().position());
@@ -325,7 +329,7 @@ DirectSettings PcbIntegrator::lvoxel_direct() const {
 
 LvoxelSettings PcbIntegrator::lvoxel_settings(const Scene &scene, const PreprocessContext &ctx) const {
     LvoxelSettings s = settings_.lvoxels();
-    s.min_world_edge = footprint_edge_;
+    s.footprint = footprint_;
     return s;
 }
 
@@ -372,7 +376,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
     ctx_.cancel = nullptr;  // only preprocessing may poll it; sample() never does
     std::vector<std::pair<std::string, double>> phases;
     // Once per render: it scans the majorant blocks (the cloud's key and its lvoxels both read it).
-    footprint_edge_ = with_lvoxels_ ? lvoxel_footprint_edge(scene, ctx.height, settings_.lvoxel_footprint) : 0.0f;
+    footprint_ = with_lvoxels_ ? lvoxel_footprint(scene, ctx.height, settings_.lvoxel_footprint) : LvoxelFootprint{};
     // pcb's cloud holds surfels alone, lit through the media's extinction: their albedo is not in it.
     const uint64_t key = cloud_key(scene, ctx, with_lvoxels_);
     const uint64_t extinction_key = with_lvoxels_ ? cloud_key(scene, ctx, false) : key;
@@ -401,7 +405,7 @@ std::vector<std::pair<std::string, double>> PcbIntegrator::preprocess(const Scen
             cache.cloud = cloud_;
         }
     }
-    if (with_lvoxels_) lvoxel_cell_edge_ = lvoxel_cell_edge(scene, lvoxel_settings(scene, ctx));
+    if (with_lvoxels_) lvoxel_cells_ = LvoxelCells(scene, lvoxel_settings(scene, ctx));
     ready_ = true;
     // Gathers shared by neighbouring pixels (film-space irradiance interpolation): made for this view.
     const int spacing = settings_.gather_spacing > 0 ? settings_.gather_spacing : std::clamp(ctx.height / 40, 1, 8);
@@ -637,7 +641,7 @@ RGB PcbIntegrator::light_in_medium(const Scene &scene, const Ray &ray, const Vec
             size_t i = size_t(lv - cloud_->lvoxels.data());
             if (settings_.lvoxel_filter) {
                 const bool shared = i < cloud_->indirect_group.size() && cloud_->indirect_group[i] != i;
-                i = size_t(tent_jittered(shared ? lvoxel_cell_edge_ : 2.0f * lv->half) - cloud_->lvoxels.data());
+                i = size_t(tent_jittered(shared ? lvoxel_cells_.group_edge_at(lv->center) : 2.0f * lv->half) - cloud_->lvoxels.data());
             }
             L += lvoxel_indirect(scene, i, counters);
         }

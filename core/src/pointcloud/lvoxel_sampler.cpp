@@ -155,28 +155,13 @@ Bounds3f media_domain(const Scene &scene) {
     return domain;
 }
 
-// The top-level cells (lvoxel_cell_edge) over the media's bounds, in x-fastest order.
-struct TopCells {
-    Bounds3f domain;
-    float edge = 0.0f;
-    int nx = 0, ny = 0, nz = 0;
-    TopCells(const Scene &scene, const LvoxelSettings &st) : domain(media_domain(scene)) {
-        edge = lvoxel_cell_edge(scene, st);
-        Vec3f ext = domain.extent();
-        nx = std::max(1, int(std::ceil(ext.x / edge)));
-        ny = std::max(1, int(std::ceil(ext.y / edge)));
-        nz = std::max(1, int(std::ceil(ext.z / edge)));
-    }
-    size_t count() const { return size_t(nx) * ny * nz; }
-    Bounds3f box(size_t c) const {
-        int i = int(c % nx), j = int((c / nx) % ny), k = int(c / (size_t(nx) * ny));
-        Bounds3f b;
-        b.lo = domain.lo + Vec3f(float(i), float(j), float(k)) * edge;
-        b.hi = b.lo + Vec3f(edge);
-        return b;
-    }
-    static uint64_t key(uint64_t seed, size_t c) { return mix64(seed ^ kLvoxelSalt ^ mix64(c)); }
-};
+uint64_t top_cell_key(uint64_t seed, size_t c) { return mix64(seed ^ kLvoxelSalt ^ mix64(c)); }
+
+// The octant of a box that holds p (the upper one on a plane between two).
+int octant_of(const Bounds3f &box, const Vec3f &p) {
+    const Vec3f c = box.centroid();
+    return (p.x >= c.x ? 1 : 0) | (p.y >= c.y ? 2 : 0) | (p.z >= c.z ? 4 : 0);
+}
 
 // An optically thick box (over max_optical_size: what the renderer does not read the caches of, but
 // gathers see) has its direct light cached as the extinction-weighted mean of its eight octants'
@@ -193,7 +178,8 @@ struct Sampler {
     const Scene &scene;
     const LvoxelSettings &st;
     const std::vector<MajorantGrid> &floors;  // per active medium, fine blocks bounding sigma_t from below
-    float min_edge;  // world units
+    const LvoxelCells &top;
+    float min_edge;  // world units: lvoxel_min_size's edge (the footprint's may be larger over a box)
     float voxel;     // world units: the margins tried for burial are 1 to 4 of these
     std::atomic<size_t> &kept;  // lvoxels kept by all threads so far
     size_t limit;               // most lvoxels the memory budget allows
@@ -204,6 +190,41 @@ struct Sampler {
     std::vector<std::pair<uint32_t, OctantWeights>> *thick_out = nullptr;  // kept thick lvoxels' octant weights
     bool origins_overflow = false;       // an lvoxel deeper than LvoxelOrigin::path can say
 
+    uint32_t child_path(uint32_t path, int o) {
+        const uint32_t depth = path & 15u;
+        if (depth >= kMaxOriginDepth) {
+            origins_overflow = true;
+            return path;
+        }
+        return (path & ~15u) | (uint32_t(o) << (4 + 3 * depth)) | (depth + 1);
+    }
+
+    // A top-level cell, or an octant the footprint rule split it into: split on while the rule says so,
+    // then sample as one group cell. Where the group cell is optically thin as a whole (what an lvoxel of
+    // its size would need to be cached), its lvoxels (contiguous: depth first) share one gather.
+    void visit_cell(const Bounds3f &box, uint64_t key, uint32_t cell, uint32_t path, std::vector<Lvoxel> &out,
+                    std::vector<uint32_t> &group) {
+        if (kept.load(std::memory_order_relaxed) > limit) return;  // over budget: the caller throws
+        if (top.must_split(box)) {
+            if (majorant_empty_box(scene, box)) return;
+            ++cells;
+            for (int o = 0; o < 8; ++o) visit_cell(child_box(box, o), child_key(key, o), cell, child_path(path, o), out, group);
+            return;
+        }
+        const size_t first = out.size();
+        visit(box, key, cell, path, out);
+        uint32_t shared = UINT32_MAX;
+        float best = kInfinity, sigma_max = 0.0f;
+        for (size_t q = first; q < out.size(); ++q) {
+            float d2 = dot(out[q].center - box.centroid(), out[q].center - box.centroid());
+            sigma_max = std::max(sigma_max, max_component(out[q].sigma_t));
+            if (d2 < best) best = d2, shared = uint32_t(q);
+        }
+        const Vec3f e = box.extent();
+        const bool thin_cell = sigma_max * std::max(e.x, std::max(e.y, e.z)) <= st.max_optical_size;
+        for (size_t q = first; q < out.size(); ++q) group.push_back(thin_cell ? shared : uint32_t(q));
+    }
+
     // Depth-first: averages sub-samples over the box, splits it into octants while the optical
     // depth across it may vary too much, and appends the lvoxels it keeps to `out`.
     void visit(const Bounds3f &box, uint64_t key, uint32_t cell, uint32_t path, std::vector<Lvoxel> &out) {
@@ -211,7 +232,7 @@ struct Sampler {
         ++cells;
         Vec3f e = box.extent();
         float edge = std::max(e.x, std::max(e.y, e.z));
-        const bool can_split = st.adaptive && edge > 1.5f * min_edge;
+        const bool can_split = st.adaptive && edge > 1.5f * std::max(min_edge, st.footprint.edge(box));
         // A box that cannot split needs no bound of its variation: only whether it may hold medium,
         // which the majorant blocks say at once (the sub-samples then find whether it does).
         float bound = 0.0f;
@@ -235,13 +256,7 @@ struct Sampler {
             if (!split) ++buried;
         }
         if (split) {
-            const uint32_t depth = path & 15u;
-            if (depth >= kMaxOriginDepth) origins_overflow = true;
-            for (int o = 0; o < 8; ++o) {
-                const uint32_t child_path =
-                    depth < kMaxOriginDepth ? ((path & ~15u) | (uint32_t(o) << (4 + 3 * depth)) | (depth + 1)) : path;
-                visit(child_box(box, o), child_key(key, o), cell, child_path, out);
-            }
+            for (int o = 0; o < 8; ++o) visit(child_box(box, o), child_key(key, o), cell, child_path(path, o), out);
             return;
         }
         if (!(max_component(means.sigma_t) > 0.0f)) return;
@@ -271,17 +286,47 @@ float lvoxel_unit(const Scene &scene) {
 }
 
 float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &st) {
-    return std::max(st.size * lvoxel_unit(scene), st.min_world_edge);
+    return std::max(st.size * lvoxel_unit(scene), st.footprint.top_edge);
 }
 
-float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
-    if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return 0.0f;
-    // The nearest the medium can come to the camera, as the camera's distance to its look-at point less
-    // the farthest that medium reaches from it (of the majorant blocks that may hold any): an orbit about
-    // the look-at point (the app's, a turntable's) keeps it exactly, and so the cloud; the media's bounds
-    // would put it at the corner of a scan's box of air.
-    const Vec3f &eye = scene.camera().position(), &pivot = scene.camera().look_at();
-    float reach = -1.0f;
+namespace {
+// The span [d_min, d_max] of the distances from p to the points of a box.
+void distance_span(const Bounds3f &box, const Vec3f &p, float &d_min, float &d_max) {
+    float near2 = 0.0f, far2 = 0.0f;
+    for (int a = 0; a < 3; ++a) {
+        const float below = box.lo[a] - p[a], above = p[a] - box.hi[a];
+        const float out = std::max(0.0f, std::max(below, above));
+        const float far = std::max(std::fabs(p[a] - box.lo[a]), std::fabs(p[a] - box.hi[a]));
+        near2 += out * out;
+        far2 += far * far;
+    }
+    d_min = std::sqrt(near2);
+    d_max = std::sqrt(far2);
+}
+
+float half_octave_below(float x) { return std::exp2(0.5f * std::floor(2.0f * std::log2(x))); }
+}  // namespace
+
+float LvoxelFootprint::edge(const Bounds3f &box) const {
+    if (!(slope > 0.0f)) return 0.0f;
+    float d_min, d_max;
+    distance_span(box, pivot, d_min, d_max);
+    return slope * std::max(0.0f, std::max(radius - d_max, d_min - radius));
+}
+
+LvoxelFootprint lvoxel_footprint(const Scene &scene, int film_height, float pixels) {
+    LvoxelFootprint fp;
+    if (!(pixels > 0.0f) || film_height < 1 || !scene.has_media()) return fp;
+    const PinholeCamera &camera = scene.camera();
+    const float R = length(camera.position() - camera.look_at());
+    const float slope = pixels * 2.0f * camera.tan_half_fov() / float(film_height);
+    if (!(R > 0.0f) || !std::isfinite(R) || !(slope > 0.0f) || !std::isfinite(slope)) return fp;
+    fp.pivot = camera.look_at();
+    fp.radius = std::exp2(std::floor(8.0f * std::log2(R)) / 8.0f);
+    fp.slope = slope;
+    // The coarsest and finest edges allowed over the majorant blocks that may hold medium (each block's
+    // voxels to the grid's last: a partial block ends there), each block bounded by its corners' box.
+    float coarsest = 0.0f, finest = kInfinity;
     for (const GridMedium *m : scene.active_media()) {
         const MajorantGrid &g = m->majorant();
         const VoxelGrid &grid = m->grid();
@@ -290,23 +335,61 @@ float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels) {
             for (int j = 0; j < g.by(); ++j)
                 for (int i = 0; i < g.bx(); ++i) {
                     if (!(g.at(i, j, k) > 0.0f)) continue;
-                    // The block's voxels, to the grid's last (a partial block ends there).
                     const Vec3f lo(float(i) * B - 0.5f, float(j) * B - 0.5f, float(k) * B - 0.5f);
                     const Vec3f hi(std::min(lo.x + B, float(grid.nx()) - 0.5f), std::min(lo.y + B, float(grid.ny()) - 0.5f),
                                    std::min(lo.z + B, float(grid.nz()) - 0.5f));
-                    for (int c = 0; c < 8; ++c) {
-                        const Vec3f corner = m->world_from_voxel().apply_point(
-                            Vec3f((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z));
-                        reach = std::max(reach, length(corner - pivot));
-                    }
+                    Bounds3f block;
+                    for (int c = 0; c < 8; ++c)
+                        block.expand(m->world_from_voxel().apply_point(
+                            Vec3f((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z)));
+                    const float e = fp.edge(block);
+                    coarsest = std::max(coarsest, e);
+                    finest = std::min(finest, e);
                 }
     }
-    if (reach < 0.0f) return 0.0f;  // nothing may scatter: no lvoxels either way
-    const float distance = length(eye - pivot) - reach;
-    if (!(distance > 0.0f)) return 0.0f;  // the camera may be within the medium
-    const float edge = pixels * 2.0f * distance * scene.camera().tan_half_fov() / float(film_height);
-    if (!(edge > 0.0f) || !std::isfinite(edge)) return 0.0f;
-    return std::exp2(0.5f * std::floor(2.0f * std::log2(edge)));
+    if (!(coarsest > 0.0f) || !std::isfinite(coarsest)) coarsest = 0.0f;
+    fp.top_edge = coarsest > 0.0f ? half_octave_below(coarsest) : 0.0f;
+    fp.min_edge = std::isfinite(finest) ? finest : 0.0f;
+    return fp;
+}
+
+// A cell splits on for the footprint once more than this factor coarser than what it allows: the group
+// cells' edges then lie within [2^-3/4, 2^1/4] of it (the top edge is rounded down to a half-octave, the
+// cells halve), about the half-octave rounding's mean.
+constexpr float kFootprintSlack = 1.18920712f;  // 2^(1/4)
+
+LvoxelCells::LvoxelCells(const Scene &scene, const LvoxelSettings &st)
+    : domain_(media_domain(scene)), edge_(lvoxel_cell_edge(scene, st)), size_edge_(st.size * lvoxel_unit(scene)),
+      footprint_(st.footprint) {
+    const Vec3f ext = domain_.extent();
+    nx_ = std::max(1, int(std::ceil(ext.x / edge_)));
+    ny_ = std::max(1, int(std::ceil(ext.y / edge_)));
+    nz_ = std::max(1, int(std::ceil(ext.z / edge_)));
+}
+
+Bounds3f LvoxelCells::box(size_t c) const {
+    const int i = int(c % nx_), j = int((c / nx_) % ny_), k = int(c / (size_t(nx_) * ny_));
+    Bounds3f b;
+    b.lo = domain_.lo + Vec3f(float(i), float(j), float(k)) * edge_;
+    b.hi = b.lo + Vec3f(edge_);
+    return b;
+}
+
+bool LvoxelCells::must_split(const Bounds3f &box) const {
+    const Vec3f e = box.extent();
+    const float edge = std::max(e.x, std::max(e.y, e.z));
+    return edge > kFootprintSlack * std::max(size_edge_, footprint_.edge(box));
+}
+
+float LvoxelCells::group_edge_at(const Vec3f &p) const {
+    if (!(edge_ > 0.0f) || nx_ < 1) return 0.0f;
+    auto index = [&](float v, float lo, int n) { return std::clamp(int(std::floor((v - lo) / edge_)), 0, n - 1); };
+    const size_t c = size_t(index(p.x, domain_.lo.x, nx_)) +
+                     size_t(nx_) * (size_t(index(p.y, domain_.lo.y, ny_)) + size_t(ny_) * size_t(index(p.z, domain_.lo.z, nz_)));
+    Bounds3f b = box(c);
+    while (must_split(b)) b = child_box(b, octant_of(b, p));
+    const Vec3f e = b.extent();
+    return std::max(e.x, std::max(e.y, e.z));
 }
 
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
@@ -315,16 +398,16 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::vector<Lvoxel> lvoxels;
     if (origins) origins->clear();
     if (!scene.has_media()) return lvoxels;
-    const TopCells top(scene, st);
+    const LvoxelCells top(scene, st);
     const float voxel = lvoxel_unit(scene);
-    const float top_edge = top.edge;
+    const float top_edge = top.edge();
     const size_t top_cells = top.count();
     if (top_cells > (size_t(1) << 31)) throw std::invalid_argument("lvoxel_size is too small for the volume's extent");
 
     // The burial test's fine floor blocks, only where a top cell may split (the footprint rule can
     // leave none that may; then a pass over every voxel would be wasted).
-    const float min_edge = std::max(st.min_size * voxel, st.min_world_edge);
-    const bool may_split = st.adaptive && top_edge > 1.5f * min_edge;
+    const float min_edge = st.min_size * voxel;
+    const bool may_split = st.adaptive && top_edge > 1.5f * std::max(min_edge, st.footprint.min_edge);
     std::vector<MajorantGrid> floors;
     for (const GridMedium *m : may_split ? scene.active_media() : std::vector<const GridMedium *>{}) {
         const size_t voxels = size_t(m->grid().nx()) * m->grid().ny() * m->grid().nz();
@@ -349,27 +432,12 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     std::atomic<bool> overflow{false};
     parallel_for(top_cells, ctx.threads, chunk, [&](size_t b, size_t e) {
         if (ctx.cancelled()) return;
-        Sampler sampler{scene, st, floors, min_edge, voxel, kept, limit};
+        Sampler sampler{scene, st, floors, top, min_edge, voxel, kept, limit};
         sampler.origins = origins ? &part_origins[b / chunk] : nullptr;
         sampler.thick_out = &part_thick[b / chunk];
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];
-        for (size_t c = b; c < e; ++c) {
-            const Bounds3f box = top.box(c);
-            const size_t first = out.size();
-            sampler.visit(box, TopCells::key(ctx.seed, c), uint32_t(c), 0u, out);
-            // The cell's lvoxels are contiguous (depth first). Where the whole cell is optically thin
-            // (what an lvoxel of its size would need to be cached), its lvoxels share one gather.
-            uint32_t shared = UINT32_MAX;
-            float best = kInfinity, sigma_max = 0.0f;
-            for (size_t q = first; q < out.size(); ++q) {
-                float d2 = dot(out[q].center - box.centroid(), out[q].center - box.centroid());
-                sigma_max = std::max(sigma_max, max_component(out[q].sigma_t));
-                if (d2 < best) best = d2, shared = uint32_t(q);
-            }
-            const bool thin_cell = sigma_max * top_edge <= st.max_optical_size;
-            for (size_t q = first; q < out.size(); ++q) group.push_back(thin_cell ? shared : uint32_t(q));
-        }
+        for (size_t c = b; c < e; ++c) sampler.visit_cell(top.box(c), top_cell_key(ctx.seed, c), uint32_t(c), 0u, out, group);
         visited[b / chunk] = sampler.cells;
         buried[b / chunk] = sampler.buried;
         if (sampler.origins_overflow) overflow.store(true);
@@ -463,14 +531,14 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
 bool recolour_lvoxels(const Scene &scene, const LvoxelSettings &st, const PreprocessContext &ctx,
                       const std::vector<LvoxelOrigin> &origins, std::vector<Lvoxel> &lvoxels) {
     if (origins.size() != lvoxels.size() || !scene.has_media()) return false;
-    const TopCells top(scene, st);
+    const LvoxelCells top(scene, st);
     std::atomic<bool> same_boxes{true};
     parallel_for(lvoxels.size(), ctx.threads, 1024, [&](size_t b, size_t e) {
         for (size_t i = b; i < e && !ctx.cancelled(); ++i) {
             // The box and its key, as the sampler's descent made them.
             const LvoxelOrigin &o = origins[i];
             Bounds3f box = top.box(o.cell);
-            uint64_t key = TopCells::key(ctx.seed, o.cell);
+            uint64_t key = top_cell_key(ctx.seed, o.cell);
             for (uint32_t d = 0, depth = o.path & 15u; d < depth; ++d) {
                 const int octant = int((o.path >> (4 + 3 * d)) & 7u);
                 box = child_box(box, octant);

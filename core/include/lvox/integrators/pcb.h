@@ -154,8 +154,8 @@ class PcbIntegrator : public Integrator {
     GatherCache gather_cache_;
     RayCounters cache_counters_;
     bool ready_ = false;
-    float lvoxel_cell_edge_ = 0.0f;  // world edge of the top-level lvoxel cells (lvoxel_cell_edge)
-    float footprint_edge_ = 0.0f;    // lvoxel_footprint_edge for this render's scene and film (pcbex)
+    LvoxelCells lvoxel_cells_;       // the lvoxels' top-level and group cells (pcbex)
+    LvoxelFootprint footprint_;      // lvoxel_footprint for this render's scene and film (pcbex)
     // `with_albedo` false: the key of what a recolour keeps (Scene::extinction_hash).
     uint64_t cloud_key(const Scene &scene, const PreprocessContext &ctx, bool with_albedo) const;
     // The lvoxel settings for this scene and film: the footprint's smallest edge added.

@@ -50,15 +50,32 @@ struct LvoxelOrigin {
     uint32_t path = 0;
 };
 
+// The film's footprint rule: no lvoxel need be finer than a few pixels of the film where the camera can
+// come nearest to it while it orbits its look-at point (the app's camera, a turntable), so that an orbit
+// keeps the cloud. The nearest the camera (on the sphere of `radius` about `pivot`) comes to a box whose
+// distances from the pivot span [d_min, d_max] is max(0, radius - d_max, d_min - radius): the medium near
+// the pivot is seen from afar even when the scan reaches toward the camera.
+struct LvoxelFootprint {
+    Vec3f pivot{0.0f};      // the camera's look-at point
+    float radius = 0.0f;    // the camera's distance to it, rounded down to an eighth of an octave (a small dolly keeps it)
+    float slope = 0.0f;     // the edge allowed per unit of that distance: pixels x a pixel's angle (0: the rule is off)
+    float top_edge = 0.0f;  // the coarsest edge allowed over the majorant blocks that may hold medium, rounded
+                            // down to a half-octave: the top cells grow to it (0: none)
+    float min_edge = 0.0f;  // the finest edge allowed over those blocks
+
+    // The edge allowed over a world box: slope x the nearest the camera comes to it (0: it may reach the box).
+    float edge(const Bounds3f &box) const;
+};
+
 struct LvoxelSettings {
-    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium], or min_world_edge
+    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium], or the footprint's top edge
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
     bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
     int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
     float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
     int light_samples = 4;    // area-light samples when caching the direct light
-    float min_world_edge = 0.0f;  // no split below this edge, top cells no smaller [world units] (lvoxel_footprint_edge)
+    LvoxelFootprint footprint;  // how fine the film can show the lvoxels (off by default)
     // Validated as pcbex's settings (pcb_settings_table in pcb.cpp), where their ranges are declared.
 };
 
@@ -73,20 +90,39 @@ struct LvoxelStats {
 float lvoxel_unit(const Scene &scene);
 
 // The edge of the top-level cells the sampler splits [world units]: lvoxel_size voxels, or the
-// footprint's edge where that is larger (a cell finer than the film can show would stay unsplit, and
+// footprint's top edge where that is larger (a cell finer than the film can show would stay unsplit, and
 // the footprint rule would not thin the cloud out).
 float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &settings);
 
-// The world edge of `pixels` pixels of the film as near as the media can come to the camera (its
-// distance to its look-at point less the farthest that a majorant block that may hold medium reaches
-// from that point: an orbit keeps it), rounded down to a half-octave (2^(k/2)) so that a small dolly
-// keeps it too, and the cloud with it; 0 when `pixels` is 0, or the camera may be within the media.
-// Lvoxels finer than a pixel cannot show.
-float lvoxel_footprint_edge(const Scene &scene, int film_height, float pixels);
+// The footprint rule for this camera and film: `pixels` pixels of a film `film_height` high (0 pixels, or
+// a scene without media: off). Lvoxels finer than a pixel cannot show.
+LvoxelFootprint lvoxel_footprint(const Scene &scene, int film_height, float pixels);
+
+// The top-level cells over the media's bounds (lvoxel_cell_edge, x fastest), and where the footprint rule
+// splits them further before the sampler's own rule starts: a cell more than 2^(1/4) times coarser than
+// both lvoxel_size and the footprint's edge over it splits into its octants, whatever it holds. The cells
+// where that stops are the "group cells", whose optically thin lvoxels share one indirect gather.
+class LvoxelCells {
+  public:
+    LvoxelCells() = default;
+    LvoxelCells(const Scene &scene, const LvoxelSettings &settings);
+    float edge() const { return edge_; }
+    size_t count() const { return size_t(nx_) * ny_ * nz_; }
+    Bounds3f box(size_t cell) const;
+    bool must_split(const Bounds3f &box) const;
+    // The edge of the group cell holding p (0 when there are no cells).
+    float group_edge_at(const Vec3f &p) const;
+
+  private:
+    Bounds3f domain_;
+    float edge_ = 0.0f, size_edge_ = 0.0f;
+    int nx_ = 0, ny_ = 0, nz_ = 0;
+    LvoxelFootprint footprint_;
+};
 
 // Samples the scene's media into lvoxels and caches their direct light. Deterministic for a seed.
 // `indirect_group`, when given, gets for each lvoxel the one whose gathered indirect light it shares:
-// the lvoxels of a top-level cell (lvoxel_cell_edge) that is optically thin as a whole (max sigma_t x edge
+// the lvoxels of a group cell (LvoxelCells) that is optically thin as a whole (max sigma_t x edge
 // <= max_optical_size) share the gather of the one nearest the cell's centre (there indirect light
 // varies over more than the cell, and 1-voxel lvoxels gathering each for itself spent half the demo's
 // render time); in thicker cells, where it falls off within a few voxels, every lvoxel is its own.
