@@ -88,14 +88,13 @@ bool RenderJob::end_of_pass() {
     if (++barrier_waiting_ >= barrier_size_) {
         // Last worker of this pass: count it and decide whether the next one starts.
         barrier_waiting_ = 0;
-        if (!cancel_.load()) {
-            passes_done_.fetch_add(1);
-            // Every worker is here, so the sums are still: the one moment a pass's image is whole.
-            if (options_.keep_preview) keep_preview();
-        }
+        if (!cancel_.load()) passes_done_.fetch_add(1);
         double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time_).count();
         if (time_budget_ > 0.0 && elapsed >= time_budget_) stop_after_pass_.store(true);
         run_next_pass_ = !cancel_.load() && !stop_after_pass_.load();
+        // Every worker is here, so the sums are still: the one moment a pass's image is whole. The last
+        // pass's image is the result, not a preview (a poll could otherwise see it before the join).
+        if (options_.keep_preview && run_next_pass_ && passes_done_.load() < total_passes_) keep_preview();
         next_tile_.store(0);
         ++barrier_generation_;
         barrier_cv_.notify_all();
