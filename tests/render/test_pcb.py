@@ -653,8 +653,11 @@ def test_no_lvoxel_is_finer_than_the_films_footprint():
     width, height = 64, 48
     fine = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_footprint": 0.0}, width, height, seed=1)
     coarse = _core.PointCloud(scene, "pcbex", {"lvoxel_size": 8, "lvoxel_footprint": 1.0}, width, height, seed=1)
-    # One pixel 200 mm away: 2 * 200 * tan(15 deg) / 48 = 2.23 mm, rounded down to a half-octave: 2 mm.
-    pixel = 2 * 200 * math.tan(math.radians(15)) / height
+    # One pixel as near as the orbiting camera comes to the block: its 206 mm from the look-at point (the block's
+    # centre), rounded down to an eighth of an octave, less the block's corner, 2 * (197.4 - 10.4) * tan(15 deg) / 48
+    # = 2.09 mm, rounded down to a half-octave: 2 mm.
+    radius = 2.0 ** (math.floor(8 * math.log2(206.0)) / 8)
+    pixel = 2 * (radius - 6 * math.sqrt(3)) * math.tan(math.radians(15)) / height
     edge = 2.0 ** (math.floor(2 * math.log2(pixel)) / 2)
     assert edge == pytest.approx(2.0)
     fine_edges, coarse_edges = 2 * fine.lvoxels()["half_size"], 2 * coarse.lvoxels()["half_size"]
@@ -712,7 +715,7 @@ def test_each_box_has_its_own_footprint_so_a_scan_reaching_toward_the_camera_kee
     core, tip = edge[np.abs(z) < 4], edge[z > 88]
     assert len(core) > 100 and len(tip) > 20
     assert core.min() == pytest.approx(2.0) and core.max() == pytest.approx(2.0)
-    assert tip.max() == pytest.approx(1.0)
+    assert tip.min() == pytest.approx(1.0) and tip.max() == pytest.approx(1.0)
     # A single footprint for the whole film, the nearest the medium comes, would make the core's lvoxels
     # 1 mm too; and the rule is the same from any side of the orbit: the camera above sees the same cloud.
     side = _core.PointCloud(_block_with_a_stalk_toward([0.0, 206.0, 0.0]), "pcbex", settings, 64, 48, seed=1)
@@ -726,9 +729,11 @@ def test_a_small_orbit_keeps_the_footprints_cloud_and_a_zoom_makes_a_new_one():
     first = _core.render(_fine_block_far_away(), "pcbex", settings, 32, 24, seed=1, threads=2)
     assert first["stats"]["integrator"]["point_cloud_reused"] == 0
     # A small orbit, a quarter turn about the look-at point (a turntable's frame), and a zoom.
-    for position, reused in [([10.0, 0.0, 205.8], 1), ([206.0, 0.0, 0.0], 1), ([0.0, 0.0, 60.0], 0)]:
+    # A pan moves the look-at point, which the lvoxels' footprint is measured from: a new cloud.
+    for position, look_at, reused in [([10.0, 0.0, 205.8], [0, 0, 0], 1), ([206.0, 0.0, 0.0], [0, 0, 0], 1),
+                                      ([0.0, 0.0, 60.0], [0, 0, 0], 0), ([5.0, 0.0, 60.0], [5.0, 0.0, 0.0], 0)]:
         scene = _fine_block_far_away()
-        scene.set_camera(position, [0, 0, 0], [0, 1, 0], 30)
+        scene.set_camera(position, look_at, [0, 1, 0], 30)
         scene.build()
         r = _core.render(scene, "pcbex", settings, 32, 24, seed=1, threads=2)
         assert r["stats"]["integrator"]["point_cloud_reused"] == reused, position

@@ -24,7 +24,7 @@ struct RenderOptions {
     uint64_t seed = 0;
     int threads = 0;      // 0: all hardware threads; at most kMaxThreads
     int tile_size = 16;
-    bool keep_preview = false;  // after each pass, keep the image so far for preview() (costs one copy a pass)
+    bool keep_preview = false;  // after each pass but the last, keep the image so far for preview() (a copy a pass)
     size_t memory_budget = 0;   // bytes preprocessing (the point cloud) may allocate; 0: no limit
 };
 
@@ -66,7 +66,7 @@ class RenderJob {
     // Joins the workers; rethrows the first worker exception.
     void join();
 
-    // The image after the last finished pass (linear RGB, row-major), with the albedo and normal
+    // The image after the last finished pass but the render's last (linear RGB, row-major), with the albedo and normal
     // guides and the directly seen emission a denoiser needs, and how many passes it holds; empty until one pass is done, and only
     // with RenderOptions::keep_preview.
     struct Preview {

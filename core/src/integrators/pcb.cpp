@@ -103,7 +103,8 @@ SettingTable<PcbSettings> pcbex_table() {
              "no lvoxel finer than this many pixels of the film where the camera can come nearest to it while "
              "orbiting its look-at point (so an orbit keeps the cloud; each box by its own distance, so a scan that "
              "reaches toward the camera keeps its core coarse: the 512^2-slice head in the atrium 0.40 M lvoxels, "
-             "1.42 M by the nearest any medium comes; the camera's distance rounded down to an eighth of an octave); "
+             "1.42 M by the nearest the medium comes to the orbiting camera; the camera's distance rounded down to an "
+             "eighth of an octave, so a small dolly keeps the cloud, a pan does not); "
              "the top cells grow to the coarsest, and split where a box allows less; 0: off, the thesis); 2, by time "
              "to error at 320x240 (one "
              "process, medians of 3, measured to the nearest block): against 0 the demo "
@@ -113,7 +114,8 @@ SettingTable<PcbSettings> pcbex_table() {
              SettingRange::closed(0.0, 64.0))
         .add("lvoxel_min_size", &P::lvoxel_min_size,
              "smallest lvoxel edge of the adaptive split [voxels], at most lvoxel_size", SettingRange::closed(0.25, 256.0))
-        .add("lvoxel_adaptive", &P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: a fixed grid)")
+        .add("lvoxel_adaptive", &P::lvoxel_adaptive, "split lvoxels where the optical depth varies (false: a fixed grid of lvoxel_size, or of lvoxel_footprint's "
+             "edge where coarser)")
         .add("lvoxel_samples", &P::lvoxel_samples, "sub-samples averaged per lvoxel", SettingRange::closed(1, 512))
         .add("lvoxel_split", &P::lvoxel_split,
              "split while sigma_t may vary by more than this optical depth across an lvoxel", SettingRange::above(0.0))

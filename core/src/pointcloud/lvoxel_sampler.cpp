@@ -202,13 +202,15 @@ struct Sampler {
     // A top-level cell, or an octant the footprint rule split it into: split on while the rule says so,
     // then sample as one group cell. Where the group cell is optically thin as a whole (what an lvoxel of
     // its size would need to be cached), its lvoxels (contiguous: depth first) share one gather.
-    void visit_cell(const Bounds3f &box, uint64_t key, uint32_t cell, uint32_t path, std::vector<Lvoxel> &out,
-                    std::vector<uint32_t> &group) {
+    // `edge` is the cell's nominal edge (the top cells', halved per level: exactly what group_edge_at says).
+    void visit_cell(const Bounds3f &box, float edge, uint64_t key, uint32_t cell, uint32_t path,
+                    std::vector<Lvoxel> &out, std::vector<uint32_t> &group) {
         if (kept.load(std::memory_order_relaxed) > limit) return;  // over budget: the caller throws
         if (top.must_split(box)) {
             if (majorant_empty_box(scene, box)) return;
             ++cells;
-            for (int o = 0; o < 8; ++o) visit_cell(child_box(box, o), child_key(key, o), cell, child_path(path, o), out, group);
+            for (int o = 0; o < 8; ++o)
+                visit_cell(child_box(box, o), 0.5f * edge, child_key(key, o), cell, child_path(path, o), out, group);
             return;
         }
         const size_t first = out.size();
@@ -220,8 +222,7 @@ struct Sampler {
             sigma_max = std::max(sigma_max, max_component(out[q].sigma_t));
             if (d2 < best) best = d2, shared = uint32_t(q);
         }
-        const Vec3f e = box.extent();
-        const bool thin_cell = sigma_max * std::max(e.x, std::max(e.y, e.z)) <= st.max_optical_size;
+        const bool thin_cell = sigma_max * edge <= st.max_optical_size;
         for (size_t q = first; q < out.size(); ++q) group.push_back(thin_cell ? shared : uint32_t(q));
     }
 
@@ -354,13 +355,17 @@ LvoxelFootprint lvoxel_footprint(const Scene &scene, int film_height, float pixe
 }
 
 // A cell splits on for the footprint once more than this factor coarser than what it allows: the group
-// cells' edges then lie within [2^-3/4, 2^1/4] of it (the top edge is rounded down to a half-octave, the
-// cells halve), about the half-octave rounding's mean.
+// cells' edges then lie within about [2^-3/4, 2^1/4] of it (the cells halve; "about": the allowed edge grows
+// a little as a cell shrinks), about the half-octave rounding's mean.
 constexpr float kFootprintSlack = 1.18920712f;  // 2^(1/4)
 
 LvoxelCells::LvoxelCells(const Scene &scene, const LvoxelSettings &st)
     : domain_(media_domain(scene)), edge_(lvoxel_cell_edge(scene, st)), size_edge_(st.size * lvoxel_unit(scene)),
       footprint_(st.footprint) {
+    if (!scene.has_media() || domain_.empty() || !(edge_ > 0.0f) || !std::isfinite(edge_)) {
+        *this = LvoxelCells();  // no cells: nothing to sample
+        return;
+    }
     const Vec3f ext = domain_.extent();
     nx_ = std::max(1, int(std::ceil(ext.x / edge_)));
     ny_ = std::max(1, int(std::ceil(ext.y / edge_)));
@@ -387,9 +392,12 @@ float LvoxelCells::group_edge_at(const Vec3f &p) const {
     const size_t c = size_t(index(p.x, domain_.lo.x, nx_)) +
                      size_t(nx_) * (size_t(index(p.y, domain_.lo.y, ny_)) + size_t(ny_) * size_t(index(p.z, domain_.lo.z, nz_)));
     Bounds3f b = box(c);
-    while (must_split(b)) b = child_box(b, octant_of(b, p));
-    const Vec3f e = b.extent();
-    return std::max(e.x, std::max(e.y, e.z));
+    float edge = edge_;
+    while (must_split(b)) {
+        b = child_box(b, octant_of(b, p));
+        edge *= 0.5f;
+    }
+    return edge;
 }
 
 std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st, const DirectSettings &direct_settings,
@@ -407,7 +415,10 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
     // The burial test's fine floor blocks, only where a top cell may split (the footprint rule can
     // leave none that may; then a pass over every voxel would be wasted).
     const float min_edge = st.min_size * voxel;
-    const bool may_split = st.adaptive && top_edge > 1.5f * std::max(min_edge, st.footprint.min_edge);
+    // A box's footprint edge is at least the finest block's less the slope times the box's diagonal (the distance
+    // is 1-Lipschitz, and a box that may hold medium meets a block): no box under that edge can split.
+    const float finest_footprint = st.footprint.min_edge - st.footprint.slope * 1.7320508f * top_edge;
+    const bool may_split = st.adaptive && top_edge > 1.5f * std::max(min_edge, finest_footprint);
     std::vector<MajorantGrid> floors;
     for (const GridMedium *m : may_split ? scene.active_media() : std::vector<const GridMedium *>{}) {
         const size_t voxels = size_t(m->grid().nx()) * m->grid().ny() * m->grid().nz();
@@ -437,7 +448,8 @@ std::vector<Lvoxel> sample_lvoxels(const Scene &scene, const LvoxelSettings &st,
         sampler.thick_out = &part_thick[b / chunk];
         std::vector<Lvoxel> &out = parts[b / chunk];
         std::vector<uint32_t> &group = groups[b / chunk];
-        for (size_t c = b; c < e; ++c) sampler.visit_cell(top.box(c), top_cell_key(ctx.seed, c), uint32_t(c), 0u, out, group);
+        for (size_t c = b; c < e; ++c)
+            sampler.visit_cell(top.box(c), top_edge, top_cell_key(ctx.seed, c), uint32_t(c), 0u, out, group);
         visited[b / chunk] = sampler.cells;
         buried[b / chunk] = sampler.buried;
         if (sampler.origins_overflow) overflow.store(true);

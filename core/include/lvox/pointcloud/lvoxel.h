@@ -68,9 +68,9 @@ struct LvoxelFootprint {
 };
 
 struct LvoxelSettings {
-    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium], or the footprint's top edge
+    float size = 4.0f;        // largest lvoxel edge [voxel-volume edges of the finest medium], or the footprint's edge where larger
     float min_size = 1.0f;    // smallest edge the adaptive split reaches [voxels]
-    bool adaptive = true;     // false: one fixed grid of `size` (the thesis)
+    bool adaptive = true;     // false: no split by content, a grid of `size` (the thesis; or the footprint's edge where larger)
     int samples = 16;         // sub-samples of sigma_a, sigma_s averaged per lvoxel
     float split_threshold = 1.0f;   // split while sigma_t may vary by more than this optical depth across the box
     float max_optical_size = 2.0f;  // split boxes optically thicker than this (their light would not be uniform)
@@ -94,14 +94,15 @@ float lvoxel_unit(const Scene &scene);
 // the footprint rule would not thin the cloud out).
 float lvoxel_cell_edge(const Scene &scene, const LvoxelSettings &settings);
 
-// The footprint rule for this camera and film: `pixels` pixels of a film `film_height` high (0 pixels, or
-// a scene without media: off). Lvoxels finer than a pixel cannot show.
+// The footprint rule for this camera and film: `pixels` pixels of a film `film_height` high (off for 0
+// pixels, a scene without media, or a camera at its look-at point). Lvoxels finer than a pixel cannot show.
 LvoxelFootprint lvoxel_footprint(const Scene &scene, int film_height, float pixels);
 
 // The top-level cells over the media's bounds (lvoxel_cell_edge, x fastest), and where the footprint rule
-// splits them further before the sampler's own rule starts: a cell more than 2^(1/4) times coarser than
-// both lvoxel_size and the footprint's edge over it splits into its octants, whatever it holds. The cells
-// where that stops are the "group cells", whose optically thin lvoxels share one indirect gather.
+// splits them further before the sampler's own rule starts: a cell that may hold medium and is more than
+// 2^(1/4) times coarser than both lvoxel_size and the footprint's edge over it splits into its octants,
+// however uniform. The cells where that stops are the "group cells", whose optically thin lvoxels share
+// one indirect gather. None without media.
 class LvoxelCells {
   public:
     LvoxelCells() = default;
@@ -110,7 +111,7 @@ class LvoxelCells {
     size_t count() const { return size_t(nx_) * ny_ * nz_; }
     Bounds3f box(size_t cell) const;
     bool must_split(const Bounds3f &box) const;
-    // The edge of the group cell holding p (0 when there are no cells).
+    // The edge of the group cell holding p, a point inside one of its lvoxels (0 when there are no cells).
     float group_edge_at(const Vec3f &p) const;
 
   private:
